@@ -1,0 +1,108 @@
+"""Objectives: a function of named parameters returning a float to maximise, with its space.
+
+An objective is what a trial evaluates. The grasp simulator is one; a real robot, a synthetic
+benchmark or any user function ``package.module:function`` are others. Both the optimiser
+(to know the space) and the worker (to call the function) resolve objectives by name.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from graspbo_common.errors import GraspboError
+from graspbo_common.space import ParameterError, ParameterSpace
+
+__all__ = ["Objective", "ObjectiveError", "load_objective"]
+
+ObjectiveFunction = Callable[[Mapping[str, float]], float]
+
+
+class ObjectiveError(GraspboError, ValueError):
+    """An objective cannot be found, imported or used."""
+
+
+@dataclass(frozen=True)
+class Objective:
+    """A named function to maximise over ``space``; ``optimum`` is its known maximum, if any."""
+
+    name: str
+    function: ObjectiveFunction = field(repr=False)
+    space: ParameterSpace
+    optimum: float | None = None
+    argmax: tuple[Mapping[str, float], ...] = ()
+
+    def __call__(self, params: Mapping[str, float]) -> float:
+        return float(self.function(self.space.validate(params)))
+
+
+def _space_next_to(module: Any, function: Any, attr: str) -> ParameterSpace | None:
+    for candidate in (
+        getattr(function, "space", None),
+        getattr(module, f"{attr}_space", None),
+        getattr(module, "SPACE", None),
+    ):
+        if candidate is None:
+            continue
+        if isinstance(candidate, ParameterSpace):
+            return candidate
+        if isinstance(candidate, Mapping):
+            return ParameterSpace.from_dict(candidate)
+        raise ObjectiveError(
+            f"the space next to {module.__name__}:{attr} is a {type(candidate).__name__}: "
+            "expected a graspbo_common.ParameterSpace or a {'parameters': ...} mapping"
+        )
+    return None
+
+
+def load_objective(spec: str, space_file: str | Path | None = None) -> Objective:
+    """Resolve ``spec``: a built-in synthetic name or ``package.module:function``.
+
+    The space of a user function comes from ``space_file`` (TOML), else from an attribute
+    ``function.space``, ``<function>_space`` or ``SPACE`` in its module.
+    """
+    from graspbo_common.synthetic import SYNTHETIC
+
+    if ":" not in spec:
+        if spec in SYNTHETIC:
+            objective = SYNTHETIC[spec]
+            if space_file is not None:
+                return Objective(spec, objective.function, ParameterSpace.from_toml(space_file))
+            return objective
+        raise ObjectiveError(
+            f"unknown objective {spec!r}: expected one of {', '.join(sorted(SYNTHETIC))} "
+            "or package.module:function"
+        )
+    module_name, _, attr = spec.partition(":")
+    if not module_name or not attr.isidentifier():
+        raise ObjectiveError(f"objective {spec!r} is not of the form package.module:function")
+    if "" not in sys.path and "." not in sys.path:
+        # A user's own module next to where they run the command should import.
+        sys.path.insert(0, "")
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as exc:
+        raise ObjectiveError(
+            f"objective module {module_name!r} does not import: {type(exc).__name__}: {exc}"
+        ) from None
+    function = getattr(module, attr, None)
+    if not callable(function):
+        raise ObjectiveError(f"{module_name} has no function {attr!r}")
+    try:
+        space = (
+            ParameterSpace.from_toml(space_file)
+            if space_file is not None
+            else _space_next_to(module, function, attr)
+        )
+    except ParameterError as exc:
+        raise ObjectiveError(f"objective {spec}: {exc}") from None
+    if space is None:
+        raise ObjectiveError(
+            f"objective {spec} has no parameter space: pass --space FILE.toml or define "
+            f"{attr}.space, {attr}_space or SPACE in {module_name}"
+        )
+    return Objective(spec, function, space)

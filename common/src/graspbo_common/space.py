@@ -1,0 +1,206 @@
+"""Parameter spaces: named, bounded, continuous grasp parameters and the unit cube.
+
+The optimiser works in the unit hypercube (the paper's eq. 20); the objective, the wire
+protocol and the user work in physical units (``distance_m``, ``offset_m``, ``angle_rad``).
+A :class:`ParameterSpace` is the one place that maps between the two.
+
+Notation: ``d`` = number of parameters; ``u`` = a point of ``[0, 1]^d``; ``params`` = a
+mapping ``name -> value`` in physical units.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from graspbo_common.errors import GraspboError
+
+__all__ = ["Parameter", "ParameterError", "ParameterSpace"]
+
+
+class ParameterError(GraspboError, ValueError):
+    """A parameter space or a parameter value is not what it must be."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One continuous parameter ``low <= value <= high`` with its unit."""
+
+    name: str
+    low: float
+    high: float
+    unit: str = ""
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.name.isidentifier():
+            raise ParameterError(
+                f"parameter name {self.name!r} is not an identifier: use letters, digits and '_'"
+            )
+        if not (math.isfinite(self.low) and math.isfinite(self.high)):
+            raise ParameterError(
+                f"parameter {self.name!r}: bounds must be finite, got [{self.low}, {self.high}]"
+            )
+        if self.low >= self.high:
+            raise ParameterError(
+                f"parameter {self.name!r}: low must be < high, got low={self.low} high={self.high}"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "low": self.low,
+            "high": self.high,
+            "unit": self.unit,
+            "description": self.description,
+        }
+
+
+@dataclass(frozen=True)
+class ParameterSpace:
+    """An ordered tuple of parameters; the order fixes the axes of the unit cube."""
+
+    parameters: tuple[Parameter, ...]
+    _index: dict[str, int] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not self.parameters:
+            raise ParameterError("a parameter space needs at least one parameter")
+        names = [p.name for p in self.parameters]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise ParameterError(f"duplicate parameter names: {', '.join(duplicates)}")
+        object.__setattr__(self, "_index", {n: i for i, n in enumerate(names)})
+
+    @classmethod
+    def of(cls, parameters: Iterable[Parameter]) -> ParameterSpace:
+        return cls(tuple(parameters))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+    @property
+    def dim(self) -> int:
+        return len(self.parameters)
+
+    @property
+    def lows(self) -> NDArray[np.float64]:
+        return np.array([p.low for p in self.parameters], dtype=float)
+
+    @property
+    def highs(self) -> NDArray[np.float64]:
+        return np.array([p.high for p in self.parameters], dtype=float)
+
+    def __getitem__(self, name: str) -> Parameter:
+        try:
+            return self.parameters[self._index[name]]
+        except KeyError:
+            raise ParameterError(
+                f"unknown parameter {name!r}: expected one of {', '.join(self.names)}"
+            ) from None
+
+    def validate(self, params: Mapping[str, float]) -> dict[str, float]:
+        """Return ``params`` as floats in space order, or raise naming what is wrong."""
+        missing = [n for n in self.names if n not in params]
+        extra = sorted(set(params) - set(self.names))
+        if missing or extra:
+            parts = []
+            if missing:
+                parts.append(f"missing {', '.join(missing)}")
+            if extra:
+                parts.append(f"unknown {', '.join(extra)}")
+            raise ParameterError(
+                f"parameters do not match the space ({'; '.join(parts)}): "
+                f"expected exactly {', '.join(self.names)}"
+            )
+        out: dict[str, float] = {}
+        for p in self.parameters:
+            try:
+                value = float(params[p.name])
+            except (TypeError, ValueError):
+                raise ParameterError(
+                    f"parameter {p.name!r} must be a number, got {params[p.name]!r}"
+                ) from None
+            if not math.isfinite(value) or not (p.low <= value <= p.high):
+                unit = f" {p.unit}" if p.unit else ""
+                raise ParameterError(
+                    f"parameter {p.name!r}={value}{unit} is outside its bounds "
+                    f"[{p.low}, {p.high}]{unit}"
+                )
+            out[p.name] = value
+        return out
+
+    def to_unit(self, params: Mapping[str, float]) -> NDArray[np.float64]:
+        """Physical values -> a point of the unit cube (validated)."""
+        values = self.validate(params)
+        x = np.array([values[n] for n in self.names], dtype=float)
+        return (x - self.lows) / (self.highs - self.lows)
+
+    def from_unit(self, u: NDArray[np.float64] | Iterable[float]) -> dict[str, float]:
+        """A point of the unit cube -> physical values, clipped onto the bounds."""
+        u = np.clip(np.asarray(u, dtype=float).reshape(-1), 0.0, 1.0)
+        if u.shape[0] != self.dim:
+            raise ParameterError(f"expected a point with {self.dim} coordinates, got {u.shape[0]}")
+        x = self.lows + u * (self.highs - self.lows)
+        return {n: float(v) for n, v in zip(self.names, x, strict=True)}
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"parameters": [p.to_dict() for p in self.parameters]}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> ParameterSpace:
+        """Build from ``{"parameters": [{name, low, high, unit?}, ...]}`` or a TOML table
+        ``{"parameters": {name: {low, high, unit?}}}``."""
+        raw = data.get("parameters")
+        if isinstance(raw, Mapping):
+            items = [{"name": k, **v} for k, v in raw.items()]
+        elif isinstance(raw, list):
+            items = list(raw)
+        else:
+            raise ParameterError(
+                "a parameter space needs a 'parameters' table, e.g. "
+                "[parameters.distance_m] low = 0.0 high = 0.1 unit = 'm'"
+            )
+        params = []
+        for item in items:
+            try:
+                params.append(
+                    Parameter(
+                        name=str(item["name"]),
+                        low=float(item["low"]),
+                        high=float(item["high"]),
+                        unit=str(item.get("unit", "")),
+                        description=str(item.get("description", "")),
+                    )
+                )
+            except KeyError as exc:
+                raise ParameterError(
+                    f"parameter {item.get('name', '?')!r} lacks {exc.args[0]!r}: "
+                    "each parameter needs low and high"
+                ) from None
+            except (TypeError, ValueError) as exc:
+                if isinstance(exc, ParameterError):
+                    raise
+                raise ParameterError(
+                    f"parameter {item.get('name', '?')!r}: low and high must be numbers"
+                ) from None
+        return cls(tuple(params))
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> ParameterSpace:
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise ParameterError(f"space file {path} does not exist") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ParameterError(f"space file {path} is not valid TOML: {exc}") from None
+        return cls.from_dict(data)

@@ -1,0 +1,1 @@
+"""graspbo's optimiser: Gaussian process, expected improvement, DIRECT, ask/tell."""

@@ -1,0 +1,1 @@
+"""graspbo: robot grasps found by Bayesian optimisation over a distributed trial service."""

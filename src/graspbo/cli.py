@@ -1,0 +1,45 @@
+"""The ``graspbo`` command: one entry point whose subcommands live with the service they run.
+
+Each service's ``cli`` module registers its subcommands and imports its heavy dependencies
+(PyBullet, SciPy, Zenoh) only inside the handlers, so ``graspbo optimize`` never loads the
+simulator and ``graspbo evaluate`` never loads the Gaussian process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from graspbo_common.errors import GraspboError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    import graspbo_optimizer.cli
+    import graspbo_worker.cli
+
+    parser = argparse.ArgumentParser(
+        prog="graspbo",
+        description="Find good robot grasps by Bayesian optimisation (GP + EI + DIRECT).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    graspbo_optimizer.cli.register(sub)
+    graspbo_worker.cli.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except GraspboError as exc:
+        print(f"graspbo {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"graspbo {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
