@@ -39,9 +39,7 @@ def _branin(p: Mapping[str, float]) -> float:
 
 def _six_hump_camel(p: Mapping[str, float]) -> float:
     x1, x2 = p["x1"], p["x2"]
-    return -(
-        (4 - 2.1 * x1**2 + x1**4 / 3) * x1**2 + x1 * x2 + (-4 + 4 * x2**2) * x2**2
-    )
+    return -((4 - 2.1 * x1**2 + x1**4 / 3) * x1**2 + x1 * x2 + (-4 + 4 * x2**2) * x2**2)
 
 
 _H3_A = np.array([[3.0, 10, 30], [0.1, 10, 35], [3.0, 10, 30], [0.1, 10, 35]])
@@ -91,8 +89,11 @@ branin = Objective(
     function=_branin,
     space=_box((-5.0, 10.0), (0.0, 15.0)),
     optimum=-0.397887,
-    argmax=({"x1": -math.pi, "x2": 12.275}, {"x1": math.pi, "x2": 2.275},
-            {"x1": 9.42478, "x2": 2.475}),
+    argmax=(
+        {"x1": -math.pi, "x2": 12.275},
+        {"x1": math.pi, "x2": 2.275},
+        {"x1": 9.42478, "x2": 2.475},
+    ),
 )
 six_hump_camel = Objective(
     name="six_hump_camel",
@@ -114,8 +115,13 @@ hartmann6 = Objective(
     space=_box(*[(0.0, 1.0)] * 6),
     optimum=3.322368,
     argmax=(
-        dict(zip([f"x{i}" for i in range(1, 7)],
-                 [0.20169, 0.150011, 0.476874, 0.275332, 0.311652, 0.6573], strict=True)),
+        dict(
+            zip(
+                [f"x{i}" for i in range(1, 7)],
+                [0.20169, 0.150011, 0.476874, 0.275332, 0.311652, 0.6573],
+                strict=True,
+            )
+        ),
     ),
 )
 

@@ -1,0 +1,208 @@
+"""DIRECT (DIviding RECTangles, Jones et al. 1993; Finkel's guide), paper eqs. (20)-(23).
+
+Minimises ``f`` over the unit hypercube (eq. 20); the acquisition is maximised by handing
+DIRECT ``-log EI``. Two implementations share one result type:
+
+* :func:`direct_minimize` — graspbo's own. Each iteration selects the potentially optimal
+  rectangles, then evaluates *all* their new centres ``c +- delta e_i`` as one batch, so the
+  GP posterior costs one matrix solve per iteration instead of one per point.
+* :func:`scipy_direct_minimize` — ``scipy.optimize.direct`` (one point per call), kept as the
+  reference and selectable; ``bench/bench_optimizer.py`` compares both.
+
+Notation::
+
+    c_j: (d,)        centre of rectangle j            levels_j: (d,) int, side_i = 3^-levels_ji
+    d_j              half diagonal of rectangle j: 1/2 sqrt(sum_i side_i^2)
+    f_j = f(c_j)     f_min = min_j f_j
+
+Rectangle j is potentially optimal (eqs. 22-23) when some K > 0 satisfies
+``f_j - K d_j <= f_i - K d_i`` for all i and ``f_j - K d_j <= f_min - eps |f_min|``: these are
+the vertices of the lower-right convex hull of the points (d_j, f_j) that pass the eps test.
+Each one is trisected along its longest sides, the side whose better new centre
+``w_i = min(f(c + delta e_i), f(c - delta e_i))`` (eq. 21) is lowest first, so that the best
+values keep the largest rectangles. With ``locally_biased`` (DIRECT-L, Gablonsky) only one
+rectangle per size is taken, which is also scipy's default.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["DirectResult", "direct_minimize", "scipy_direct_minimize"]
+
+Array = NDArray[np.float64]
+BatchFunction = Callable[[Array], Array]
+
+
+@dataclass(frozen=True)
+class DirectResult:
+    """The best centre and every centre DIRECT evaluated (for picking alternatives)."""
+
+    x: Array
+    fun: float
+    X: Array
+    f: Array
+    nfev: int
+    nit: int
+
+
+def _finite(values: Array) -> Array:
+    # NaN and -inf cannot be placed on the convex hull (eqs. 22-23): rank them as the worst.
+    return np.where(np.isnan(values) | (values == -np.inf), np.inf, values)
+
+
+def _potentially_optimal(sizes: Array, f: Array, eps: float, locally_biased: bool) -> list[int]:
+    order = np.lexsort((f, sizes))  # by size, then value
+    sorted_sizes = sizes[order]
+    starts = np.flatnonzero(np.r_[True, np.diff(sorted_sizes) > 1e-12 * sorted_sizes[1:]])
+    groups = np.split(order, starts[1:])
+    # The best rectangle of each size; ties too unless locally biased.
+    s = np.array([sizes[g].max() for g in groups])
+    g_min = np.array([f[g].min() for g in groups])
+    f_min = float(f.min())
+    # Start the hull at the largest size holding the global minimum.
+    first = int(np.flatnonzero(g_min <= f_min)[-1])
+    hull: list[int] = []
+    for k in range(first, len(groups)):
+        while len(hull) >= 2:
+            a, b = hull[-2], hull[-1]
+            # Drop b when it lies on or above the segment a -> k.
+            cross = (s[b] - s[a]) * (g_min[k] - g_min[a]) - (g_min[b] - g_min[a]) * (s[k] - s[a])
+            if cross <= 0:
+                hull.pop()
+            else:
+                break
+        hull.append(k)
+    threshold = f_min - eps * abs(f_min)
+    chosen: list[int] = []
+    for pos, k in enumerate(hull):
+        if pos + 1 < len(hull):
+            nxt = hull[pos + 1]
+            slope = (g_min[nxt] - g_min[k]) / (s[nxt] - s[k])
+            if g_min[k] - slope * s[k] > threshold:
+                continue
+        group = groups[k]
+        if locally_biased:
+            chosen.append(int(group[np.argmin(f[group])]))
+        else:
+            chosen.extend(int(j) for j in group if f[j] <= g_min[k])
+    return chosen
+
+
+def direct_minimize(
+    func: BatchFunction,
+    dim: int,
+    maxfun: int,
+    maxiter: int = 100_000,
+    eps: float = 1e-4,
+    locally_biased: bool = True,
+) -> DirectResult:
+    """Minimise ``func`` (a batch function, (m, d) -> (m,)) over ``[0, 1]^dim``."""
+    if dim < 1 or maxfun < 1:
+        raise ValueError(f"DIRECT needs dim >= 1 and maxfun >= 1, got {dim} and {maxfun}")
+    cap = maxfun + 2 * dim
+    centres = np.empty((cap, dim))
+    levels = np.zeros((cap, dim), dtype=np.int64)
+    values = np.empty(cap)
+    centres[0] = 0.5
+    values[0] = _finite(np.asarray(func(centres[:1]), dtype=float).reshape(-1))[0]
+    n = 1
+    nit = 0
+    third_powers = 3.0 ** -np.arange(0, 64, dtype=float)
+    while n < maxfun and nit < maxiter:
+        nit += 1
+        # Sorted levels make equal rectangles' sizes bit-identical, so they group exactly.
+        sides = third_powers[np.sort(levels[:n], axis=1)]
+        sizes = 0.5 * np.sqrt(np.sum(sides * sides, axis=1))
+        selected = _potentially_optimal(sizes, values[:n], eps, locally_biased)
+        # Plan every new centre of this iteration, then evaluate them together.
+        plans: list[tuple[int, Array]] = []
+        new_points: list[Array] = []
+        budget = maxfun - n
+        for j in selected:
+            lmin = int(levels[j].min())
+            longest = np.flatnonzero(levels[j] == lmin)
+            if 2 * len(longest) > budget:
+                break
+            delta = third_powers[lmin + 1]
+            offsets = np.zeros((2 * len(longest), dim))
+            offsets[0::2, longest] = np.eye(len(longest)) * delta
+            offsets[1::2, longest] = -np.eye(len(longest)) * delta
+            new_points.append(centres[j] + offsets)
+            plans.append((j, longest))
+            budget -= 2 * len(longest)
+        if not plans:
+            break
+        batch = np.vstack(new_points)
+        batch_values = _finite(np.asarray(func(batch), dtype=float).reshape(-1))
+        row = 0
+        for j, longest in plans:
+            k = len(longest)
+            vals = batch_values[row : row + 2 * k].reshape(k, 2)
+            pts = batch[row : row + 2 * k].reshape(k, 2, dim)
+            row += 2 * k
+            order = np.argsort(np.minimum(vals[:, 0], vals[:, 1]), kind="stable")
+            parent_levels = levels[j].copy()
+            for rank, axis_pos in enumerate(order):
+                child_levels = parent_levels.copy()
+                child_levels[longest[order[: rank + 1]]] += 1
+                for side in range(2):
+                    centres[n] = pts[axis_pos, side]
+                    values[n] = vals[axis_pos, side]
+                    levels[n] = child_levels
+                    n += 1
+            levels[j, longest] += 1
+    best = int(np.argmin(values[:n]))
+    return DirectResult(
+        x=centres[best].copy(),
+        fun=float(values[best]),
+        X=centres[:n].copy(),
+        f=values[:n].copy(),
+        nfev=n,
+        nit=nit,
+    )
+
+
+def scipy_direct_minimize(
+    func: BatchFunction,
+    dim: int,
+    maxfun: int,
+    maxiter: int = 100_000,
+    eps: float = 1e-4,
+    locally_biased: bool = True,
+) -> DirectResult:
+    """The same problem through ``scipy.optimize.direct``, one point per call."""
+    from scipy.optimize import direct
+
+    seen_x: list[Array] = []
+    seen_f: list[float] = []
+
+    def scalar(x: Array) -> float:
+        value = float(np.asarray(func(x.reshape(1, -1)))[0])
+        value = value if np.isfinite(value) else 1e300
+        seen_x.append(np.array(x, dtype=float))
+        seen_f.append(value)
+        return value
+
+    result = direct(
+        scalar,
+        [(0.0, 1.0)] * dim,
+        eps=eps,
+        maxfun=maxfun,
+        maxiter=maxiter,
+        locally_biased=locally_biased,
+        vol_tol=1e-300,
+        len_tol=1e-12,
+    )
+    return DirectResult(
+        x=np.asarray(result.x, dtype=float),
+        fun=float(result.fun),
+        X=np.array(seen_x),
+        f=np.array(seen_f),
+        nfev=int(result.nfev),
+        nit=int(result.nit),
+    )

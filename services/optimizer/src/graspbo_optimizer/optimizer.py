@@ -1,0 +1,408 @@
+"""Ask/tell Bayesian optimisation of grasp quality: the paper's loop (Fig. 2) as an object.
+
+``ask()`` proposes the next trial, ``tell(trial, value)`` reports its quality. Between them
+the optimiser keeps every trial's state (pending, complete, failed), so several workers can
+run trials at once::
+
+    opt = Optimizer(space, strategy="bo", seed=0)
+    while opt.stop_reason(max_trials=60) is None:
+        trial = opt.ask()
+        opt.tell(trial.trial, objective(trial.params))
+
+Strategy ``bo`` (the paper's): zero-mean GP with Matérn-3/2 kernel on standardised
+observations, EI with margin xi, maximised by DIRECT. Strategy ``random``: uniform trials.
+
+Pending trials (asked, not yet told) are handled by the Kriging believer: the GP is
+conditioned on its own posterior mean at each pending point, which leaves the mean unchanged
+but collapses the variance there, so EI sends the next worker elsewhere. Failed trials (the
+objective raised, or returned NaN or inf) are recorded and never shown to the GP; proposals
+avoid their points and the pending ones.
+
+Stop rule: once at least ``min_trials`` trials are complete, the optimiser stops when the
+best EI it can find is below ``stop_ei`` times the GP's signal standard deviation (both in
+standardised units), or when ``max_trials`` trials have been issued.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from graspbo_common.errors import GraspboError
+from graspbo_common.space import ParameterSpace
+from numpy.typing import NDArray
+
+from graspbo_optimizer.direct import direct_minimize, scipy_direct_minimize
+from graspbo_optimizer.expected_improvement import (
+    XiMode,
+    expected_improvement,
+    exploration_margin,
+    log_expected_improvement,
+)
+from graspbo_optimizer.gaussian_process import GaussianProcess, Hyperparameters
+from graspbo_optimizer.initial_design import InitialDesign, initial_points
+from graspbo_optimizer.marginal_likelihood import HyperparameterBounds, fit_hyperparameters
+
+__all__ = ["BOConfig", "Optimizer", "OptimizerError", "Proposal", "Trial", "TrialRecord"]
+
+Array = NDArray[np.float64]
+Strategy = Literal["bo", "random"]
+TrialState = Literal["pending", "complete", "failed"]
+StopReason = Literal["ei", "budget"]
+
+
+class OptimizerError(GraspboError, ValueError):
+    """The optimiser was asked something that contradicts its state."""
+
+
+@dataclass(frozen=True)
+class BOConfig:
+    """Settings of the ``bo`` strategy. Defaults follow the paper unless measured otherwise
+    (see docs and ``bench/``)."""
+
+    n_initial: int = 1
+    initial_design: InitialDesign = "random"
+    ard: bool = False
+    fit_hyperparameters: bool = True
+    lengthscale: float = 0.25
+    signal_variance: float = 1.0
+    noise_variance: float = 1e-4
+    refit_every: int = 5
+    refit_until: int = 30
+    n_restarts: int = 2
+    bounds: HyperparameterBounds = field(default_factory=HyperparameterBounds)
+    xi_mode: XiMode = "paper"
+    xi_fixed: float = 0.01
+    direct: Literal["batch", "scipy"] = "batch"
+    direct_maxfun_per_dim: int = 500
+    stop_ei: float = 1e-4
+    min_trials: int = 5
+    min_distance: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if self.n_initial < 1:
+            raise OptimizerError(f"n_initial must be >= 1, got {self.n_initial}")
+        if self.refit_every < 1:
+            raise OptimizerError(f"refit_every must be >= 1, got {self.refit_every}")
+        if self.xi_mode not in ("paper", "per_point", "fixed"):
+            raise OptimizerError(
+                f"unknown xi mode {self.xi_mode!r}: expected paper, per_point or fixed"
+            )
+        if self.initial_design not in ("random", "center", "sobol"):
+            raise OptimizerError(
+                f"unknown initial design {self.initial_design!r}: expected random, center or sobol"
+            )
+        if self.direct not in ("batch", "scipy"):
+            raise OptimizerError(f"unknown DIRECT {self.direct!r}: expected batch or scipy")
+
+
+@dataclass(frozen=True)
+class Trial:
+    """What ``ask()`` hands out: a trial number and the parameters to try."""
+
+    trial: int
+    params: dict[str, float]
+    unit: Array = field(repr=False)
+
+
+@dataclass(frozen=True)
+class Proposal:
+    """One acquisition step: the chosen point and what the model said about it."""
+
+    unit: Array
+    max_ei: float
+    xi: float
+    seconds: float
+    hyperparameters: dict[str, Any] | None
+    source: Literal["initial", "ei", "random"]
+
+
+@dataclass
+class TrialRecord:
+    trial: int
+    params: dict[str, float]
+    unit: Array = field(repr=False)
+    state: TrialState = "pending"
+    value: float | None = None
+    error: str | None = None
+    ask_seconds: float = 0.0
+    proposal: Proposal | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "trial": self.trial,
+            "params": self.params,
+            "state": self.state,
+            "value": self.value,
+            "ask_seconds": self.ask_seconds,
+        }
+        if self.error is not None:
+            out["error"] = self.error
+        if self.proposal is not None and self.proposal.source == "ei":
+            out["max_ei"] = self.proposal.max_ei
+            out["xi"] = self.proposal.xi
+        return out
+
+
+class Optimizer:
+    """Bayesian (or random) optimisation of a black-box quality over a parameter space."""
+
+    def __init__(
+        self,
+        space: ParameterSpace,
+        strategy: Strategy = "bo",
+        seed: int | None = None,
+        config: BOConfig | None = None,
+    ) -> None:
+        if strategy not in ("bo", "random"):
+            raise OptimizerError(f"unknown strategy {strategy!r}: expected bo or random")
+        self.space = space
+        self.strategy: Strategy = strategy
+        self.config = config or BOConfig()
+        self.seed = seed
+        design_seq, fit_seq = np.random.SeedSequence(seed).spawn(2)
+        self._rng = np.random.default_rng(design_seq)
+        self._fit_rng = np.random.default_rng(fit_seq)
+        self._initial = initial_points(
+            self.config.initial_design, self.config.n_initial, space.dim, self._rng
+        )
+        self._records: dict[int, TrialRecord] = {}
+        self._next_id = 0
+        # Observations in the order they were told: the GP's rows.
+        self._X: list[Array] = []
+        self._y: list[float] = []
+        q = space.dim if self.config.ard else 1
+        self.hyperparameters = Hyperparameters(
+            lengthscales=np.full(q, self.config.lengthscale),
+            signal_variance=self.config.signal_variance,
+            noise_variance=self.config.noise_variance,
+        )
+        self._fitted_at = 0
+        self._gp: GaussianProcess | None = None
+        self._proposal: Proposal | None = None
+        self.refit_seconds: list[float] = []
+
+    # ----------------------------------------------------------------- state
+    @property
+    def trials(self) -> list[TrialRecord]:
+        return [self._records[k] for k in sorted(self._records)]
+
+    @property
+    def n_complete(self) -> int:
+        return len(self._y)
+
+    @property
+    def pending(self) -> list[TrialRecord]:
+        return [r for r in self.trials if r.state == "pending"]
+
+    @property
+    def best(self) -> TrialRecord | None:
+        """The complete trial with the highest observed value (first one on ties)."""
+        done = [r for r in self.trials if r.state == "complete"]
+        if not done:
+            return None
+        return max(done, key=lambda r: (r.value, -r.trial))
+
+    # --------------------------------------------------------------- ask/tell
+    def ask(self) -> Trial:
+        """The next trial to run; accounts for every pending trial."""
+        started = time.perf_counter()
+        proposal = self._proposal or self._propose()
+        self._proposal = None
+        trial_id = self._next_id
+        self._next_id += 1
+        unit = np.clip(proposal.unit, 0.0, 1.0)
+        params = self.space.from_unit(unit)
+        ask_seconds = proposal.seconds + (time.perf_counter() - started)
+        self._records[trial_id] = TrialRecord(
+            trial=trial_id, params=params, unit=unit, ask_seconds=ask_seconds, proposal=proposal
+        )
+        return Trial(trial=trial_id, params=params, unit=unit)
+
+    def tell(self, trial: int, value: float) -> TrialRecord:
+        """Report the quality of a trial; NaN or inf marks the trial failed."""
+        record = self._pending_record(trial)
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            return self.tell_failed(trial, f"objective returned {value!r}, expected a float")
+        if not math.isfinite(value):
+            return self.tell_failed(trial, f"objective returned {value}, expected a finite float")
+        record.state = "complete"
+        record.value = value
+        self._X.append(record.unit)
+        self._y.append(value)
+        self._proposal = None
+        return record
+
+    def tell_failed(self, trial: int, error: str) -> TrialRecord:
+        """Record that a trial could not be evaluated; it never reaches the GP."""
+        record = self._pending_record(trial)
+        record.state = "failed"
+        record.error = error
+        self._proposal = None
+        return record
+
+    def add_trial(
+        self, params: dict[str, float], value: float | None = None, error: str | None = None
+    ) -> TrialRecord:
+        """Insert a trial that was run elsewhere (resuming a journal, warm-starting)."""
+        unit = self.space.to_unit(params)
+        trial_id = self._next_id
+        self._next_id += 1
+        self._records[trial_id] = TrialRecord(
+            trial=trial_id, params=self.space.from_unit(unit), unit=unit
+        )
+        if error is not None:
+            return self.tell_failed(trial_id, error)
+        if value is not None:
+            return self.tell(trial_id, value)
+        self._proposal = None
+        return self._records[trial_id]
+
+    def _pending_record(self, trial: int) -> TrialRecord:
+        record = self._records.get(trial)
+        if record is None:
+            raise OptimizerError(f"unknown trial {trial}: it was never asked")
+        if record.state != "pending":
+            raise OptimizerError(f"trial {trial} is already {record.state}; tell it only once")
+        return record
+
+    # ------------------------------------------------------------------ stop
+    def stop_reason(self, max_trials: int | None = None) -> StopReason | None:
+        """``'budget'`` once ``max_trials`` trials were issued; ``'ei'`` when EI is spent."""
+        if max_trials is not None and len(self._records) >= max_trials:
+            return "budget"
+        if self.strategy != "bo" or self.n_complete < max(self.config.min_trials, 2):
+            return None
+        if self._proposal is None:
+            self._proposal = self._propose()
+        if self._proposal.source != "ei":
+            return None
+        scale = math.sqrt(self.hyperparameters.signal_variance)
+        return "ei" if self._proposal.max_ei < self.config.stop_ei * scale else None
+
+    # ----------------------------------------------------------------- model
+    def _propose(self) -> Proposal:
+        started = time.perf_counter()
+        issued = len(self._records)
+        if self.strategy == "random":
+            unit = self._rng.uniform(0.0, 1.0, self.space.dim)
+            return Proposal(unit, math.nan, math.nan, time.perf_counter() - started, None, "random")
+        if issued < len(self._initial) or self.n_complete == 0:
+            unit = (
+                self._initial[issued]
+                if issued < len(self._initial)
+                else self._rng.uniform(0.0, 1.0, self.space.dim)
+            )
+            return Proposal(
+                unit, math.nan, math.nan, time.perf_counter() - started, None, "initial"
+            )
+        gp = self.model()
+        xi = exploration_margin(
+            self.config.xi_mode, gp.quadratic_form(), gp.n, self.config.xi_fixed
+        )
+        f_max = float(gp.F.max())
+        pending = [r.unit for r in self.trials if r.state == "pending"]
+        failed = [r.unit for r in self.trials if r.state == "failed"]
+        believer = gp
+        for x in pending:
+            mean, _ = believer.posterior(x.reshape(1, -1))
+            believer = believer.with_observation(x, float(mean[0]))
+
+        def negative_log_ei(U: Array) -> Array:
+            mean, var = believer.posterior(U)
+            return -log_expected_improvement(mean, var, f_max, xi)
+
+        minimise = direct_minimize if self.config.direct == "batch" else scipy_direct_minimize
+        result = minimise(
+            negative_log_ei,
+            self.space.dim,
+            maxfun=self.config.direct_maxfun_per_dim * self.space.dim,
+        )
+        unit = self._choose(result.X, result.f, pending + failed)
+        mean, var = believer.posterior(unit.reshape(1, -1))
+        max_ei = float(expected_improvement(mean, var, f_max, xi)[0])
+        return Proposal(
+            unit=unit,
+            max_ei=max_ei,
+            xi=xi,
+            seconds=time.perf_counter() - started,
+            hyperparameters=self.hyperparameters.to_dict(),
+            source="ei",
+        )
+
+    def _choose(self, X: Array, f: Array, avoid: list[Array]) -> Array:
+        """The best DIRECT centre not within ``min_distance`` of a pending or failed point."""
+        order = np.argsort(f, kind="stable")
+        if not avoid:
+            return X[order[0]].copy()
+        A = np.array(avoid)
+        for k in order:
+            if np.min(np.linalg.norm(A - X[k], axis=1)) > self.config.min_distance:
+                return X[k].copy()
+        return self._rng.uniform(0.0, 1.0, self.space.dim)
+
+    def standardised(self) -> tuple[Array, float, float]:
+        """Observations as the GP sees them: ``(y - mean) / sd``, with ``mean`` and ``sd``."""
+        y = np.asarray(self._y, dtype=float)
+        mean = float(y.mean())
+        sd = float(y.std())
+        if not math.isfinite(sd) or sd <= 1e-12 * max(1.0, abs(mean)):
+            sd = 1.0
+        return (y - mean) / sd, mean, sd
+
+    def model(self) -> GaussianProcess:
+        """The GP on every complete trial, refitting hyperparameters on schedule."""
+        F, _, _ = self.standardised()
+        X = np.asarray(self._X)
+        n = len(F)
+        cfg = self.config
+        refit = (
+            cfg.fit_hyperparameters
+            and n >= 3
+            and (n <= cfg.refit_until or n - self._fitted_at >= cfg.refit_every)
+            and n != self._fitted_at
+        )
+        if refit:
+            t = time.perf_counter()
+            self.hyperparameters = fit_hyperparameters(
+                X, F, self.hyperparameters, self._fit_rng, cfg.bounds, cfg.n_restarts
+            )
+            self.refit_seconds.append(time.perf_counter() - t)
+            self._fitted_at = n
+            self._gp = None
+        gp = self._gp
+        if gp is not None and gp.hyperparameters is self.hyperparameters and gp.n <= n:
+            for i in range(gp.n, n):
+                gp = gp.with_observation(X[i], float(F[i]))
+            gp = gp.with_values(F)
+        else:
+            gp = GaussianProcess.fit(X, F, self.hyperparameters)
+        self._gp = gp
+        return gp
+
+    def summary(self) -> dict[str, Any]:
+        best = self.best
+        return {
+            "strategy": self.strategy,
+            "seed": self.seed,
+            "space": self.space.to_dict(),
+            "config": {k: v for k, v in vars(self.config).items() if k != "bounds"},
+            "hyperparameters": self.hyperparameters.to_dict(),
+            "best": None
+            if best is None
+            else {
+                "params": best.params,
+                "value": best.value,
+                "trial": best.trial,
+            },
+            "counts": {
+                "complete": self.n_complete,
+                "failed": sum(r.state == "failed" for r in self.trials),
+                "pending": len(self.pending),
+            },
+        }
