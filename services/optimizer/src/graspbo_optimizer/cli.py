@@ -1,9 +1,118 @@
-"""``graspbo optimize``: the optimiser's in-process command."""
+"""``graspbo optimize``: Bayesian optimisation of a synthetic or user objective, in-process."""
 
 from __future__ import annotations
 
+import argparse
+import json
+import sys
 from typing import Any
+
+from graspbo_common.errors import GraspboError
+
+
+def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
+    """The optimiser's options, shared by every command that runs an optimiser."""
+    g = parser.add_argument_group("optimiser")
+    g.add_argument("--strategy", choices=["bo", "random"], default="bo")
+    g.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
+    g.add_argument(
+        "--xi",
+        default=None,
+        help="EI margin: 'paper' (F^T K^-1 F / 100, eq. 19), 'per_point' (the same / n) "
+        "or a fixed number (default: the BOConfig default)",
+    )
+    g.add_argument("--n-initial", type=int, default=None, help="trials before the GP is used")
+    g.add_argument("--initial-design", choices=["random", "center", "sobol"], default=None)
+    g.add_argument("--ard", action="store_true", help="one length scale per parameter")
+    g.add_argument(
+        "--fixed-hyperparameters",
+        action="store_true",
+        help="never fit the GP's hyperparameters; use --lengthscale, --noise-variance",
+    )
+    g.add_argument("--lengthscale", type=float, default=None)
+    g.add_argument("--noise-variance", type=float, default=None)
+    g.add_argument("--refit-every", type=int, default=None)
+    g.add_argument(
+        "--stop-ei", type=float, default=None, help="stop when max EI < this x signal sd"
+    )
+    g.add_argument("--direct", choices=["batch", "scipy"], default=None)
+
+
+def bo_config_from(args: argparse.Namespace) -> Any:
+    from graspbo_optimizer.optimizer import BOConfig
+
+    changes: dict[str, Any] = {}
+    if args.xi is not None:
+        if args.xi in ("paper", "per_point"):
+            changes["xi_mode"] = args.xi
+        else:
+            try:
+                changes["xi_fixed"] = float(args.xi)
+            except ValueError:
+                raise GraspboError(
+                    f"--xi {args.xi!r}: expected paper, per_point or a number"
+                ) from None
+            changes["xi_mode"] = "fixed"
+    for arg, key in [
+        ("n_initial", "n_initial"),
+        ("initial_design", "initial_design"),
+        ("lengthscale", "lengthscale"),
+        ("noise_variance", "noise_variance"),
+        ("refit_every", "refit_every"),
+        ("stop_ei", "stop_ei"),
+        ("direct", "direct"),
+    ]:
+        if getattr(args, arg) is not None:
+            changes[key] = getattr(args, arg)
+    if args.ard:
+        changes["ard"] = True
+    if args.fixed_hyperparameters:
+        changes["fit_hyperparameters"] = False
+    return BOConfig(**changes)
 
 
 def register(sub: Any) -> None:
-    _ = sub
+    p = sub.add_parser(
+        "optimize",
+        help="optimise a synthetic or user objective in this process",
+        description="Bayesian optimisation (GP Matérn-3/2 + EI + DIRECT) of an objective, "
+        "in-process. Objectives: branin, six_hump_camel, hartmann3, hartmann6, or "
+        "package.module:function taking a dict of parameters and returning a float.",
+    )
+    p.add_argument("--objective", required=True, help="built-in name or package.module:function")
+    p.add_argument("--space", default=None, help="TOML file with the parameter space")
+    p.add_argument("--trials", type=int, default=40, help="trial budget (default 40)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_bo_arguments(p)
+    p.set_defaults(handler=_optimize)
+
+
+def _optimize(args: argparse.Namespace) -> int:
+    from graspbo_common.objective import load_objective
+    from graspbo_optimizer.loop import run_sequential
+    from graspbo_optimizer.optimizer import Optimizer, TrialRecord
+
+    if args.trials < 1:
+        raise GraspboError(f"--trials must be >= 1, got {args.trials}")
+    objective = load_objective(args.objective, args.space)
+    optimizer = Optimizer(objective.space, args.strategy, args.seed, bo_config_from(args))
+
+    def show(record: TrialRecord) -> None:
+        if args.json:
+            return
+        value = f"{record.value:.6g}" if record.value is not None else f"failed: {record.error}"
+        params = ", ".join(f"{k}={v:.4g}" for k, v in record.params.items())
+        print(f"trial {record.trial:4d}  {value:>12}  {params}", file=sys.stderr)
+
+    result = run_sequential(objective, optimizer, args.trials, on_trial=show)
+    out = result.to_dict(optimizer, objective)
+    if args.json:
+        json.dump(out, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        best = out["best"]
+        print(f"stopped by {out['stopped_by']} after {out['n_trials']} trials")
+        if best is not None:
+            params = ", ".join(f"{k}={v:.6g}" for k, v in best["params"].items())
+            print(f"best {best['value']:.6g} at trial {best['trial']}: {params}")
+    return 0

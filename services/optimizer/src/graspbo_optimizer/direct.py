@@ -50,6 +50,12 @@ class DirectResult:
     nit: int
 
 
+def _half_diagonal(levels: NDArray[np.int64], third_powers: Array) -> float:
+    # Sorted levels make equal rectangles' sizes bit-identical, so they group exactly.
+    sides = third_powers[np.sort(levels)]
+    return float(0.5 * np.sqrt(np.sum(sides * sides)))
+
+
 def _finite(values: Array) -> Array:
     # NaN and -inf cannot be placed on the convex hull (eqs. 22-23): rank them as the worst.
     return np.where(np.isnan(values) | (values == -np.inf), np.inf, values)
@@ -58,16 +64,16 @@ def _finite(values: Array) -> Array:
 def _potentially_optimal(sizes: Array, f: Array, eps: float, locally_biased: bool) -> list[int]:
     order = np.lexsort((f, sizes))  # by size, then value
     sorted_sizes = sizes[order]
-    starts = np.flatnonzero(np.r_[True, np.diff(sorted_sizes) > 1e-12 * sorted_sizes[1:]])
-    groups = np.split(order, starts[1:])
-    # The best rectangle of each size; ties too unless locally biased.
-    s = np.array([sizes[g].max() for g in groups])
-    g_min = np.array([f[g].min() for g in groups])
+    starts = np.flatnonzero(np.r_[True, sorted_sizes[1:] != sorted_sizes[:-1]])
+    # The best rectangle of each size heads its group (sizes are bit-identical per group).
+    s = sorted_sizes[starts]
+    g_min = f[order[starts]]
+    ends = np.r_[starts[1:], len(order)]
     f_min = float(f.min())
     # Start the hull at the largest size holding the global minimum.
     first = int(np.flatnonzero(g_min <= f_min)[-1])
     hull: list[int] = []
-    for k in range(first, len(groups)):
+    for k in range(first, len(s)):
         while len(hull) >= 2:
             a, b = hull[-2], hull[-1]
             # Drop b when it lies on or above the segment a -> k.
@@ -85,10 +91,10 @@ def _potentially_optimal(sizes: Array, f: Array, eps: float, locally_biased: boo
             slope = (g_min[nxt] - g_min[k]) / (s[nxt] - s[k])
             if g_min[k] - slope * s[k] > threshold:
                 continue
-        group = groups[k]
         if locally_biased:
-            chosen.append(int(group[np.argmin(f[group])]))
+            chosen.append(int(order[starts[k]]))
         else:
+            group = order[starts[k] : ends[k]]
             chosen.extend(int(j) for j in group if f[j] <= g_min[k])
     return chosen
 
@@ -113,12 +119,10 @@ def direct_minimize(
     n = 1
     nit = 0
     third_powers = 3.0 ** -np.arange(0, 64, dtype=float)
+    sizes = np.empty(cap)
+    sizes[0] = _half_diagonal(levels[0], third_powers)
     while n < maxfun and nit < maxiter:
-        nit += 1
-        # Sorted levels make equal rectangles' sizes bit-identical, so they group exactly.
-        sides = third_powers[np.sort(levels[:n], axis=1)]
-        sizes = 0.5 * np.sqrt(np.sum(sides * sides, axis=1))
-        selected = _potentially_optimal(sizes, values[:n], eps, locally_biased)
+        selected = _potentially_optimal(sizes[:n], values[:n], eps, locally_biased)
         # Plan every new centre of this iteration, then evaluate them together.
         plans: list[tuple[int, Array]] = []
         new_points: list[Array] = []
@@ -137,6 +141,7 @@ def direct_minimize(
             budget -= 2 * len(longest)
         if not plans:
             break
+        nit += 1
         batch = np.vstack(new_points)
         batch_values = _finite(np.asarray(func(batch), dtype=float).reshape(-1))
         row = 0
@@ -150,12 +155,15 @@ def direct_minimize(
             for rank, axis_pos in enumerate(order):
                 child_levels = parent_levels.copy()
                 child_levels[longest[order[: rank + 1]]] += 1
+                child_size = _half_diagonal(child_levels, third_powers)
                 for side in range(2):
                     centres[n] = pts[axis_pos, side]
                     values[n] = vals[axis_pos, side]
                     levels[n] = child_levels
+                    sizes[n] = child_size
                     n += 1
             levels[j, longest] += 1
+            sizes[j] = _half_diagonal(levels[j], third_powers)
     best = int(np.argmin(values[:n]))
     return DirectResult(
         x=centres[best].copy(),

@@ -34,6 +34,7 @@ import numpy as np
 from graspbo_common.errors import GraspboError
 from graspbo_common.space import ParameterSpace
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from graspbo_optimizer.direct import direct_minimize, scipy_direct_minimize
 from graspbo_optimizer.expected_improvement import (
@@ -81,6 +82,7 @@ class BOConfig:
     stop_ei: float = 1e-4
     min_trials: int = 5
     min_distance: float = 1e-3
+    blas_threads: int | None = 1
 
     def __post_init__(self) -> None:
         if self.n_initial < 1:
@@ -287,6 +289,12 @@ class Optimizer:
 
     # ----------------------------------------------------------------- model
     def _propose(self) -> Proposal:
+        # The matrices are small (n <= a few thousand): one BLAS thread is several times
+        # faster than two fighting over a shared 2-core machine with the workers.
+        with threadpool_limits(limits=self.config.blas_threads):
+            return self._propose_unlimited()
+
+    def _propose_unlimited(self) -> Proposal:
         started = time.perf_counter()
         issued = len(self._records)
         if self.strategy == "random":
