@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 from graspbo_common.space import Parameter, ParameterError, ParameterSpace
 
 

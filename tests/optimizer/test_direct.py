@@ -2,7 +2,6 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-
 from graspbo_common.synthetic import SYNTHETIC
 from graspbo_optimizer.direct import direct_minimize, scipy_direct_minimize
 
@@ -32,7 +31,7 @@ def test_direct_reaches_known_optimum(minimise, name: str, budget: int, toleranc
 
 
 def test_batched_direct_finds_the_same_optimum_as_scipy() -> None:
-    objective, f = batch_negated("hartmann6")
+    _, f = batch_negated("hartmann6")
     ours = direct_minimize(f, 6, maxfun=3000)
     theirs = scipy_direct_minimize(f, 6, maxfun=3000)
     assert ours.fun == pytest.approx(theirs.fun, abs=1e-6)

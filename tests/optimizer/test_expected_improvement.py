@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 from graspbo_optimizer.expected_improvement import (
     expected_improvement,
     exploration_margin,

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 from graspbo_optimizer.gaussian_process import GaussianProcess, Hyperparameters
 from graspbo_optimizer.kernel import matern32
 

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 from graspbo_optimizer.kernel import matern32, matern32_gradients
 
 

@@ -1,10 +1,9 @@
 import numpy as np
 import pytest
-from scipy.stats import multivariate_normal
-
 from graspbo_optimizer.gaussian_process import Hyperparameters
 from graspbo_optimizer.kernel import matern32
 from graspbo_optimizer.marginal_likelihood import fit_hyperparameters, log_marginal_likelihood
+from scipy.stats import multivariate_normal
 
 
 def data(n: int = 15, d: int = 2, seed: int = 0):

@@ -3,7 +3,6 @@ import statistics
 
 import numpy as np
 import pytest
-
 from graspbo_common.space import Parameter, ParameterError, ParameterSpace
 from graspbo_common.synthetic import SYNTHETIC
 from graspbo_optimizer.loop import run_sequential

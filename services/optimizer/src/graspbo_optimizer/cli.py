@@ -89,6 +89,7 @@ def register(sub: Any) -> None:
 
 def _optimize(args: argparse.Namespace) -> int:
     from graspbo_common.objective import load_objective
+
     from graspbo_optimizer.loop import run_sequential
     from graspbo_optimizer.optimizer import Optimizer, TrialRecord
 

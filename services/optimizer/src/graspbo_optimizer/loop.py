@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from graspbo_common.objective import Objective
+
 from graspbo_optimizer.optimizer import Optimizer, TrialRecord
 
 __all__ = ["RunResult", "run_sequential"]
