@@ -1,10 +1,158 @@
-"""``graspbo objects | evaluate | scan``: the grasp worker's commands (filled in by issue 3)."""
+"""``graspbo objects | evaluate | scan | assets``: the grasp worker's commands."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+from pathlib import Path
 from typing import Any
+
+from graspbo_common.space import ParameterError
 
 
 def register(sub: Any) -> None:
-    _ = (sub, argparse)
+    objects = sub.add_parser("objects", help="list the objects, their sizes and grasp spaces")
+    objects.add_argument("--json", action="store_true", help="print JSON")
+    objects.set_defaults(handler=_objects)
+
+    evaluate = sub.add_parser("evaluate", help="simulate one grasp trial")
+    evaluate.add_argument("--object", required=True, help="object name (see `graspbo objects`)")
+    evaluate.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a grasp parameter, e.g. distance_m=0.02 (repeatable; others default to 0)",
+    )
+    evaluate.add_argument("--noise-position-m", type=float, default=0.0, metavar="S")
+    evaluate.add_argument("--noise-rotation-rad", type=float, default=0.0, metavar="S")
+    evaluate.add_argument("--noise-output", type=float, default=0.0, metavar="S")
+    evaluate.add_argument("--seed", type=int, default=None)
+    evaluate.add_argument("--assets", type=Path, default=None, help="assets directory")
+    evaluate.add_argument("--full", action="store_true", help="include contacts and link poses")
+    evaluate.add_argument("--json", action="store_true", help="print JSON")
+    evaluate.set_defaults(handler=_evaluate)
+
+    scan = sub.add_parser("scan", help="dense grid of grasp qualities and a heat map")
+    scan.add_argument("--object", required=True)
+    scan.add_argument("--grid", type=int, default=101, help="points per axis")
+    scan.add_argument("--dims", type=int, choices=(1, 2), default=2)
+    scan.add_argument("--out", type=Path, required=True, help="output .npz")
+    scan.add_argument("--png", type=Path, default=None, help="heat map (2-D) or curve (1-D)")
+    scan.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    scan.add_argument("--assets", type=Path, default=None)
+    scan.set_defaults(handler=_scan)
+
+    assets = sub.add_parser("assets", help="regenerate the hand URDF and the object meshes")
+    assets.add_argument("--out", type=Path, default=None, help="assets directory")
+    assets.set_defaults(handler=_assets)
+
+
+def _objects(args: argparse.Namespace) -> int:
+    from graspbo_common.objects import OBJECTS, describe, grasp_space
+
+    rows = []
+    for name in OBJECTS:
+        row = describe(OBJECTS[name])
+        row["grasp_space"] = {
+            "1d": grasp_space(name, 1).to_dict(),
+            "2d": grasp_space(name, 2).to_dict(),
+        }
+        rows.append(row)
+    if args.json:
+        print(json.dumps({"objects": rows}, indent=2))
+        return 0
+    for row in rows:
+        size = " x ".join(f"{1000 * s:.0f}" for s in row["size_m"])
+        bounds = ", ".join(
+            f"{p['name']} [{p['low']:g}, {p['high']:g}]"
+            for p in row["grasp_space"]["2d"]["parameters"]
+        )
+        print(f"{row['name']:15s} {row['kind']:11s} {size:>16s} mm   {bounds}")
+    return 0
+
+
+def _parse_sets(items: list[str]) -> dict[str, float]:
+    params: dict[str, float] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            raise ParameterError(f"--set {item!r}: expected NAME=VALUE, e.g. distance_m=0.02")
+        try:
+            params[name.strip()] = float(value)
+        except ValueError:
+            raise ParameterError(f"--set {item!r}: {value!r} is not a number") from None
+    if not params:
+        raise ParameterError("evaluate needs at least one --set NAME=VALUE, e.g. distance_m=0.02")
+    return params
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from graspbo_common.objects import get_object
+
+    from graspbo_worker.pose import PoseNoise
+    from graspbo_worker.simulator import GraspSimulator
+
+    get_object(args.object)
+    params = _parse_sets(args.set)
+    noise = PoseNoise(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
+    with GraspSimulator(args.assets) as sim:
+        outcome = sim.evaluate(args.object, params, noise=noise, seed=args.seed)
+    data = outcome.to_dict()
+    summary = {
+        "object": data["object"],
+        "params": data["params"],
+        "quality": data["quality"],
+        "quality_noise_free": data["quality_noise_free"],
+        "force_closure": data["force_closure"],
+        "collision": data["collision"],
+        "contacts": data["n_contacts"],
+        "contact_links": [c["link"] for c in data["contacts"]],
+        "epsilon": data["epsilon"],
+        "distance": data["distance"],
+        "gap_m": data["gap_m"],
+        "seconds": data["seconds"],
+    }
+    if args.full:
+        summary["outcome"] = data
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for key, value in summary.items():
+            print(f"{key}: {value}")
+    return 0
+
+
+def _scan(args: argparse.Namespace) -> int:
+    from graspbo_common.objects import get_object
+
+    from graspbo_worker.scan import plot_scan, scan
+
+    get_object(args.object)
+    if args.grid < 2:
+        raise ParameterError(f"--grid {args.grid}: expected at least 2 points per axis")
+    result = scan(args.object, args.grid, args.dims, args.workers, args.assets)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    result.save(args.out)
+    if args.png is not None:
+        args.png.parent.mkdir(parents=True, exist_ok=True)
+        plot_scan(result, args.png)
+    print(
+        f"{args.object}: {result.quality.size} grasps in {result.seconds:.1f} s on "
+        f"{result.workers} processes, force closure {int(result.force_closure.sum())}, "
+        f"collision {int(result.collision.sum())}, best {result.quality.max():.4f} -> {args.out}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _assets(args: argparse.Namespace) -> int:
+    from graspbo_worker.assets_build import build_all, default_assets_dir
+
+    out = args.out or default_assets_dir()
+    manifest = build_all(out)
+    for name, entry in manifest["objects"].items():
+        print(f"{name:15s} {entry['faces']:6d} faces  rho {entry['rho_m']:.4f} m  {entry['mesh']}")
+    print(f"hand -> {out}/{manifest['hand']}")
+    return 0

@@ -1,0 +1,37 @@
+"""Import PyBullet without its build banner on standard output.
+
+PyBullet's C extension prints "pybullet build time: ..." with printf when it loads; on
+stdout that would corrupt the JSON that ``graspbo evaluate --json`` prints. The banner goes
+to /dev/null instead (C's stdio buffer is flushed before stdout is restored).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+from types import ModuleType
+
+
+def pybullet() -> ModuleType:
+    module = sys.modules.get("pybullet")
+    if module is not None:
+        return module
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no usable stdout: nothing to protect
+        import pybullet as module
+
+        return module
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        import pybullet as module
+
+        ctypes.CDLL(None).fflush(None)
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+    return module

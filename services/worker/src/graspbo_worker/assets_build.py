@@ -1,0 +1,189 @@
+"""``graspbo assets``: build the hand URDF and the seven object meshes, deterministically.
+
+Everything comes from two specs: the hand's constants (:mod:`graspbo_worker.hand`) and the
+object catalogue (:mod:`graspbo_common.objects`). Each mesh is built in its base frame
+(trimesh primitives, revolved profiles, an extruded star; manifold3d for the mug's handle),
+moved so that its centre of mass (uniform density) is the origin, rounded to 1 µm and written
+as OBJ with fixed formatting, so regenerating gives byte-identical files.
+
+Layout::
+
+    assets/hand/barrett_like.urdf
+    assets/objects/<name>.obj
+    assets/manifest.json           centre of mass (base frame), ρ, bounds, volume per object
+
+ρ = max_v |v - c| over the mesh vertices v (c = centre of mass): GraspIt!'s "maxRadius",
+the torque scale of the wrench space.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from graspbo_common.objects import (
+    OBJECTS,
+    Cuboid,
+    Cylinder,
+    Mug,
+    ObjectSpec,
+    Sphere,
+    StarPrism,
+    WineGlass,
+)
+from numpy.typing import NDArray
+
+from graspbo_worker import hand
+
+__all__ = ["build_all", "build_mesh", "default_assets_dir", "obj_text"]
+
+# Tessellation: fine enough that faceting stays below a grid step of the 101 x 101 scans.
+ICOSPHERE_SUBDIVISIONS = 4
+REVOLVE_SECTIONS = 64
+TORUS_SECTIONS = (48, 16)
+
+MANIFEST = "manifest.json"
+URDF_NAME = "barrett_like.urdf"
+
+
+def default_assets_dir() -> Path:
+    """``$GRASPBO_ASSETS`` if set, else the repository's ``assets/`` (found upwards)."""
+    import os
+
+    env = os.environ.get("GRASPBO_ASSETS")
+    if env:
+        return Path(env)
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        if (parent / "assets").is_dir() and (parent / "pyproject.toml").is_file():
+            return parent / "assets"
+    return Path.cwd() / "assets"
+
+
+def _revolve(profile: NDArray[np.float64]) -> Any:
+    import trimesh
+
+    # trimesh revolves an open (r, z) line that starts and ends on the axis.
+    return trimesh.creation.revolve(profile, sections=REVOLVE_SECTIONS)
+
+
+def _star_prism(spec: StarPrism) -> Any:
+    """Extrusion of the star: a fan from the centre for the caps, quads for the sides."""
+    import trimesh
+
+    xy = spec.outline()
+    n = len(xy)
+    bottom = np.column_stack([xy, np.zeros(n)])
+    top = np.column_stack([xy, np.full(n, spec.height_m)])
+    vertices = np.vstack([bottom, top, [[0, 0, 0], [0, 0, spec.height_m]]])
+    cb, ct = 2 * n, 2 * n + 1
+    faces = []
+    for i in range(n):
+        j = (i + 1) % n
+        faces += [(cb, j, i), (ct, n + i, n + j), (i, j, n + j), (i, n + j, n + i)]
+    return trimesh.Trimesh(vertices, np.array(faces), process=False)
+
+
+def _mug(spec: Mug) -> Any:
+    import trimesh
+
+    cup = _revolve(spec.profile())
+    handle = trimesh.creation.torus(
+        spec.handle_radius_m,
+        spec.handle_tube_m,
+        major_sections=TORUS_SECTIONS[0],
+        minor_sections=TORUS_SECTIONS[1],
+    )
+    # Torus axis z -> horizontal, perpendicular to the handle's direction.
+    handle.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [1, 0, 0]))
+    handle.apply_transform(trimesh.transformations.rotation_matrix(spec.handle_yaw_rad, [0, 0, 1]))
+    handle.apply_translation(spec.handle_direction() * spec.outer_radius_m)
+    handle.apply_translation([0.0, 0.0, spec.height_m / 2])
+    # Cut the handle just inside the outer wall so its ends are buried in the wall.
+    inner = trimesh.creation.cylinder(
+        radius=spec.outer_radius_m - spec.wall_m / 2, height=4 * spec.height_m, sections=64
+    )
+    inner.apply_translation([0.0, 0.0, spec.height_m / 2])
+    handle = handle.difference(inner, engine="manifold")
+    return trimesh.boolean.union([cup, handle], engine="manifold")
+
+
+def build_mesh(spec: ObjectSpec) -> Any:
+    """The object's watertight mesh in its base frame (before centring)."""
+    import trimesh
+
+    if isinstance(spec, Sphere):
+        return trimesh.creation.icosphere(subdivisions=ICOSPHERE_SUBDIVISIONS, radius=spec.radius_m)
+    if isinstance(spec, Cylinder):
+        mesh = trimesh.creation.cylinder(
+            radius=spec.radius_m, height=spec.height_m, sections=REVOLVE_SECTIONS
+        )
+        mesh.apply_translation([0.0, 0.0, spec.height_m / 2])
+        return mesh
+    if isinstance(spec, Cuboid):
+        mesh = trimesh.creation.box(extents=spec.size_m)
+        mesh.apply_transform(trimesh.transformations.rotation_matrix(spec.yaw_rad, [0, 0, 1]))
+        return mesh
+    if isinstance(spec, WineGlass):
+        return _revolve(spec.profile())
+    if isinstance(spec, Mug):
+        return _mug(spec)
+    if isinstance(spec, StarPrism):
+        return _star_prism(spec)
+    raise TypeError(f"no mesh builder for {type(spec).__name__}")
+
+
+def obj_text(vertices: NDArray[np.float64], faces: NDArray[np.int64], comment: str) -> str:
+    """Wavefront OBJ with 6-decimal vertices (1 µm) and 1-based faces."""
+    lines = [f"# {comment}", f"# {len(vertices)} vertices, {len(faces)} faces"]
+    lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in vertices]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
+    return "\n".join(lines) + "\n"
+
+
+def _centred(spec: ObjectSpec) -> tuple[Any, NDArray[np.float64]]:
+    import trimesh
+
+    mesh = build_mesh(spec)
+    com = np.asarray(mesh.center_mass, dtype=float)
+    vertices = np.round(np.asarray(mesh.vertices) - com, 6) + 0.0  # + 0.0 drops -0.0
+    centred = trimesh.Trimesh(vertices, np.asarray(mesh.faces), process=False)
+    return centred, com
+
+
+def build_all(out_dir: Path | None = None) -> dict[str, Any]:
+    """Write the URDF, the meshes and the manifest under ``out_dir``; return the manifest."""
+    out_dir = Path(out_dir) if out_dir is not None else default_assets_dir()
+    (out_dir / "hand").mkdir(parents=True, exist_ok=True)
+    (out_dir / "objects").mkdir(parents=True, exist_ok=True)
+    (out_dir / "hand" / URDF_NAME).write_text(hand.urdf())
+    objects: dict[str, Any] = {}
+    for name, spec in OBJECTS.items():
+        mesh, com = _centred(spec)
+        vertices = np.asarray(mesh.vertices)
+        text = obj_text(vertices, np.asarray(mesh.faces), f"graspbo object {name} ({spec.kind})")
+        path = out_dir / "objects" / f"{name}.obj"
+        path.write_text(text)
+        objects[name] = {
+            "kind": spec.kind,
+            "mesh": f"objects/{name}.obj",
+            "sha256": hashlib.sha256(text.encode()).hexdigest(),
+            "vertices": len(vertices),
+            "faces": len(mesh.faces),
+            "watertight": bool(mesh.is_watertight),
+            "concave": spec.kind in ("mug", "wine_glass", "star_prism"),
+            "volume_m3": round(float(mesh.volume), 12),
+            "centre_of_mass_base_m": [round(float(c), 9) for c in com],
+            "rho_m": round(float(np.linalg.norm(vertices, axis=1).max()), 9),
+            "bounds_m": {
+                "low": [round(float(x), 6) for x in vertices.min(axis=0)],
+                "high": [round(float(x), 6) for x in vertices.max(axis=0)],
+            },
+        }
+    manifest = {"hand": f"hand/{URDF_NAME}", "objects": objects}
+    (out_dir / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    return manifest

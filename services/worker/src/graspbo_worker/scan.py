@@ -1,0 +1,195 @@
+"""Dense grid scans of the grasp quality (the paper's Figs 5-9 without the optimiser).
+
+A scan evaluates every point of a regular grid over the 1-D or 2-D grasp space, spread
+over worker processes started with the ``spawn`` context (PyBullet is not fork-safe), each
+with its own :class:`GraspSimulator`. Rows of the grid are handed out in chunks so the
+processes stay busy; the result keeps the grid axes next to the values.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from graspbo_common.objects import grasp_space
+from numpy.typing import NDArray
+
+__all__ = ["ScanResult", "plot_scan", "scan"]
+
+
+@dataclass(frozen=True)
+class ScanResult:
+    """``quality[i, j]`` at ``axes[0][i]``, ``axes[1][j]`` (1-D: ``quality[i]``)."""
+
+    object_name: str
+    names: tuple[str, ...]
+    axes: tuple[NDArray[np.float64], ...]
+    quality: NDArray[np.float64]
+    force_closure: NDArray[np.bool_]
+    collision: NDArray[np.bool_]
+    n_contacts: NDArray[np.int64]
+    seconds: float
+    workers: int
+
+    def save(self, path: Path) -> None:
+        arrays: dict[str, Any] = {
+            "object": np.array(self.object_name),
+            "names": np.array(self.names),
+            "quality": self.quality,
+            "force_closure": self.force_closure,
+            "collision": self.collision,
+            "n_contacts": self.n_contacts,
+            "seconds": np.array(self.seconds),
+            "workers": np.array(self.workers),
+        }
+        for name, axis in zip(self.names, self.axes, strict=True):
+            arrays[f"axis_{name}"] = axis
+        np.savez_compressed(path, **arrays)
+
+
+_SIMULATOR: Any = None
+
+
+def _init_worker(assets_dir: str | None) -> None:
+    global _SIMULATOR
+    from graspbo_worker.simulator import GraspSimulator
+
+    _SIMULATOR = GraspSimulator(Path(assets_dir) if assets_dir else None)
+
+
+def _evaluate_chunk(
+    task: tuple[str, list[dict[str, float]]],
+) -> list[tuple[float, bool, bool, int]]:
+    object_name, points = task
+    out = []
+    for params in points:
+        o = _SIMULATOR.evaluate(object_name, params)
+        out.append((o.quality, o.force_closure, o.collision, o.n_contacts))
+    return out
+
+
+def scan(
+    object_name: str,
+    grid: int = 101,
+    dims: int = 2,
+    workers: int | None = None,
+    assets_dir: Path | None = None,
+) -> ScanResult:
+    """Evaluate ``grid`` (per axis) points spanning the bounds of ``grasp_space(obj, dims)``."""
+    space = grasp_space(object_name, dims)
+    axes = tuple(np.linspace(p.low, p.high, grid) for p in space.parameters)
+    mesh = np.meshgrid(*axes, indexing="ij")
+    flat = [
+        {n: float(m.flat[k]) for n, m in zip(space.names, mesh, strict=True)}
+        for k in range(mesh[0].size)
+    ]
+    workers = max(1, workers or os.cpu_count() or 1)
+    chunk = max(1, min(grid, len(flat) // (8 * workers) or 1))
+    tasks = [(object_name, flat[i : i + chunk]) for i in range(0, len(flat), chunk)]
+    start = time.perf_counter()
+    if workers == 1:
+        _init_worker(str(assets_dir) if assets_dir else None)
+        results = [_evaluate_chunk(t) for t in tasks]
+    else:
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(
+            workers, initializer=_init_worker, initargs=(str(assets_dir) if assets_dir else None,)
+        ) as pool:
+            results = pool.map(_evaluate_chunk, tasks)
+    seconds = time.perf_counter() - start
+    rows = [r for chunk_rows in results for r in chunk_rows]
+    shape = mesh[0].shape
+    return ScanResult(
+        object_name=object_name,
+        names=space.names,
+        axes=axes,
+        quality=np.array([r[0] for r in rows]).reshape(shape),
+        force_closure=np.array([r[1] for r in rows]).reshape(shape),
+        collision=np.array([r[2] for r in rows]).reshape(shape),
+        n_contacts=np.array([r[3] for r in rows], dtype=np.int64).reshape(shape),
+        seconds=seconds,
+        workers=workers,
+    )
+
+
+def plot_scan(result: ScanResult, path: Path) -> None:
+    """A heat map like the paper's Figs 7-9 (2-D) or a quality curve (1-D), as PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=110)
+    if len(result.names) == 1:
+        x = result.axes[0] * 1000
+        ax.plot(x, result.quality, color="tab:red", lw=1.5)
+        ax.set_xlabel(f"{result.names[0]} (mm)")
+        ax.set_ylabel("grasp quality")
+        ax.fill_between(
+            x,
+            result.quality.min(),
+            result.quality.max(),
+            where=result.force_closure,
+            color="tab:green",
+            alpha=0.15,
+            label="force closure",
+        )
+        ax.legend(loc="best")
+    else:
+        from graspbo_worker.quality import TOUCH_BOUND
+
+        x, y = result.axes[0] * 1000, result.axes[1] * 1000
+        extent = (x[0], x[-1], y[0], y[-1])
+        q = result.quality.T
+        touching = q >= -TOUCH_BOUND
+        collision = result.collision.T
+        missing = ~touching & ~collision
+        style = {"origin": "lower", "extent": extent, "aspect": "auto", "interpolation": "nearest"}
+        # Three layers: touching grasps on a colour scale, grasps that touch nothing in greys
+        # (darker = farther), start poses in collision in dark red.
+        if missing.any():
+            ax.imshow(
+                np.ma.masked_where(~missing, q), cmap="Greys_r", vmin=-2.6, vmax=-1.2, **style
+            )
+        if collision.any():
+            ax.imshow(
+                np.ma.masked_where(~collision, np.ones_like(q)),
+                cmap="Reds",
+                vmin=0,
+                vmax=1.6,
+                **style,
+            )
+        if touching.any():
+            image = ax.imshow(np.ma.masked_where(~touching, q), cmap="viridis", **style)
+            fig.colorbar(image, ax=ax, label="quality (+ε force closure, −distance otherwise)")
+        if result.force_closure.any():
+            ax.contour(
+                x,
+                y,
+                result.force_closure.T.astype(float),
+                levels=[0.5],
+                colors="white",
+                linewidths=0.7,
+            )
+        ax.set_xlabel(f"{result.names[0]} (mm)")
+        ax.set_ylabel(f"{result.names[1]} (mm)")
+        ax.text(
+            0.99,
+            0.01,
+            "grey: no contact   red: start pose in collision   white: force-closure edge",
+            transform=ax.transAxes,
+            ha="right",
+            va="bottom",
+            fontsize=6.5,
+            color="black",
+            bbox={"facecolor": "white", "alpha": 0.7, "lw": 0},
+        )
+    ax.set_title(f"{result.object_name}: {result.quality.size} grasps")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -1,0 +1,194 @@
+"""The PyBullet world of one worker process: the hand and the objects, built once.
+
+Objects are static triangle meshes (``GEOM_FORCE_CONCAVE_TRIMESH``, mass 0), so the mug,
+the wine glass and the star prism keep their concavity for collision; the sphere, being
+one, collides as the exact primitive (its mesh still gives ρ and the support). Each body is
+created on first use and cached, all at the origin (closest-point queries are pairwise, so
+they never see each other). The hand is a fixed-base multibody whose pose and joints are
+reset for every trial; nothing is reloaded between trials.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from graspbo_common.errors import GraspboError
+from graspbo_common.objects import OBJECT_NAMES, Sphere, get_object
+from numpy.typing import NDArray
+
+from graspbo_worker import hand
+from graspbo_worker._pybullet import pybullet as load_pybullet
+from graspbo_worker.assets_build import MANIFEST
+
+__all__ = ["AssetError", "HandModel", "ObjectModel", "World", "load_manifest", "read_obj"]
+
+
+class AssetError(GraspboError, ValueError):
+    """An asset file (manifest, mesh, URDF) is missing or not what it must be."""
+
+
+_REGENERATE = "regenerate the assets with `graspbo assets`"
+
+
+def read_obj(path: Path) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Vertices (n, 3) and triangles (m, 3) of a Wavefront OBJ triangle mesh, or AssetError."""
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise AssetError(f"mesh file {path} does not exist: {_REGENERATE}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise AssetError(f"mesh file {path} cannot be read as text ({exc})") from None
+    vertices: list[list[float]] = []
+    faces: list[list[int]] = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        fields = line.split()
+        if not fields or fields[0].startswith("#"):
+            continue
+        try:
+            if fields[0] == "v" and len(fields) == 4:
+                vertices.append([float(x) for x in fields[1:]])
+                continue
+            if fields[0] == "f" and len(fields) == 4:
+                faces.append([int(x.split("/")[0]) - 1 for x in fields[1:]])
+                continue
+        except ValueError:
+            pass
+        raise AssetError(
+            f"mesh file {path}, line {number}: {line[:60]!r} is not a vertex 'v x y z' or a "
+            f"triangle 'f i j k': expected a triangle mesh in OBJ format ({_REGENERATE})"
+        )
+    v = np.asarray(vertices, dtype=float).reshape(-1, 3)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if len(v) < 4 or len(f) < 4:
+        raise AssetError(
+            f"mesh file {path} has {len(v)} vertices and {len(f)} triangles: expected a closed "
+            f"triangle mesh (at least 4 of each; {_REGENERATE})"
+        )
+    if not np.all(np.isfinite(v)) or f.min() < 0 or f.max() >= len(v):
+        raise AssetError(
+            f"mesh file {path} has non-finite vertices or face indices outside 1..{len(v)}: "
+            f"expected a valid triangle mesh ({_REGENERATE})"
+        )
+    return v, f
+
+
+def load_manifest(assets_dir: Path) -> dict[str, Any]:
+    path = assets_dir / MANIFEST
+    try:
+        manifest = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise AssetError(f"asset manifest {path} does not exist: {_REGENERATE}") from None
+    except json.JSONDecodeError as exc:
+        raise AssetError(
+            f"asset manifest {path} is not valid JSON ({exc}): {_REGENERATE}"
+        ) from None
+    missing = [n for n in OBJECT_NAMES if n not in manifest.get("objects", {})]
+    if missing or "hand" not in manifest:
+        raise AssetError(
+            f"asset manifest {path} lacks {', '.join(missing) or 'the hand'}: {_REGENERATE}"
+        )
+    return manifest
+
+
+@dataclass(frozen=True)
+class ObjectModel:
+    name: str
+    body: int
+    vertices: NDArray[np.float64]
+    rho_m: float
+
+
+@dataclass(frozen=True)
+class HandModel:
+    body: int
+    link_index: dict[str, int]  # link name -> PyBullet link index (palm = -1)
+    joint_index: dict[str, int]  # joint name -> PyBullet joint index
+
+
+class World:
+    """One PyBullet DIRECT client with the hand loaded and objects created on demand."""
+
+    def __init__(self, assets_dir: Path) -> None:
+        pb = load_pybullet()
+
+        self.assets_dir = assets_dir
+        self.manifest = load_manifest(assets_dir)
+        urdf = assets_dir / self.manifest["hand"]
+        if not urdf.is_file():
+            raise AssetError(f"hand URDF {urdf} does not exist: {_REGENERATE}")
+        self.client = pb.connect(pb.DIRECT)
+        try:
+            body = pb.loadURDF(str(urdf), useFixedBase=True, physicsClientId=self.client)
+        except pb.error as exc:
+            pb.disconnect(self.client)
+            raise AssetError(f"hand URDF {urdf} cannot be loaded ({exc}): {_REGENERATE}") from None
+        joints: dict[str, int] = {}
+        links: dict[str, int] = {"palm": -1}
+        for j in range(pb.getNumJoints(body, physicsClientId=self.client)):
+            info = pb.getJointInfo(body, j, physicsClientId=self.client)
+            joints[info[1].decode()] = j
+            links[info[12].decode()] = j
+        expected = set(hand.LINK_GEOMETRY)
+        if not expected <= set(links):
+            pb.disconnect(self.client)
+            raise AssetError(
+                f"hand URDF {urdf} lacks links {', '.join(sorted(expected - set(links)))}: "
+                f"{_REGENERATE}"
+            )
+        self.hand = HandModel(body, links, joints)
+        self._objects: dict[str, ObjectModel] = {}
+
+    def object(self, name: str) -> ObjectModel:
+        """The object's body, created on first use (UnknownObjectError for a bad name)."""
+        cached = self._objects.get(name)
+        if cached is not None:
+            return cached
+        import pybullet as pb
+
+        spec = get_object(name)
+        entry = self.manifest["objects"][name]
+        path = self.assets_dir / entry["mesh"]
+        vertices, _ = read_obj(path)
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        if digest != entry.get("sha256"):
+            raise AssetError(
+                f"mesh file {path} does not match the manifest's checksum: expected the mesh "
+                f"that `graspbo assets` writes (regenerate, or update {MANIFEST})"
+            )
+        if isinstance(spec, Sphere):
+            # The exact primitive: one closest point per query and true normals.
+            shape = pb.createCollisionShape(
+                pb.GEOM_SPHERE, radius=spec.radius_m, physicsClientId=self.client
+            )
+        else:
+            shape = pb.createCollisionShape(
+                pb.GEOM_MESH,
+                fileName=str(path),
+                flags=pb.GEOM_FORCE_CONCAVE_TRIMESH,
+                physicsClientId=self.client,
+            )
+        if shape < 0:
+            raise AssetError(f"PyBullet cannot make a collision mesh from {path}: {_REGENERATE}")
+        body = pb.createMultiBody(
+            baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=self.client
+        )
+        rho = float(np.linalg.norm(vertices, axis=1).max())
+        model = ObjectModel(name, body, vertices, rho)
+        self._objects[name] = model
+        return model
+
+    def is_connected(self) -> bool:
+        import pybullet as pb
+
+        return bool(pb.isConnected(self.client))
+
+    def close(self) -> None:
+        import pybullet as pb
+
+        if pb.isConnected(self.client):
+            pb.disconnect(self.client)
