@@ -74,8 +74,9 @@ class BOConfig:
     refit_every: int = 5
     refit_until: int = 30
     n_restarts: int = 2
+    restarts_until: int = 100
     bounds: HyperparameterBounds = field(default_factory=HyperparameterBounds)
-    xi_mode: XiMode = "paper"
+    xi_mode: XiMode = "per_point"
     xi_fixed: float = 0.01
     direct: Literal["batch", "scipy"] = "batch"
     direct_maxfun_per_dim: int = 500
@@ -377,9 +378,13 @@ class Optimizer:
         )
         if refit:
             t = time.perf_counter()
-            self.hyperparameters = fit_hyperparameters(
-                X, F, self.hyperparameters, self._fit_rng, cfg.bounds, cfg.n_restarts
-            )
+            # Past a hundred trials the warm start is already near the optimum; random
+            # restarts there would cost seconds for nothing.
+            restarts = cfg.n_restarts if n <= cfg.restarts_until else 0
+            with threadpool_limits(limits=cfg.blas_threads):
+                self.hyperparameters = fit_hyperparameters(
+                    X, F, self.hyperparameters, self._fit_rng, cfg.bounds, restarts
+                )
             self.refit_seconds.append(time.perf_counter() - t)
             self._fitted_at = n
             self._gp = None
