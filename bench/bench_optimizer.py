@@ -26,7 +26,6 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-
 from graspbo_common.objective import Objective
 from graspbo_common.synthetic import SYNTHETIC
 from graspbo_optimizer.optimizer import BOConfig, Optimizer

@@ -1,0 +1,90 @@
+"""Grasp worker benchmark: time of one evaluation per object, and a 101 x 101 scan.
+
+    uv run python bench/bench_worker.py                 # evaluations + the mug scan
+    uv run python bench/bench_worker.py --scan all      # + every object's scan
+    uv run python bench/bench_worker.py --scan none --n 200
+
+Evaluations: ``--n`` grasps drawn uniformly (seeded) from each object's 2-D space
+(``distance_m``, ``offset_m``) in one process, after one warm-up per object (first use
+loads the mesh). Prints median and p90 per object, split into touching / no contact /
+collision counts. Scan: ``graspbo scan`` wall time on ``--workers`` processes (default 2,
+the machine's cores). Goal: <= 5 ms median per evaluation, <= 60 s per scan.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def bench_evaluations(n: int, seed: int) -> None:
+    from graspbo_common.objects import OBJECT_NAMES, grasp_space
+    from graspbo_worker.simulator import GraspSimulator
+
+    rng = np.random.default_rng(seed)
+    sim = GraspSimulator()
+    print(f"one evaluation, {n} uniform 2-D grasps per object (seed {seed})")
+    print(f"{'object':15s} {'median ms':>9s} {'p90 ms':>8s} {'max ms':>8s}  touch/none/collision")
+    medians = []
+    for name in OBJECT_NAMES:
+        space = grasp_space(name, 2)
+        points = [space.from_unit(u) for u in rng.random((n, space.dim))]
+        sim.evaluate(name, points[0])  # warm-up: mesh load
+        times, kinds = [], [0, 0, 0]
+        for params in points:
+            start = time.perf_counter()
+            outcome = sim.evaluate(name, params)
+            times.append(time.perf_counter() - start)
+            kinds[2 if outcome.collision else (0 if outcome.n_contacts else 1)] += 1
+        t = np.array(times) * 1e3
+        medians.append(np.median(t))
+        print(
+            f"{name:15s} {np.median(t):9.2f} {np.percentile(t, 90):8.2f} {t.max():8.2f}"
+            f"  {kinds[0]}/{kinds[1]}/{kinds[2]}"
+        )
+    print(f"{'all objects':15s} {np.median(medians):9.2f} (median of the medians)")
+    sim.close()
+
+
+def bench_scan(objects: list[str], workers: int, grid: int) -> None:
+    for name in objects:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "scan.npz"
+            start = time.perf_counter()
+            subprocess.run(
+                [
+                    sys.executable, "-m", "graspbo.cli", "scan", "--object", name,
+                    "--grid", str(grid), "--workers", str(workers), "--out", str(out),
+                ],
+                check=True,
+                stderr=subprocess.DEVNULL,
+            )
+            wall = time.perf_counter() - start
+        print(f"scan {name:15s} {grid}x{grid} on {workers} processes: {wall:6.1f} s wall")
+
+
+def main() -> int:
+    from graspbo_common.objects import OBJECT_NAMES
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=300, help="evaluations per object")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--scan", default="mug", help="object, 'all' or 'none'")
+    parser.add_argument("--grid", type=int, default=101)
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    bench_evaluations(args.n, args.seed)
+    if args.scan != "none":
+        objects = list(OBJECT_NAMES) if args.scan == "all" else [args.scan]
+        bench_scan(objects, args.workers, args.grid)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
