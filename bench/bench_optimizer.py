@@ -186,7 +186,8 @@ def main() -> None:
                     else f"  {'-':>14}"
                 )
             print(
-                f"{d:>2} {n:>4}  {fmt(ours)}  {refit * 1e3:9.1f}  {fmt(scipy_lat)}  {ratio_ei:14.3f}"
+                f"{d:>2} {n:>4}  {fmt(ours)}  {refit * 1e3:9.1f}  "
+                f"{fmt(scipy_lat)}  {ratio_ei:14.3f}"
                 + "".join(f"  {fmt(results[p])}" for p in peers)
                 + "".join(ratios),
                 flush=True,
