@@ -59,8 +59,18 @@ def bench_scan(objects: list[str], workers: int, grid: int) -> None:
             start = time.perf_counter()
             subprocess.run(
                 [
-                    sys.executable, "-m", "graspbo.cli", "scan", "--object", name,
-                    "--grid", str(grid), "--workers", str(workers), "--out", str(out),
+                    sys.executable,
+                    "-m",
+                    "graspbo.cli",
+                    "scan",
+                    "--object",
+                    name,
+                    "--grid",
+                    str(grid),
+                    "--workers",
+                    str(workers),
+                    "--out",
+                    str(out),
                 ],
                 check=True,
                 stderr=subprocess.DEVNULL,

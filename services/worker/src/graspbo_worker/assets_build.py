@@ -146,12 +146,18 @@ def obj_text(vertices: NDArray[np.float64], faces: NDArray[np.int64], comment: s
 
 
 def _centred(spec: ObjectSpec) -> tuple[Any, NDArray[np.float64]]:
+    """The mesh moved to its centre of mass and rounded to 1 µm, still watertight."""
     import trimesh
 
     mesh = build_mesh(spec)
     com = np.asarray(mesh.center_mass, dtype=float)
     vertices = np.round(np.asarray(mesh.vertices) - com, 6) + 0.0  # + 0.0 drops -0.0
-    centred = trimesh.Trimesh(vertices, np.asarray(mesh.faces), process=False)
+    # Rounding can merge vertices of the boolean's slivers: weld them, drop flat triangles.
+    centred = trimesh.Trimesh(vertices, np.asarray(mesh.faces), process=True)
+    centred.update_faces(centred.nondegenerate_faces())
+    centred.remove_unreferenced_vertices()
+    if not (centred.is_watertight and centred.is_winding_consistent):
+        raise RuntimeError(f"mesh of {spec.name} is not watertight after rounding")
     return centred, com
 
 

@@ -1,0 +1,69 @@
+"""The object catalogue and its grasp spaces (NumPy only: what the optimiser imports)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+from graspbo_common.objects import (
+    OBJECT_NAMES,
+    REACH_M,
+    UnknownObjectError,
+    grasp_space,
+    object_bounds,
+)
+from graspbo_common.space import ParameterError
+
+
+def test_the_paper_has_seven_objects() -> None:
+    assert OBJECT_NAMES == (
+        "sphere",
+        "wine_glass",
+        "cylinder",
+        "mug",
+        "cuboid",
+        "rotated_cuboid",
+        "star_prism",
+    )
+
+
+def test_unknown_object_lists_the_expected_names() -> None:
+    with pytest.raises(UnknownObjectError) as info:
+        grasp_space("cup")
+    assert str(info.value) == (
+        "unknown object 'cup': expected one of sphere, wine_glass, cylinder, mug, cuboid, "
+        "rotated_cuboid, star_prism"
+    )
+
+
+def test_one_and_two_dimensional_spaces_are_the_papers() -> None:
+    assert grasp_space("mug", 1).names == ("distance_m",)
+    assert grasp_space("mug", 2).names == ("distance_m", "offset_m")
+    assert grasp_space("mug", ["distance_m", "spread_rad"]).names == ("distance_m", "spread_rad")
+
+
+@pytest.mark.parametrize("name", OBJECT_NAMES)
+def test_bounds_reach_past_the_object_and_the_hand(name: str) -> None:
+    space = grasp_space(name, 2)
+    lo, hi = object_bounds(__import__("graspbo_common.objects").objects.OBJECTS[name])
+    assert space["distance_m"].low == 0.0
+    assert space["distance_m"].high > REACH_M  # the far end is out of reach
+    assert space["offset_m"].low < lo[2] - 0.04
+    assert space["offset_m"].high > hi[2] + 0.04
+
+
+def test_unknown_parameter_and_bad_dims_are_parameter_errors() -> None:
+    with pytest.raises(ParameterError, match="unknown grasp parameter 'twist_rad'"):
+        grasp_space("mug", ["distance_m", "twist_rad"])
+    with pytest.raises(ParameterError, match="dims=3"):
+        grasp_space("mug", 3)
+
+
+def test_catalogue_imports_without_the_simulator() -> None:
+    code = (
+        "import sys, graspbo_common.objects as o; o.grasp_space('mug');"
+        "bad = [m for m in ('pybullet', 'trimesh', 'graspbo_worker') if m in sys.modules];"
+        "sys.exit(1 if bad else 0)"
+    )
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0

@@ -1,0 +1,107 @@
+"""``graspbo objects | evaluate | scan`` as a user runs them: subprocesses, stdout, exit codes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def _graspbo(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "graspbo.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+
+
+def test_objects_json_lists_sizes_and_bounds() -> None:
+    run = _graspbo("objects", "--json")
+    assert run.returncode == 0, run.stderr
+    objects = {o["name"]: o for o in json.loads(run.stdout)["objects"]}
+    assert len(objects) == 7
+    mug = objects["mug"]
+    assert mug["kind"] == "mug"
+    names = [p["name"] for p in mug["grasp_space"]["2d"]["parameters"]]
+    assert names == ["distance_m", "offset_m"]
+    assert mug["size_m"][2] == 0.08
+
+
+def test_evaluate_prints_one_json_object() -> None:
+    run = _graspbo(
+        "evaluate",
+        "--object",
+        "mug",
+        "--set",
+        "distance_m=0.02",
+        "--set",
+        "offset_m=0.01",
+        "--json",
+    )
+    assert run.returncode == 0, run.stderr
+    data = json.loads(run.stdout)  # nothing else on stdout (no PyBullet banner)
+    for key in ("quality", "force_closure", "contacts", "collision", "seconds"):
+        assert key in data
+    assert isinstance(data["contacts"], int)
+
+
+def test_evaluate_with_noise_is_reproducible_by_seed() -> None:
+    args = (
+        "evaluate",
+        "--object",
+        "sphere",
+        "--set",
+        "distance_m=0.01",
+        "--noise-position-m",
+        "0.002",
+        "--noise-rotation-rad",
+        "0.02",
+        "--noise-output",
+        "0.01",
+        "--seed",
+        "5",
+        "--json",
+    )
+    a, b = json.loads(_graspbo(*args).stdout), json.loads(_graspbo(*args).stdout)
+    assert a["quality"] == b["quality"]
+    assert a["quality_noise_free"] is not None
+
+
+def test_evaluate_bad_input_is_a_one_line_error() -> None:
+    run = _graspbo("evaluate", "--object", "cup", "--set", "distance_m=0.01")
+    assert run.returncode == 2
+    assert run.stderr.strip().splitlines() == [
+        "graspbo evaluate: error: unknown object 'cup': expected one of sphere, wine_glass, "
+        "cylinder, mug, cuboid, rotated_cuboid, star_prism"
+    ]
+    run = _graspbo("evaluate", "--object", "mug", "--set", "distance_m=1")
+    assert run.returncode == 2
+    assert "outside its bounds" in run.stderr
+
+
+def test_scan_writes_the_grid_and_a_heat_map(tmp_path: Path) -> None:
+    out, png = tmp_path / "scan.npz", tmp_path / "scan.png"
+    run = _graspbo(
+        "scan",
+        "--object",
+        "star_prism",
+        "--grid",
+        "6",
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+        "--png",
+        str(png),
+    )
+    assert run.returncode == 0, run.stderr
+    data = np.load(out)
+    assert data["quality"].shape == (6, 6)
+    assert data["axis_distance_m"][0] == 0.0
+    assert data["collision"].any() and data["force_closure"].any()
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
