@@ -50,10 +50,17 @@ class DirectResult:
     nit: int
 
 
-def _half_diagonal(levels: NDArray[np.int64], third_powers: Array) -> float:
-    # Sorted levels make equal rectangles' sizes bit-identical, so they group exactly.
-    sides = third_powers[np.sort(levels)]
-    return float(0.5 * np.sqrt(np.sum(sides * sides)))
+def _half_diagonal_table(dim: int, max_total: int) -> Array:
+    """Half diagonals indexed by the sum t of a rectangle's levels.
+
+    Trisecting only along the longest sides keeps every rectangle's levels within
+    ``{k, k + 1}``, so t fixes them: ``d - t % d`` sides of ``3^-k`` and ``t % d`` sides of
+    ``3^-(k+1)``, with ``k = t // d``. A table lookup also makes equal rectangles' sizes
+    bit-identical, so they group exactly.
+    """
+    t = np.arange(max_total + 1)
+    k, j = t // dim, t % dim
+    return 0.5 * np.sqrt((dim - j) * 9.0 ** -k + j * 9.0 ** -(k + 1))
 
 
 def _finite(values: Array) -> Array:
@@ -119,8 +126,9 @@ def direct_minimize(
     n = 1
     nit = 0
     third_powers = 3.0 ** -np.arange(0, 64, dtype=float)
+    size_of_total = _half_diagonal_table(dim, 63 * dim)
     sizes = np.empty(cap)
-    sizes[0] = _half_diagonal(levels[0], third_powers)
+    sizes[0] = size_of_total[0]
     while n < maxfun and nit < maxiter:
         selected = _potentially_optimal(sizes[:n], values[:n], eps, locally_biased)
         # Plan every new centre of this iteration, then evaluate them together.
@@ -155,7 +163,7 @@ def direct_minimize(
             for rank, axis_pos in enumerate(order):
                 child_levels = parent_levels.copy()
                 child_levels[longest[order[: rank + 1]]] += 1
-                child_size = _half_diagonal(child_levels, third_powers)
+                child_size = size_of_total[child_levels.sum()]
                 for side in range(2):
                     centres[n] = pts[axis_pos, side]
                     values[n] = vals[axis_pos, side]
@@ -163,7 +171,7 @@ def direct_minimize(
                     sizes[n] = child_size
                     n += 1
             levels[j, longest] += 1
-            sizes[j] = _half_diagonal(levels[j], third_powers)
+            sizes[j] = size_of_total[levels[j].sum()]
     best = int(np.argmin(values[:n]))
     return DirectResult(
         x=centres[best].copy(),
