@@ -18,6 +18,8 @@ def build_parser() -> argparse.ArgumentParser:
     import graspbo_optimizer.cli
     import graspbo_worker.cli
 
+    from graspbo import launch
+
     parser = argparse.ArgumentParser(
         prog="graspbo",
         description="Find good robot grasps by Bayesian optimisation (GP + EI + DIRECT).",
@@ -25,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     graspbo_optimizer.cli.register(sub)
     graspbo_worker.cli.register(sub)
+    launch.register(sub)
     return parser
 
 

@@ -1,0 +1,67 @@
+"""Zenoh key expressions: the public API of the graspbo services, all in one place.
+
+=====================================================  =========================================
+key expression                                         what lives there
+=====================================================  =========================================
+``graspbo/v1/worker/<worker_id>/alive``                 liveliness token of a worker (lease ~1 s)
+``graspbo/v1/worker/<worker_id>/trial``                 queryable of that worker: a ``get`` with a
+                                                        :class:`~graspbo_common.protocol.TrialRequest`
+                                                        payload is answered by one ``TrialResult``
+                                                        or ``TrialError``
+``graspbo/v1/run/<run_id>/event``                       the optimiser publishes every trial state
+                                                        change of a run (``TrialEvent``)
+``graspbo/v1/optimizer/<run_id>/alive``                 liveliness token of a run's optimiser
+=====================================================  =========================================
+
+Zenoh's ``get`` to a key with several queryables is not a load balancer, so every worker has a
+key of its own and the optimiser schedules trials itself.
+"""
+
+from __future__ import annotations
+
+import re
+
+__all__ = [
+    "PREFIX",
+    "WORKER_ALIVE_ANY",
+    "optimizer_alive",
+    "run_event",
+    "valid_id",
+    "worker_alive",
+    "worker_id_from_key",
+    "worker_trial",
+]
+
+PREFIX = "graspbo/v1"
+WORKER_ALIVE_ANY = f"{PREFIX}/worker/*/alive"
+_ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
+_WORKER_KEY = re.compile(rf"^{PREFIX}/worker/([A-Za-z0-9_.-]{{1,64}})/alive$")
+
+
+def valid_id(value: str) -> str:
+    """A worker or run id: 1-64 characters of letters, digits, '_', '.', '-'."""
+    if not _ID.match(value):
+        raise ValueError(f"id {value!r} is not valid: use 1-64 letters, digits, '_', '.' or '-'")
+    return value
+
+
+def worker_alive(worker_id: str) -> str:
+    return f"{PREFIX}/worker/{valid_id(worker_id)}/alive"
+
+
+def worker_trial(worker_id: str) -> str:
+    return f"{PREFIX}/worker/{valid_id(worker_id)}/trial"
+
+
+def run_event(run_id: str) -> str:
+    return f"{PREFIX}/run/{valid_id(run_id)}/event"
+
+
+def optimizer_alive(run_id: str) -> str:
+    return f"{PREFIX}/optimizer/{valid_id(run_id)}/alive"
+
+
+def worker_id_from_key(key: str) -> str | None:
+    """The worker id in a liveliness key, or None for any other key."""
+    match = _WORKER_KEY.match(key)
+    return match.group(1) if match else None

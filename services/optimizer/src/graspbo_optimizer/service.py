@@ -1,0 +1,505 @@
+"""The optimiser service: holds the BO state and keeps every live worker busy over Zenoh.
+
+One thread owns the :class:`~graspbo_optimizer.optimizer.Optimizer`; Zenoh callbacks only put
+events on a queue. The loop:
+
+1. workers are discovered through their liveliness tokens (``graspbo/v1/worker/*/alive``);
+2. each idle worker gets one trial on its own key (``graspbo/v1/worker/<id>/trial``): a trial
+   waiting to be re-issued first, else a new ``ask()`` (pending-aware: the GP believes its own
+   mean at every trial in flight, so parallel trials spread out);
+3. a reply is matched by (trial, attempt): a late duplicate of an earlier attempt is dropped;
+4. a trial whose worker vanished (token gone, or the query ended without a reply) or whose
+   reply missed its deadline is re-issued with attempt + 1 to another worker; after
+   ``max_attempts`` it is recorded as failed. A request the worker rejects as invalid fails
+   at once (retrying it elsewhere would fail the same way);
+5. every state change is journaled (``trials.jsonl``, fsynced) before it counts, and
+   published on ``graspbo/v1/run/<run_id>/event``.
+
+The run ends when the optimiser's stop rule fires (EI spent, or the trial budget) and nothing
+is left in flight, or when asked to stop (Ctrl-C): the journal then still holds every trial
+that was issued, and ``--resume`` re-issues the ones that never came back.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import json
+import logging
+import math
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import msgspec
+
+from graspbo_common import keys
+from graspbo_common.errors import GraspboError
+from graspbo_common.protocol import (
+    ObjectiveSpec,
+    ProtocolError,
+    TrialError,
+    TrialEvent,
+    TrialRequest,
+    TrialResult,
+    decode_reply,
+    encode,
+)
+from graspbo_common.space import ParameterSpace
+from graspbo_optimizer.journal import Journal, JournalError, read_journal, replay
+from graspbo_optimizer.marginal_likelihood import HyperparameterBounds
+from graspbo_optimizer.optimizer import BOConfig, Optimizer, Strategy
+
+__all__ = ["OptimizerService", "RunSettings", "ServiceError"]
+
+log = logging.getLogger("graspbo.optimizer")
+
+
+class ServiceError(GraspboError, RuntimeError):
+    """The run cannot go on (no workers, a journal that does not match)."""
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """Everything that defines a run; stored in the journal's first line for ``--resume``."""
+
+    run_id: str
+    objective: ObjectiveSpec
+    space: ParameterSpace
+    strategy: Strategy = "bo"
+    seed: int = 0
+    bo_config: BOConfig = field(default_factory=BOConfig)
+    max_trials: int = 60
+    trial_timeout_s: float = 60.0
+    max_attempts: int = 3
+    wait_for_workers_s: float = 120.0
+
+    def to_json(self) -> dict[str, Any]:
+        config = asdict(self.bo_config)
+        return {
+            "run_id": self.run_id,
+            "objective": msgspec.to_builtins(self.objective),
+            "space": self.space.to_dict(),
+            "strategy": self.strategy,
+            "seed": self.seed,
+            "bo_config": config,
+            "max_trials": self.max_trials,
+            "trial_timeout_s": self.trial_timeout_s,
+            "max_attempts": self.max_attempts,
+            "wait_for_workers_s": self.wait_for_workers_s,
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> RunSettings:
+        config = dict(data["bo_config"])
+        config["bounds"] = HyperparameterBounds(
+            **{k: tuple(v) for k, v in config.get("bounds", {}).items()}
+        )
+        return cls(
+            run_id=data["run_id"],
+            objective=msgspec.convert(data["objective"], ObjectiveSpec),
+            space=ParameterSpace.from_dict(data["space"]),
+            strategy=data["strategy"],
+            seed=data["seed"],
+            bo_config=BOConfig(**config),
+            max_trials=data["max_trials"],
+            trial_timeout_s=data["trial_timeout_s"],
+            max_attempts=data["max_attempts"],
+            wait_for_workers_s=data.get("wait_for_workers_s", 120.0),
+        )
+
+
+@dataclass
+class _InFlight:
+    attempt: int
+    worker: str
+    sent: float
+    deadline: float
+    answered: bool = False
+
+
+@dataclass
+class Progress:
+    complete: int
+    failed: int
+    in_flight: int
+    workers: int
+    best: float | None
+    max_trials: int
+
+
+class OptimizerService:
+    """Runs one optimisation over the workers reachable through ``session``."""
+
+    def __init__(
+        self,
+        session: Any,
+        settings: RunSettings,
+        run_dir: Path,
+        on_progress: Callable[[Progress], None] | None = None,
+        on_result: Callable[[int, TrialResult], None] | None = None,
+    ) -> None:
+        self.session = session
+        self.settings = settings
+        self.run_dir = Path(run_dir)
+        self.on_progress = on_progress
+        self.on_result = on_result
+        self.optimizer = Optimizer(
+            settings.space, settings.strategy, settings.seed, settings.bo_config
+        )
+        self.stop_requested = threading.Event()
+        self.worker_failure = False
+        self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
+        self._workers: dict[str, tuple[int, int] | None] = {}  # id -> (trial, attempt) or idle
+        self._in_flight: dict[int, _InFlight] = {}
+        self._attempts: dict[int, int] = {}
+        self._reissue: collections.deque[tuple[int, str]] = collections.deque()
+        self._stopped_by: str | None = None
+        self._workers_seen: set[str] = set()
+        self.counts = collections.Counter[str]()
+        self.started = time.time()
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.journal_path = self.run_dir / "trials.jsonl"
+        self._journal: Journal | None = None
+        self._event_key = keys.run_event(settings.run_id)
+
+    # ------------------------------------------------------------------ setup
+    def start_new(self) -> None:
+        if self.journal_path.exists() and self.journal_path.stat().st_size > 0:
+            raise ServiceError(
+                f"{self.journal_path} already exists: resume it with --resume {self.run_dir}"
+            )
+        self._journal = Journal(self.journal_path)
+        self._journal.append("run", settings=self.settings.to_json(), started=self.started)
+
+    @classmethod
+    def resume(
+        cls,
+        session: Any,
+        run_dir: Path,
+        max_trials: int | None = None,
+        **kwargs: Any,
+    ) -> OptimizerService:
+        """Rebuild the optimiser from ``run_dir/trials.jsonl`` and continue the run."""
+        records = read_journal(Path(run_dir) / "trials.jsonl")
+        header, trials, _ = replay(records)
+        settings = RunSettings.from_json(header["settings"])
+        if max_trials is not None:
+            settings = RunSettings(**{**settings.__dict__, "max_trials": max_trials})
+        service = cls(session, settings, run_dir, **kwargs)
+        opt = service.optimizer
+        for k in sorted(trials):
+            history = trials[k]
+            if k != len(opt.trials):
+                raise JournalError(f"journal skips trial {len(opt.trials)}: cannot resume")
+            if history.state == "completed":
+                opt.add_trial(history.params, history.value)
+                service.counts["complete"] += 1
+            elif history.state == "failed":
+                opt.add_trial(history.params, error=history.error or "failed")
+                service.counts["failed"] += 1
+            else:
+                opt.add_trial(history.params)
+                service._attempts[k] = history.attempt + 1
+                service._reissue.append((k, "in flight when the run stopped"))
+            service._attempts.setdefault(k, history.attempt)
+        service._journal = Journal(service.journal_path)
+        service._journal.append(
+            "resumed",
+            completed=service.counts["complete"],
+            requeued=len(service._reissue),
+            max_trials=settings.max_trials,
+        )
+        return service
+
+    # --------------------------------------------------------------- Zenoh side
+    def _on_liveliness(self, sample: Any) -> None:
+        worker = keys.worker_id_from_key(str(sample.key_expr))
+        if worker is not None:
+            joined = str(sample.kind).endswith("PUT")
+            self._events.put(("joined" if joined else "left", worker))
+
+    def _send(self, trial: int, worker: str, reason: str | None) -> None:
+        import zenoh
+
+        record = self.optimizer.trials[trial]
+        attempt = self._attempts.setdefault(trial, 0)
+        request = TrialRequest(
+            run_id=self.settings.run_id,
+            trial=trial,
+            attempt=attempt,
+            objective=self.settings.objective,
+            params=record.params,
+            noise_seed=self.settings.seed * 1_000_003 + trial,
+        )
+        now = time.monotonic()
+        timeout = self.settings.trial_timeout_s
+        self._in_flight[trial] = _InFlight(attempt, worker, now, now + timeout)
+        self._workers[worker] = (trial, attempt)
+        if reason is None:
+            self._log_event("issued", trial, attempt, worker, params=record.params)
+        else:
+            self.counts["reissued"] += 1
+            self._log_event("reissued", trial, attempt, worker, params=record.params, reason=reason)
+
+        def on_reply(reply: Any) -> None:
+            ok = reply.ok
+            if ok is not None:
+                self._events.put(("reply", trial, attempt, worker, True, ok.payload.to_bytes()))
+            else:
+                self._events.put(
+                    ("reply", trial, attempt, worker, False, reply.err.payload.to_bytes())
+                )
+
+        def on_done() -> None:
+            self._events.put(("done", trial, attempt, worker))
+
+        self.session.get(
+            keys.worker_trial(worker),
+            zenoh.handlers.Callback(on_reply, on_done),
+            payload=encode(request),
+            timeout=timeout,
+        )
+
+    # ------------------------------------------------------------ bookkeeping
+    def _log_event(
+        self,
+        event: str,
+        trial: int,
+        attempt: int,
+        worker: str | None,
+        sync: bool = True,
+        **fields: Any,
+    ) -> None:
+        assert self._journal is not None
+        self._journal.append(
+            event, sync=sync, trial=trial, attempt=attempt, worker=worker, **fields
+        )
+        with contextlib.suppress(Exception):
+            self.session.put(
+                self._event_key,
+                encode(
+                    TrialEvent(
+                        run_id=self.settings.run_id,
+                        event=event,
+                        trial=trial,  # type: ignore[arg-type]
+                        attempt=attempt,
+                        worker_id=worker,
+                        value=fields.get("value"),
+                        reason=fields.get("reason") or fields.get("error"),
+                    )
+                ),
+            )
+
+    def _retry_or_fail(self, trial: int, reason: str, permanent: bool = False) -> None:
+        flight = self._in_flight.pop(trial, None)
+        attempt = flight.attempt if flight is not None else self._attempts.get(trial, 0)
+        if permanent or attempt + 1 >= self.settings.max_attempts:
+            why = reason if permanent else f"{reason} (gave up after {attempt + 1} attempts)"
+            self._log_event("failed", trial, attempt, flight.worker if flight else None, error=why)
+            self.optimizer.tell_failed(trial, why)
+            self.counts["failed"] += 1
+            log.warning("trial %d failed: %s", trial, why)
+        else:
+            self._attempts[trial] = attempt + 1
+            self._reissue.append((trial, reason))
+            log.info("trial %d will be re-issued: %s", trial, reason)
+
+    def _complete(self, trial: int, result: TrialResult) -> None:
+        flight = self._in_flight.pop(trial)
+        value = result.value
+        if not math.isfinite(value):
+            self._log_event(
+                "failed", trial, flight.attempt, result.worker_id, error=f"worker returned {value}"
+            )
+            self.optimizer.tell_failed(trial, f"worker returned {value}")
+            self.counts["failed"] += 1
+            return
+        self._log_event(
+            "completed",
+            trial,
+            flight.attempt,
+            result.worker_id,
+            value=value,
+            value_noise_free=result.value_noise_free,
+            seconds=result.seconds,
+            diagnostics=result.diagnostics,
+            round_trip_s=time.monotonic() - flight.sent,
+        )
+        self.optimizer.tell(trial, value)
+        self.counts["complete"] += 1
+        if self.on_result is not None:
+            self.on_result(trial, result)
+
+    def _handle(self, event: tuple[Any, ...]) -> None:
+        kind = event[0]
+        if kind == "joined":
+            worker = event[1]
+            if worker not in self._workers:
+                self._workers[worker] = None
+                self._workers_seen.add(worker)
+                log.info("worker %s joined (%d live)", worker, len(self._workers))
+        elif kind == "left":
+            worker = event[1]
+            busy = self._workers.pop(worker, None)
+            log.info("worker %s left (%d live)", worker, len(self._workers))
+            if busy is not None:
+                trial, attempt = busy
+                flight = self._in_flight.get(trial)
+                if flight is not None and flight.attempt == attempt and flight.worker == worker:
+                    self._retry_or_fail(trial, f"worker {worker} was lost mid-trial")
+        elif kind == "reply":
+            _, trial, attempt, worker, ok, payload = event
+            flight = self._in_flight.get(trial)
+            if flight is None or flight.attempt != attempt or flight.worker != worker:
+                log.info(
+                    "dropping a late reply for trial %d attempt %d from %s", trial, attempt, worker
+                )
+                return
+            flight.answered = True
+            if not ok:
+                self._retry_or_fail(
+                    trial,
+                    f"worker {worker} answered with an error: "
+                    f"{payload.decode(errors='replace')[:200]}",
+                )
+                return
+            try:
+                reply = decode_reply(payload)
+            except ProtocolError as exc:
+                log.warning("malformed reply on %s: %s", keys.worker_trial(worker), exc)
+                self._retry_or_fail(trial, f"malformed reply from {worker}: {exc}")
+                return
+            if (reply.run_id, reply.trial, reply.attempt) != (self.settings.run_id, trial, attempt):
+                self._retry_or_fail(trial, f"{worker} answered a different trial")
+            elif isinstance(reply, TrialError):
+                permanent = reply.kind in ("bad_request", "non_finite")
+                self._retry_or_fail(trial, f"{worker}: {reply.error}", permanent=permanent)
+            else:
+                self._complete(trial, reply)
+        elif kind == "done":
+            _, trial, attempt, worker = event
+            if self._workers.get(worker) == (trial, attempt):
+                self._workers[worker] = None
+            flight = self._in_flight.get(trial)
+            if flight is not None and flight.attempt == attempt and not flight.answered:
+                self._retry_or_fail(trial, f"no reply from {worker} (it stopped or timed out)")
+
+    def _check_deadlines(self) -> None:
+        now = time.monotonic()
+        for trial, flight in list(self._in_flight.items()):
+            if now > flight.deadline:
+                self._retry_or_fail(
+                    trial,
+                    f"{flight.worker} missed the {self.settings.trial_timeout_s:g} s deadline",
+                )
+
+    def _dispatch(self) -> None:
+        idle = sorted(w for w, busy in self._workers.items() if busy is None)
+        for worker in idle:
+            if self._reissue:
+                trial, reason = self._reissue.popleft()
+                self._send(trial, worker, reason)
+                continue
+            if self._stopped_by is not None:
+                return
+            reason = self.optimizer.stop_reason(self.settings.max_trials)
+            if reason == "budget" or (reason == "ei" and not self._in_flight):
+                self._stopped_by = reason
+                return
+            if reason == "ei":
+                return  # wait for the trials in flight: they may revive EI
+            trial = self.optimizer.ask()
+            self._attempts[trial.trial] = 0
+            self._send(trial.trial, worker, None)
+
+    def _progress(self) -> None:
+        if self.on_progress is not None:
+            best = self.optimizer.best
+            self.on_progress(
+                Progress(
+                    complete=self.counts["complete"],
+                    failed=self.counts["failed"],
+                    in_flight=len(self._in_flight),
+                    workers=len(self._workers),
+                    best=None if best is None else best.value,
+                    max_trials=self.settings.max_trials,
+                )
+            )
+
+    # ------------------------------------------------------------------- loop
+    def run(self) -> dict[str, Any]:
+        if self._journal is None:
+            self.start_new()
+        liveliness = self.session.liveliness()
+        token = liveliness.declare_token(keys.optimizer_alive(self.settings.run_id))
+        subscriber = liveliness.declare_subscriber(
+            keys.WORKER_ALIVE_ANY, self._on_liveliness, history=True
+        )
+        reason = "interrupted"
+        started = time.monotonic()
+        try:
+            while not self.stop_requested.is_set():
+                try:
+                    timeout = 0.02 if self._workers else 0.2
+                    self._handle(self._events.get(timeout=timeout))
+                    while True:
+                        self._handle(self._events.get_nowait())
+                except queue.Empty:
+                    pass
+                if not self._workers_seen and (
+                    time.monotonic() - started > self.settings.wait_for_workers_s
+                ):
+                    raise ServiceError(
+                        f"no worker joined within {self.settings.wait_for_workers_s:g} s: start "
+                        "workers with `graspbo worker --connect ENDPOINT`"
+                    )
+                self._check_deadlines()
+                self._dispatch()
+                self._progress()
+                if self._stopped_by is not None and not self._in_flight and not self._reissue:
+                    reason = self._stopped_by
+                    break
+        finally:
+            subscriber.undeclare()
+            token.undeclare()
+            assert self._journal is not None
+            if reason != "interrupted":
+                self._journal.append("stopped", reason=reason)
+            summary = self.summary(reason)
+            self._journal.close()
+            (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        return summary
+
+    def summary(self, stopped_by: str) -> dict[str, Any]:
+        best = self.optimizer.best
+        elapsed = time.time() - self.started
+        return {
+            "run_id": self.settings.run_id,
+            "objective": msgspec.to_builtins(self.settings.objective),
+            "strategy": self.settings.strategy,
+            "seed": self.settings.seed,
+            "stopped_by": stopped_by,
+            "best": None
+            if best is None
+            else {
+                "params": best.params,
+                "value": best.value,
+                "trial": best.trial,
+            },
+            "counts": {
+                "trials": len(self.optimizer.trials),
+                "complete": self.counts["complete"],
+                "failed": self.counts["failed"],
+                "reissued": self.counts["reissued"],
+                "in_flight": len(self._in_flight) + len(self._reissue),
+            },
+            "workers_seen": sorted(self._workers_seen),
+            "seconds": elapsed,
+            "trials_per_second": self.counts["complete"] / elapsed if elapsed > 0 else None,
+            "hyperparameters": self.optimizer.hyperparameters.to_dict(),
+        }

@@ -1,0 +1,128 @@
+"""From a trial request to a measured value: the seam where a real robot replaces the simulator.
+
+A worker evaluates whatever objective a request names:
+
+* ``grasp`` — :class:`~graspbo_worker.simulator.GraspSimulator` (PyBullet), built once per
+  process on first use and reused for every trial of every run and object;
+* a synthetic benchmark (``branin``, ...) or ``package.module:function`` — resolved once by
+  :func:`graspbo_common.objective.load_objective` and cached.
+
+To put a real robot behind the same protocol, pass ``graspbo worker --objective-module
+my_robot:quality``-style objectives, or subclass :class:`TrialEvaluator` and override
+:meth:`TrialEvaluator.evaluate_grasp`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from graspbo_common.errors import GraspboError
+from graspbo_common.objective import Objective, load_objective
+from graspbo_common.protocol import GraspData, ObjectiveSpec, TrialRequest
+
+__all__ = ["Evaluation", "RequestError", "TrialEvaluator"]
+
+
+class RequestError(GraspboError, ValueError):
+    """The request cannot be served as asked (unknown objective, bad parameters)."""
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    value: float
+    seconds: float
+    value_noise_free: float | None = None
+    diagnostics: dict[str, Any] = field(default_factory=dict)
+    grasp: GraspData | None = None
+
+
+def _pose_list(pose: dict[str, list[float]]) -> list[float]:
+    return [*pose["position"], *pose["quaternion_xyzw"]]
+
+
+class TrialEvaluator:
+    """Evaluates trial requests; stateless with respect to any optimisation."""
+
+    def __init__(self, assets_dir: Path | None = None, mu: float | None = None) -> None:
+        self.assets_dir = assets_dir
+        self.mu = mu
+        self._simulator: Any = None
+        self._objectives: dict[tuple[str, str | None], Objective] = {}
+
+    def evaluate(self, request: TrialRequest) -> Evaluation:
+        spec = request.objective
+        if spec.name == "grasp":
+            return self.evaluate_grasp(spec, request.params, request.noise_seed)
+        return self.evaluate_function(spec, request.params)
+
+    def evaluate_function(self, spec: ObjectiveSpec, params: dict[str, float]) -> Evaluation:
+        key = (spec.name, spec.space_file)
+        objective = self._objectives.get(key)
+        if objective is None:
+            objective = load_objective(spec.name, spec.space_file)
+            self._objectives[key] = objective
+        values = objective.space.validate(params)
+        started = time.perf_counter()
+        value = float(objective.function(values))
+        return Evaluation(value=value, seconds=time.perf_counter() - started)
+
+    def simulator(self) -> Any:
+        if self._simulator is None:
+            from graspbo_worker.simulator import GraspSimulator
+
+            kwargs: dict[str, Any] = {"assets_dir": self.assets_dir}
+            if self.mu is not None:
+                kwargs["mu"] = self.mu
+            self._simulator = GraspSimulator(**kwargs)
+        return self._simulator
+
+    def evaluate_grasp(
+        self, spec: ObjectiveSpec, params: dict[str, float], noise_seed: int | None
+    ) -> Evaluation:
+        from graspbo_worker.pose import PoseNoise
+
+        if spec.object is None:
+            raise RequestError("the grasp objective needs an object: set objective.object")
+        noise = None
+        if spec.noise is not None:
+            noise = PoseNoise(
+                position_sigma_m=spec.noise.position_sigma_m,
+                rotation_sigma_rad=spec.noise.rotation_sigma_rad,
+                output_sigma=spec.noise.output_sigma,
+            )
+        sim = self.simulator()
+        outcome = sim.evaluate(spec.object, params, noise=noise, seed=noise_seed)
+        contacts = outcome.contacts
+        grasp = GraspData(
+            contact_points=[list(c.point_m) for c in contacts],
+            contact_normals=[list(c.normal) for c in contacts],
+            contact_links=[c.link for c in contacts],
+            link_poses={name: _pose_list(p) for name, p in outcome.link_poses.items()},
+            joint_angles=dict(outcome.joint_angles_rad),
+            commanded_pose=_pose_list(outcome.commanded_pose),
+            executed_pose=_pose_list(outcome.executed_pose),
+            mu=float(sim.mu),
+        )
+        diagnostics = {
+            "force_closure": outcome.force_closure,
+            "collision": outcome.collision,
+            "n_contacts": outcome.n_contacts,
+            "epsilon": outcome.epsilon,
+            "distance": outcome.distance,
+            "gap_m": outcome.gap_m,
+        }
+        return Evaluation(
+            value=outcome.quality,
+            seconds=outcome.seconds,
+            value_noise_free=outcome.quality_noise_free,
+            diagnostics=diagnostics,
+            grasp=grasp,
+        )
+
+    def close(self) -> None:
+        if self._simulator is not None:
+            self._simulator.close()
+            self._simulator = None

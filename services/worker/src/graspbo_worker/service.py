@@ -1,0 +1,240 @@
+"""The grasp-worker service: one stateless evaluator answering trial requests over Zenoh.
+
+    graspbo worker --connect tcp/127.0.0.1:7447 [--id NAME]
+
+The worker declares a liveliness token ``graspbo/v1/worker/<id>/alive`` (with a short lease,
+so a frozen worker disappears within about a second) and a queryable
+``graspbo/v1/worker/<id>/trial``. Queries are queued by the Zenoh callback and evaluated one at
+a time on the main thread, which also owns the simulator (PyBullet is not thread-safe). Every
+query gets exactly one reply: a ``TrialResult``, or a ``TrialError`` for a request it cannot
+serve or an evaluation that failed; then the query is dropped so the caller is released at
+once. Nothing a request contains can stop the worker.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import ctypes
+import logging
+import math
+import os
+import queue
+import signal
+import socket
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from graspbo_common import keys
+from graspbo_common.errors import GraspboError
+from graspbo_common.protocol import (
+    ProtocolError,
+    TrialError,
+    TrialResult,
+    decode_request,
+    encode,
+)
+from graspbo_common.zenoh_config import DEFAULT_ENDPOINT, session_config
+
+from graspbo_worker.evaluator import TrialEvaluator
+
+__all__ = ["WorkerService", "main"]
+
+log = logging.getLogger("graspbo.worker")
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    # Linux: the kernel sends SIGTERM when the parent dies, even on SIGKILL.
+    with contextlib.suppress(Exception):
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        pr_set_pdeathsig = 1
+        libc.prctl(pr_set_pdeathsig, signal.SIGTERM)
+    if os.getppid() != parent_pid:
+        sys.exit(0)
+
+
+class WorkerService:
+    def __init__(
+        self,
+        worker_id: str,
+        connect: list[str],
+        lease_ms: int = 1000,
+        evaluator: TrialEvaluator | None = None,
+        parent_pid: int | None = None,
+        config_extra: dict[str, Any] | None = None,
+        warmup: bool = True,
+    ) -> None:
+        self.warmup = warmup
+        self.worker_id = keys.valid_id(worker_id)
+        self.connect = connect
+        self.lease_ms = lease_ms
+        self.evaluator = evaluator or TrialEvaluator()
+        self.parent_pid = parent_pid
+        self.config_extra = config_extra
+        self.stop = threading.Event()
+        self._queries: queue.Queue[Any] = queue.Queue()
+        self.served = 0
+
+    def _on_query(self, query: Any) -> None:
+        self._queries.put(query)
+
+    def serve(self) -> None:
+        import zenoh
+
+        config = session_config(
+            "client", self.connect, lease_ms=self.lease_ms, extra=self.config_extra
+        )
+        with zenoh.open(config) as session:
+            if self.warmup:
+                # Build the world before announcing: the first trial should not pay for it.
+                self.evaluator.simulator()
+            queryable = session.declare_queryable(keys.worker_trial(self.worker_id), self._on_query)
+            token = session.liveliness().declare_token(keys.worker_alive(self.worker_id))
+            log.info("worker %s serving on %s", self.worker_id, keys.worker_trial(self.worker_id))
+            try:
+                while not self.stop.is_set():
+                    if self.parent_pid is not None and os.getppid() != self.parent_pid:
+                        log.info(
+                            "parent %d is gone; worker %s exits", self.parent_pid, self.worker_id
+                        )
+                        break
+                    try:
+                        query = self._queries.get(timeout=0.2)
+                    except queue.Empty:
+                        continue
+                    self._answer(query)
+            finally:
+                token.undeclare()
+                queryable.undeclare()
+                self.evaluator.close()
+
+    def _answer(self, query: Any) -> None:
+        key = str(query.key_expr)
+        try:
+            payload = query.payload.to_bytes() if query.payload is not None else b""
+            try:
+                request = decode_request(payload)
+            except ProtocolError as exc:
+                log.warning("dropping malformed request on %s: %s", key, exc)
+                query.reply_err(f"malformed trial request: {exc}".encode())
+                return
+            reply = self._evaluate(request)
+            try:
+                payload = encode(reply)
+            except Exception as exc:
+                payload = encode(
+                    TrialError(
+                        run_id=request.run_id,
+                        trial=request.trial,
+                        attempt=request.attempt,
+                        worker_id=self.worker_id,
+                        error=f"result does not encode: {exc}",
+                    )
+                )
+            query.reply(query.key_expr, payload)
+            self.served += 1
+        except Exception:
+            log.exception("could not answer a query on %s", key)
+        finally:
+            with contextlib.suppress(Exception):
+                query.drop()
+
+    def _evaluate(self, request: Any) -> TrialResult | TrialError:
+        base = {
+            "run_id": request.run_id,
+            "trial": request.trial,
+            "attempt": request.attempt,
+            "worker_id": self.worker_id,
+        }
+        try:
+            evaluation = self.evaluator.evaluate(request)
+        except GraspboError as exc:
+            kind = "evaluation" if type(exc).__name__ == "EvaluationError" else "bad_request"
+            return TrialError(**base, error=str(exc), kind=kind)
+        except Exception as exc:
+            log.exception("trial %d of run %s failed", request.trial, request.run_id)
+            return TrialError(**base, error=f"{type(exc).__name__}: {exc}", kind="evaluation")
+        if not math.isfinite(evaluation.value):
+            return TrialError(
+                **base, error=f"objective returned {evaluation.value}", kind="non_finite"
+            )
+        return TrialResult(
+            **base,
+            value=evaluation.value,
+            seconds=evaluation.seconds,
+            value_noise_free=evaluation.value_noise_free,
+            diagnostics=evaluation.diagnostics,
+            grasp=evaluation.grasp,
+        )
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help=f"router endpoint (repeatable; default {DEFAULT_ENDPOINT})",
+    )
+    parser.add_argument("--id", default=None, help="worker id (default: host-pid)")
+    parser.add_argument(
+        "--lease-ms",
+        type=int,
+        default=1000,
+        help="liveliness lease announced to the router (default 1000)",
+    )
+    parser.add_argument("--assets", type=Path, default=None, help="assets directory")
+    parser.add_argument(
+        "--no-warmup",
+        action="store_true",
+        help="do not build the simulator before announcing the worker",
+    )
+    parser.add_argument("--parent-pid", type=int, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--log-level", default="INFO")
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
+    if args.parent_pid is not None:
+        _die_with_parent(args.parent_pid)
+    worker_id = args.id or f"{socket.gethostname()}-{os.getpid()}"
+    service = WorkerService(
+        worker_id,
+        args.connect or [DEFAULT_ENDPOINT],
+        args.lease_ms,
+        TrialEvaluator(assets_dir=args.assets),
+        args.parent_pid,
+        warmup=not args.no_warmup,
+    )
+
+    def stop(signum: int, _frame: Any) -> None:
+        service.stop.set()
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    started = time.perf_counter()
+    service.serve()
+    log.info(
+        "worker %s served %d trials in %.1f s",
+        worker_id,
+        service.served,
+        time.perf_counter() - started,
+    )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="graspbo-worker",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

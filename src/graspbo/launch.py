@@ -1,0 +1,385 @@
+"""``graspbo run | router | optimizer | worker``: starting the distributed trial service.
+
+``graspbo run`` is the one-command form: in this process an embedded Zenoh router (loopback,
+multicast scouting off) and the optimiser, plus N worker processes started with
+``subprocess`` (never ``fork``: a forked Zenoh session hangs). Workers die with it (the kernel
+signals them when their parent dies), and on completion, error or Ctrl-C it ends every
+process it started. ``runs/<run-id>/processes.json`` lists them with their PIDs.
+
+For several machines the same pieces run as separate long-lived services:
+``graspbo router --listen tcp/0.0.0.0:7447``, ``graspbo worker --connect tcp/HOST:7447`` on
+each worker host, and ``graspbo optimizer --connect tcp/HOST:7447 ...`` for each run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import logging
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+from graspbo_common.errors import GraspboError
+
+log = logging.getLogger("graspbo.run")
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _objective_arguments(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("objective")
+    g.add_argument(
+        "--objective",
+        default="grasp",
+        help="grasp (the simulator, default), a synthetic name, or package.module:function",
+    )
+    g.add_argument("--object", default="mug", help="object to grasp (see `graspbo objects`)")
+    g.add_argument(
+        "--dims", default="2", help="grasp parameters: 1, 2 or a comma list of names (default 2)"
+    )
+    g.add_argument("--space", default=None, help="TOML space of a user objective")
+    g.add_argument("--noise-position-m", type=float, default=0.0, metavar="S")
+    g.add_argument("--noise-rotation-rad", type=float, default=0.0, metavar="S")
+    g.add_argument("--noise-output", type=float, default=0.0, metavar="S")
+
+
+def _run_arguments(p: argparse.ArgumentParser) -> None:
+    from graspbo_optimizer.cli import add_bo_arguments
+
+    _objective_arguments(p)
+    add_bo_arguments(p)
+    g = p.add_argument_group("run")
+    g.add_argument("--max-trials", type=int, default=60, help="trial budget (default 60)")
+    g.add_argument("--out", type=Path, default=Path("runs"), help="runs folder (default runs/)")
+    g.add_argument("--run-id", default=None, help="default: date-time-object-seed-random")
+    g.add_argument("--trial-timeout", type=float, default=60.0, help="seconds per attempt")
+    g.add_argument("--max-attempts", type=int, default=3, help="attempts before a trial fails")
+    g.add_argument("--wait-for-workers", type=float, default=120.0, metavar="S")
+    g.add_argument("--quiet", action="store_true", help="no progress line")
+    g.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+
+def register(sub: Any) -> None:
+    from graspbo_worker.service import add_arguments as add_worker_arguments
+
+    run = sub.add_parser(
+        "run",
+        help="run an optimisation: embedded router, optimiser and N local workers",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _run_arguments(run)
+    run.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    run.add_argument("--port", type=int, default=0, help="router port on 127.0.0.1 (0: any free)")
+    run.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="RUN_DIR",
+        help="continue runs/<run-id> from its journal",
+    )
+    run.set_defaults(handler=cmd_run)
+
+    opt = sub.add_parser("optimizer", help="run an optimisation against a running router")
+    _run_arguments(opt)
+    opt.add_argument("--connect", action="append", default=None, metavar="ENDPOINT")
+    opt.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR")
+    opt.set_defaults(handler=cmd_optimizer)
+
+    router = sub.add_parser("router", help="a Zenoh router for optimiser and workers")
+    router.add_argument(
+        "--listen",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help="default tcp/127.0.0.1:7447; tcp/0.0.0.0:7447 for other hosts",
+    )
+    router.set_defaults(handler=cmd_router)
+
+    worker = sub.add_parser("worker", help="a grasp worker serving trials until stopped")
+    add_worker_arguments(worker)
+    worker.set_defaults(handler=cmd_worker)
+
+
+# --------------------------------------------------------------------- settings
+def settings_from(args: argparse.Namespace) -> Any:
+    from graspbo_common.objective import load_objective
+    from graspbo_common.protocol import ObjectiveSpec, PoseNoiseSpec
+    from graspbo_optimizer.cli import bo_config_from
+    from graspbo_optimizer.service import RunSettings
+
+    if args.max_trials < 1:
+        raise GraspboError(f"--max-trials must be >= 1, got {args.max_trials}")
+    if args.objective == "grasp":
+        from graspbo_common.objects import get_object, grasp_space
+
+        get_object(args.object)
+        dims: int | list[str] = int(args.dims) if args.dims.isdigit() else args.dims.split(",")
+        space = grasp_space(args.object, dims)
+        noise = PoseNoiseSpec(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
+        has_noise = any(
+            v > 0 for v in (args.noise_position_m, args.noise_rotation_rad, args.noise_output)
+        )
+        for v in (args.noise_position_m, args.noise_rotation_rad, args.noise_output):
+            if not v >= 0:
+                raise GraspboError(f"noise sigmas must be >= 0, got {v}")
+        objective = ObjectiveSpec("grasp", object=args.object, noise=noise if has_noise else None)
+        label = args.object
+    else:
+        loaded = load_objective(args.objective, args.space)
+        space = loaded.space
+        objective = ObjectiveSpec(args.objective, space_file=args.space)
+        label = args.objective.replace(":", "-").replace(".", "-")
+    run_id = args.run_id or (
+        f"{time.strftime('%Y%m%d-%H%M%S')}-{label}-s{args.seed}-{uuid.uuid4().hex[:4]}"
+    )
+    return RunSettings(
+        run_id=run_id,
+        objective=objective,
+        space=space,
+        strategy=args.strategy,
+        seed=args.seed,
+        bo_config=bo_config_from(args),
+        max_trials=args.max_trials,
+        trial_timeout_s=args.trial_timeout,
+        max_attempts=args.max_attempts,
+        wait_for_workers_s=args.wait_for_workers,
+    )
+
+
+class ProgressLine:
+    """One status line on stderr: redrawn in place on a terminal, every 10 % otherwise."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet = quiet
+        self.tty = sys.stderr.isatty()
+        self._last = ""
+        self._printed_decile = -1
+
+    def __call__(self, p: Any) -> None:
+        if self.quiet:
+            return
+        best = "-" if p.best is None else f"{p.best:.5g}"
+        line = (
+            f"trials {p.complete + p.failed}/{p.max_trials}  best {best}  "
+            f"in flight {p.in_flight}  live workers {p.workers}"
+        )
+        if line == self._last:
+            return
+        self._last = line
+        if self.tty:
+            sys.stderr.write("\r" + line.ljust(78))
+            sys.stderr.flush()
+        else:
+            decile = (10 * (p.complete + p.failed)) // max(p.max_trials, 1)
+            if decile > self._printed_decile:
+                self._printed_decile = decile
+                print(line, file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.tty and not self.quiet and self._last:
+            sys.stderr.write("\n")
+
+
+def _print_summary(summary: dict[str, Any], run_dir: Path, as_json: bool) -> None:
+    if as_json:
+        json.dump({**summary, "run_dir": str(run_dir)}, sys.stdout)
+        sys.stdout.write("\n")
+        return
+    best = summary["best"]
+    c = summary["counts"]
+    print(
+        f"run {summary['run_id']}: stopped by {summary['stopped_by']} after {c['trials']} "
+        f"trials ({c['complete']} complete, {c['failed']} failed, {c['reissued']} re-issued) "
+        f"in {summary['seconds']:.1f} s"
+    )
+    if best is not None:
+        params = ", ".join(f"{k}={v:.5g}" for k, v in best["params"].items())
+        print(f"best quality {best['value']:.5g} at trial {best['trial']}: {params}")
+    print(f"journal {run_dir / 'trials.jsonl'}, summary {run_dir / 'summary.json'}")
+
+
+def _serve_until_done(service: Any, run_dir: Path, as_json: bool, progress: ProgressLine) -> int:
+    previous = {}
+
+    def stop(signum: int, _frame: Any) -> None:
+        service.stop_requested.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, stop)
+    try:
+        summary = service.run()
+    finally:
+        progress.close()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    _print_summary(summary, run_dir, as_json)
+    return 130 if summary["stopped_by"] == "interrupted" else 0
+
+
+# ------------------------------------------------------------------ processes
+def start_workers(
+    n: int, endpoint: str, run_dir: Path, run_id: str, extra: list[str] | None = None
+) -> list[tuple[str, subprocess.Popen[bytes]]]:
+    logs = run_dir / "workers"
+    logs.mkdir(parents=True, exist_ok=True)
+    procs = []
+    for i in range(n):
+        worker_id = f"{run_id[-40:]}-w{i}"
+        with (logs / f"{worker_id}.log").open("ab") as out:
+            proc = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "graspbo_worker.service",
+                    "--connect",
+                    endpoint,
+                    "--id",
+                    worker_id,
+                    "--parent-pid",
+                    str(os.getpid()),
+                    *(extra or []),
+                ],
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+            )
+        procs.append((worker_id, proc))
+    return procs
+
+
+def stop_processes(procs: list[tuple[str, subprocess.Popen[bytes]]], grace_s: float = 5.0) -> None:
+    for _, proc in procs:
+        if proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                proc.terminate()
+    deadline = time.monotonic() + grace_s
+    for _, proc in procs:
+        try:
+            proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _watch_workers(procs: list[tuple[str, subprocess.Popen[bytes]]], service: Any) -> None:
+    """Stop the run when every worker process has died (nothing could ever finish it)."""
+    while not service.stop_requested.is_set():
+        if procs and all(p.poll() is not None for _, p in procs):
+            log.error("every worker process exited; see the logs in runs/<run-id>/workers/")
+            service.worker_failure = True
+            service.stop_requested.set()
+            return
+        time.sleep(0.5)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    import zenoh
+
+    from graspbo_common.zenoh_config import session_config
+    from graspbo_optimizer.service import OptimizerService
+
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
+    if args.workers < 1:
+        raise GraspboError(f"--workers must be >= 1, got {args.workers}")
+    port = args.port or free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    progress = ProgressLine(args.quiet or args.json)
+    try:
+        session = zenoh.open(session_config("router", listen=[endpoint]))
+    except Exception as exc:
+        raise GraspboError(f"cannot start the Zenoh router on {endpoint}: {exc}") from None
+    procs: list[tuple[str, subprocess.Popen[bytes]]] = []
+    try:
+        if args.resume is not None:
+            service = OptimizerService.resume(
+                session, args.resume, max_trials=_explicit_max_trials(args), on_progress=progress
+            )
+        else:
+            settings = settings_from(args)
+            service = OptimizerService(
+                session, settings, args.out / settings.run_id, on_progress=progress
+            )
+            service.start_new()
+        run_dir = service.run_dir
+        procs = start_workers(args.workers, endpoint, run_dir, service.settings.run_id)
+        processes = [{"role": "router+optimizer", "pid": os.getpid(), "endpoint": endpoint}]
+        processes += [{"role": "worker", "id": wid, "pid": p.pid} for wid, p in procs]
+        (run_dir / "processes.json").write_text(json.dumps(processes, indent=2) + "\n")
+        threading.Thread(target=_watch_workers, args=(procs, service), daemon=True).start()
+        code = _serve_until_done(service, run_dir, args.json, progress)
+        if service.worker_failure:
+            raise GraspboError(
+                f"every worker process exited; see the logs in {run_dir / 'workers'}"
+            )
+        return code
+    finally:
+        stop_processes(procs)
+        session.close()
+
+
+def _explicit_max_trials(args: argparse.Namespace) -> int | None:
+    return args.max_trials if "--max-trials" in sys.argv else None
+
+
+def cmd_optimizer(args: argparse.Namespace) -> int:
+    import zenoh
+
+    from graspbo_common.zenoh_config import DEFAULT_ENDPOINT, session_config
+    from graspbo_optimizer.service import OptimizerService
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    progress = ProgressLine(args.quiet or args.json)
+    connect = args.connect or [DEFAULT_ENDPOINT]
+    with zenoh.open(session_config("client", connect)) as session:
+        if args.resume is not None:
+            service = OptimizerService.resume(
+                session, args.resume, max_trials=_explicit_max_trials(args), on_progress=progress
+            )
+        else:
+            settings = settings_from(args)
+            service = OptimizerService(
+                session, settings, args.out / settings.run_id, on_progress=progress
+            )
+            service.start_new()
+        return _serve_until_done(service, service.run_dir, args.json, progress)
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    import zenoh
+
+    from graspbo_common.zenoh_config import DEFAULT_ENDPOINT, session_config
+
+    listen = args.listen or [DEFAULT_ENDPOINT]
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        session = zenoh.open(session_config("router", listen=listen))
+    except Exception as exc:
+        raise GraspboError(f"cannot start the Zenoh router on {listen}: {exc}") from None
+    print(f"graspbo router listening on {', '.join(listen)}", flush=True)
+    try:
+        stop.wait()
+    finally:
+        session.close()
+    return 0
+
+
+def cmd_worker(args: argparse.Namespace) -> int:
+    from graspbo_worker.service import run
+
+    return run(args)
