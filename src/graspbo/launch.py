@@ -288,7 +288,6 @@ def _watch_workers(procs: list[tuple[str, subprocess.Popen[bytes]]], service: An
 
 def cmd_run(args: argparse.Namespace) -> int:
     import zenoh
-
     from graspbo_common.zenoh_config import session_config
     from graspbo_optimizer.service import OptimizerService
 
@@ -337,7 +336,6 @@ def _explicit_max_trials(args: argparse.Namespace) -> int | None:
 
 def cmd_optimizer(args: argparse.Namespace) -> int:
     import zenoh
-
     from graspbo_common.zenoh_config import DEFAULT_ENDPOINT, session_config
     from graspbo_optimizer.service import OptimizerService
 
@@ -360,7 +358,6 @@ def cmd_optimizer(args: argparse.Namespace) -> int:
 
 def cmd_router(args: argparse.Namespace) -> int:
     import zenoh
-
     from graspbo_common.zenoh_config import DEFAULT_ENDPOINT, session_config
 
     listen = args.listen or [DEFAULT_ENDPOINT]

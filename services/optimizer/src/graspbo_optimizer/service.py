@@ -36,7 +36,6 @@ from pathlib import Path
 from typing import Any
 
 import msgspec
-
 from graspbo_common import keys
 from graspbo_common.errors import GraspboError
 from graspbo_common.protocol import (
@@ -50,6 +49,7 @@ from graspbo_common.protocol import (
     encode,
 )
 from graspbo_common.space import ParameterSpace
+
 from graspbo_optimizer.journal import Journal, JournalError, read_journal, replay
 from graspbo_optimizer.marginal_likelihood import HyperparameterBounds
 from graspbo_optimizer.optimizer import BOConfig, Optimizer, Strategy
