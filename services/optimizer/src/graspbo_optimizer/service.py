@@ -52,9 +52,13 @@ from graspbo_common.space import ParameterSpace
 
 from graspbo_optimizer.journal import Journal, JournalError, read_journal, replay
 from graspbo_optimizer.marginal_likelihood import HyperparameterBounds
+from graspbo_optimizer.observer import RunObserver
 from graspbo_optimizer.optimizer import BOConfig, Optimizer, Strategy
 
 __all__ = ["OptimizerService", "RunSettings", "ServiceError"]
+
+QUARANTINE_STRIKES = 3
+QUARANTINE_S = 30.0
 
 log = logging.getLogger("graspbo.optimizer")
 
@@ -141,13 +145,13 @@ class OptimizerService:
         settings: RunSettings,
         run_dir: Path,
         on_progress: Callable[[Progress], None] | None = None,
-        on_result: Callable[[int, TrialResult], None] | None = None,
+        observers: list[RunObserver] | None = None,
     ) -> None:
         self.session = session
         self.settings = settings
         self.run_dir = Path(run_dir)
         self.on_progress = on_progress
-        self.on_result = on_result
+        self.observers: list[RunObserver] = list(observers or [])
         self.optimizer = Optimizer(
             settings.space, settings.strategy, settings.seed, settings.bo_config
         )
@@ -157,7 +161,12 @@ class OptimizerService:
         self._workers: dict[str, tuple[int, int] | None] = {}  # id -> (trial, attempt) or idle
         self._in_flight: dict[int, _InFlight] = {}
         self._attempts: dict[int, int] = {}
-        self._reissue: collections.deque[tuple[int, str]] = collections.deque()
+        # (trial, reason, worker that failed it): re-issued to another worker when there is one.
+        self._reissue: collections.deque[tuple[int, str, str | None]] = collections.deque()
+        # Consecutive failures per worker; three in a row quarantine it for a while, so a
+        # broken or hostile worker cannot burn every trial's attempts.
+        self._strikes: collections.Counter[str] = collections.Counter()
+        self._quarantine: dict[str, float] = {}
         self._stopped_by: str | None = None
         self._workers_seen: set[str] = set()
         self.counts = collections.Counter[str]()
@@ -205,7 +214,7 @@ class OptimizerService:
             else:
                 opt.add_trial(history.params)
                 service._attempts[k] = history.attempt + 1
-                service._reissue.append((k, "in flight when the run stopped"))
+                service._reissue.append((k, "in flight when the run stopped", None))
             service._attempts.setdefault(k, history.attempt)
         service._journal = Journal(service.journal_path)
         service._journal.append(
@@ -245,6 +254,7 @@ class OptimizerService:
         else:
             self.counts["reissued"] += 1
             self._log_event("reissued", trial, attempt, worker, params=record.params, reason=reason)
+        self._notify("trial_issued", trial, attempt, worker, reason)
 
         def on_reply(reply: Any) -> None:
             ok = reply.ok
@@ -295,22 +305,44 @@ class OptimizerService:
                 ),
             )
 
+    def _notify(self, hook: str, *args: Any) -> None:
+        for observer in list(self.observers):
+            try:
+                getattr(observer, hook)(*args)
+            except Exception:
+                log.exception("observer %s failed in %s; it is dropped", observer, hook)
+                self.observers.remove(observer)
+                with contextlib.suppress(Exception):
+                    observer.close()
+
     def _retry_or_fail(self, trial: int, reason: str, permanent: bool = False) -> None:
         flight = self._in_flight.pop(trial, None)
         attempt = flight.attempt if flight is not None else self._attempts.get(trial, 0)
+        if flight is not None and not permanent:
+            self._strikes[flight.worker] += 1
+            if self._strikes[flight.worker] >= QUARANTINE_STRIKES:
+                self._quarantine[flight.worker] = time.monotonic() + QUARANTINE_S
+                log.warning(
+                    "worker %s failed %d trials in a row: not used for %g s",
+                    flight.worker,
+                    self._strikes[flight.worker],
+                    QUARANTINE_S,
+                )
         if permanent or attempt + 1 >= self.settings.max_attempts:
             why = reason if permanent else f"{reason} (gave up after {attempt + 1} attempts)"
             self._log_event("failed", trial, attempt, flight.worker if flight else None, error=why)
             self.optimizer.tell_failed(trial, why)
             self.counts["failed"] += 1
             log.warning("trial %d failed: %s", trial, why)
+            self._notify("trial_failed", trial, why, self.optimizer)
         else:
             self._attempts[trial] = attempt + 1
-            self._reissue.append((trial, reason))
+            self._reissue.append((trial, reason, flight.worker if flight else None))
             log.info("trial %d will be re-issued: %s", trial, reason)
 
     def _complete(self, trial: int, result: TrialResult) -> None:
         flight = self._in_flight.pop(trial)
+        self._strikes[flight.worker] = 0
         value = result.value
         if not math.isfinite(value):
             self._log_event(
@@ -318,6 +350,7 @@ class OptimizerService:
             )
             self.optimizer.tell_failed(trial, f"worker returned {value}")
             self.counts["failed"] += 1
+            self._notify("trial_failed", trial, f"worker returned {value}", self.optimizer)
             return
         self._log_event(
             "completed",
@@ -332,8 +365,7 @@ class OptimizerService:
         )
         self.optimizer.tell(trial, value)
         self.counts["complete"] += 1
-        if self.on_result is not None:
-            self.on_result(trial, result)
+        self._notify("trial_completed", trial, result, self.optimizer)
 
     def _handle(self, event: tuple[Any, ...]) -> None:
         kind = event[0]
@@ -343,10 +375,12 @@ class OptimizerService:
                 self._workers[worker] = None
                 self._workers_seen.add(worker)
                 log.info("worker %s joined (%d live)", worker, len(self._workers))
+                self._notify("worker_joined", worker)
         elif kind == "left":
             worker = event[1]
             busy = self._workers.pop(worker, None)
             log.info("worker %s left (%d live)", worker, len(self._workers))
+            self._notify("worker_lost", worker, None if busy is None else busy[0])
             if busy is not None:
                 trial, attempt = busy
                 flight = self._in_flight.get(trial)
@@ -398,21 +432,33 @@ class OptimizerService:
                     f"{flight.worker} missed the {self.settings.trial_timeout_s:g} s deadline",
                 )
 
+    def _take_reissue(self, worker: str) -> tuple[int, str] | None:
+        for i, (trial, reason, failed_on) in enumerate(self._reissue):
+            if failed_on != worker or len(self._workers) == 1:
+                del self._reissue[i]
+                return trial, reason
+        return None
+
     def _dispatch(self) -> None:
-        idle = sorted(w for w, busy in self._workers.items() if busy is None)
+        now = time.monotonic()
+        idle = sorted(
+            w
+            for w, busy in self._workers.items()
+            if busy is None and self._quarantine.get(w, 0.0) <= now
+        )
         for worker in idle:
-            if self._reissue:
-                trial, reason = self._reissue.popleft()
-                self._send(trial, worker, reason)
+            reissue = self._take_reissue(worker)
+            if reissue is not None:
+                self._send(reissue[0], worker, reissue[1])
                 continue
             if self._stopped_by is not None:
-                return
+                continue
             reason = self.optimizer.stop_reason(self.settings.max_trials)
             if reason == "budget" or (reason == "ei" and not self._in_flight):
                 self._stopped_by = reason
-                return
+                continue
             if reason == "ei":
-                return  # wait for the trials in flight: they may revive EI
+                continue  # wait for the trials in flight: they may revive EI
             trial = self.optimizer.ask()
             self._attempts[trial.trial] = 0
             self._send(trial.trial, worker, None)
@@ -435,6 +481,7 @@ class OptimizerService:
     def run(self) -> dict[str, Any]:
         if self._journal is None:
             self.start_new()
+        self._notify("run_started", self.settings, self.optimizer)
         liveliness = self.session.liveliness()
         token = liveliness.declare_token(keys.optimizer_alive(self.settings.run_id))
         subscriber = liveliness.declare_subscriber(
@@ -472,6 +519,10 @@ class OptimizerService:
                 self._journal.append("stopped", reason=reason)
             summary = self.summary(reason)
             self._journal.close()
+            self._notify("run_stopped", reason, summary)
+            for observer in self.observers:
+                with contextlib.suppress(Exception):
+                    observer.close()
             (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         return summary
 
