@@ -196,7 +196,7 @@ class ProgressLine:
 
 def _print_summary(summary: dict[str, Any], run_dir: Path, as_json: bool) -> None:
     if as_json:
-        json.dump({**summary, "run_dir": str(run_dir)}, sys.stdout)
+        json.dump({**summary, "run_dir": str(run_dir.resolve())}, sys.stdout)
         sys.stdout.write("\n")
         return
     best = summary["best"]

@@ -1,0 +1,111 @@
+"""Real graspbo processes started in the background by tests, and their clean-up."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from support import GRASPBO
+
+SLOW_OBJECTIVE = textwrap.dedent(
+    """
+    import os
+    import time
+
+    def quality(params):
+        time.sleep(float(os.environ.get("GRASPBO_TEST_SLEEP_S", "0.2")))
+        return -((params["a"] - 0.3) ** 2 + (params["b"] - 0.7) ** 2)
+
+    SPACE = {"parameters": [{"name": "a", "low": 0.0, "high": 1.0},
+                            {"name": "b", "low": 0.0, "high": 1.0}]}
+    """
+)
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie still answers kill(0); it has ended all the same.
+    with contextlib.suppress(OSError):
+        if Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z":
+            return False
+    return True
+
+
+class Launch:
+    """A ``graspbo run`` started in the background in a test folder."""
+
+    def __init__(self, cwd: Path, *args: str, sleep_s: float = 0.2) -> None:
+        self.cwd = cwd
+        self.args = args
+        env = {**os.environ, "GRASPBO_TEST_SLEEP_S": str(sleep_s)}
+        self.log = (cwd / "launch.log").open("ab")
+        self.proc = subprocess.Popen(
+            [GRASPBO, "run", *args], cwd=cwd, env=env, stdout=self.log,
+            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
+        )
+        self.pids: set[int] = {self.proc.pid}
+
+    def run_dir(self, timeout: float = 60) -> Path:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            found = list((self.cwd / "runs").glob("*/processes.json"))
+            if found:
+                return found[0].parent
+            if self.proc.poll() is not None:
+                pytest.fail(f"graspbo run exited early: {(self.cwd / 'launch.log').read_text()}")
+            time.sleep(0.05)
+        pytest.fail("graspbo run wrote no processes.json")
+
+    def processes(self) -> list[dict]:
+        data = json.loads((self.run_dir() / "processes.json").read_text())
+        self.pids.update(p["pid"] for p in data)
+        return data
+
+    def workers(self) -> list[dict]:
+        return [p for p in self.processes() if p["role"] == "worker"]
+
+    def journal(self) -> list[dict]:
+        path = self.run_dir() / "trials.jsonl"
+        lines = path.read_text().splitlines() if path.exists() else []
+        out = []
+        for line in lines:
+            with contextlib.suppress(json.JSONDecodeError):
+                out.append(json.loads(line))
+        return out
+
+    def wait_for(self, predicate, timeout: float = 60, what: str = "condition") -> list[dict]:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            records = self.journal()
+            if predicate(records):
+                return records
+            if self.proc.poll() is not None and not predicate(self.journal()):
+                pytest.fail(f"run ended before {what}: {(self.cwd / 'launch.log').read_text()}")
+            time.sleep(0.02)
+        pytest.fail(f"timed out waiting for {what}")
+
+    def wait(self, timeout: float = 180) -> int:
+        return self.proc.wait(timeout=timeout)
+
+    def end_everything(self) -> None:
+        for pid in list(self.pids):
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.kill(pid, signal.SIGCONT)
+                os.kill(pid, signal.SIGKILL)
+        with contextlib.suppress(Exception):
+            self.proc.wait(timeout=10)
+        self.log.close()
+
+
+def completed(records: list[dict]) -> list[dict]:
+    return [r for r in records if r.get("event") == "completed"]

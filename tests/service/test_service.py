@@ -1,0 +1,149 @@
+"""The distributed service with real processes, real Zenoh on loopback, real signals."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from collections import Counter
+from pathlib import Path
+
+from launching import Launch, completed, pid_alive
+from support import run_graspbo
+
+RUN = ("--objective", "slow:quality", "--workers", "2", "--quiet", "--json")
+
+
+def assert_each_trial_completed_once(records: list[dict], n: int) -> None:
+    done = Counter(r["trial"] for r in completed(records))
+    assert sorted(done) == list(range(n)), sorted(done)
+    assert max(done.values()) == 1, done
+
+
+def in_flight_on(records: list[dict], worker: str) -> int | None:
+    """The trial the journal shows as issued to ``worker`` and not yet back."""
+    current = None
+    for r in records:
+        if r.get("event") in ("issued", "reissued") and r.get("worker") == worker:
+            current = (r["trial"], r["attempt"])
+        elif r.get("event") in ("completed", "failed") and current == (r["trial"], r["attempt"]):
+            current = None
+    return None if current is None else current[0]
+
+
+def test_two_workers_complete_the_run_with_unique_trials(slow_objective: Path) -> None:
+    out = run_graspbo("run", *RUN, "--max-trials", "12", cwd=slow_objective, check=True)
+    summary = json.loads(out.stdout)
+    assert summary["stopped_by"] == "budget"
+    assert summary["counts"]["complete"] == 12
+    run_dir = Path(summary["run_dir"])
+    records = [json.loads(x) for x in (run_dir / "trials.jsonl").read_text().splitlines()]
+    assert records[0]["event"] == "run" and records[-1]["event"] == "stopped"
+    assert_each_trial_completed_once(records, 12)
+    assert len({r["worker"] for r in completed(records)}) == 2  # both workers did trials
+    assert json.loads((run_dir / "summary.json").read_text())["best"] == summary["best"]
+
+
+def test_sigkill_of_a_worker_mid_trial_loses_and_duplicates_nothing(
+    slow_objective: Path, launches: list[Launch]
+) -> None:
+    launch = Launch(slow_objective, *RUN, "--max-trials", "14", sleep_s=0.4)
+    launches.append(launch)
+    launch.wait_for(lambda r: len(completed(r)) >= 3, what="three trials")
+    victim = launch.workers()[0]
+    records = launch.wait_for(lambda r: in_flight_on(r, victim["id"]) is not None,
+                              what="a trial in flight on the victim")
+    trial = in_flight_on(records, victim["id"])
+    os.kill(victim["pid"], signal.SIGKILL)
+    assert launch.wait() == 0
+    records = launch.journal()
+    assert_each_trial_completed_once(records, 14)
+    reissues = [r for r in records if r["event"] == "reissued" and r["trial"] == trial]
+    assert reissues and reissues[0]["worker"] != victim["id"]
+    assert reissues[0]["attempt"] == 1
+
+
+def test_a_frozen_worker_is_noticed_and_its_trial_reissued_within_two_seconds(
+    slow_objective: Path, launches: list[Launch]
+) -> None:
+    launch = Launch(slow_objective, *RUN, "--max-trials", "12", sleep_s=0.4)
+    launches.append(launch)
+    launch.wait_for(lambda r: len(completed(r)) >= 2, what="two trials")
+    victim = launch.workers()[1]
+    records = launch.wait_for(lambda r: in_flight_on(r, victim["id"]) is not None,
+                              what="a trial in flight on the victim")
+    trial = in_flight_on(records, victim["id"])
+    os.kill(victim["pid"], signal.SIGSTOP)
+    stopped_at = time.time()
+    try:
+        records = launch.wait_for(
+            lambda r: any(x["event"] == "reissued" and x["trial"] == trial for x in r),
+            timeout=10, what="the re-issue",
+        )
+    finally:
+        os.kill(victim["pid"], signal.SIGCONT)
+    reissue = next(x for x in records if x["event"] == "reissued" and x["trial"] == trial)
+    assert reissue["t"] - stopped_at < 2.0, reissue["t"] - stopped_at
+    assert launch.wait() == 0
+    assert_each_trial_completed_once(launch.journal(), 12)
+
+
+def test_resume_after_sigkill_of_the_optimiser_keeps_every_earlier_trial(
+    slow_objective: Path, launches: list[Launch]
+) -> None:
+    launch = Launch(slow_objective, *RUN, "--max-trials", "16", sleep_s=0.2)
+    launches.append(launch)
+    launch.wait_for(lambda r: len(completed(r)) >= 5, what="five trials")
+    workers = launch.workers()
+    os.kill(launch.proc.pid, signal.SIGKILL)
+    launch.proc.wait(timeout=10)
+    before = {r["trial"]: r["value"] for r in completed(launch.journal())}
+    # The workers of a dead launcher end by themselves.
+    deadline = time.monotonic() + 10
+    while any(pid_alive(w["pid"]) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(pid_alive(w["pid"]) for w in workers)
+
+    run_dir = launch.run_dir()
+    resumed = Launch(slow_objective, "--resume", str(run_dir), "--workers", "2", "--quiet",
+                     "--json", sleep_s=0.05)
+    launches.append(resumed)
+    assert resumed.wait() == 0
+    records = launch.journal()
+    assert_each_trial_completed_once(records, 16)
+    after = {r["trial"]: r["value"] for r in completed(records)}
+    assert all(after[k] == v for k, v in before.items())
+    assert any(r["event"] == "resumed" for r in records)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["counts"]["complete"] == 16 and summary["stopped_by"] == "budget"
+
+
+def test_standalone_router_and_worker_serve_two_runs(slow_objective: Path, launches) -> None:
+    import subprocess
+
+    from support import GRASPBO
+
+    from graspbo.launch import free_port
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    env = {**os.environ, "GRASPBO_TEST_SLEEP_S": "0.01"}
+    procs = [subprocess.Popen([GRASPBO, "router", "--listen", endpoint], cwd=slow_objective,
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        time.sleep(0.5)
+        procs.append(subprocess.Popen(
+            [GRASPBO, "worker", "--connect", endpoint, "--id", "standalone", "--no-warmup"],
+            cwd=slow_objective, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        for seed in ("1", "2"):
+            out = run_graspbo("optimizer", "--connect", endpoint, "--objective", "slow:quality",
+                              "--max-trials", "6", "--seed", seed, "--json", "--quiet",
+                              cwd=slow_objective, check=True, timeout=120)
+            summary = json.loads(out.stdout)
+            assert summary["counts"]["complete"] == 6
+            assert summary["workers_seen"] == ["standalone"]
+        assert procs[1].poll() is None  # still serving after both runs
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+            p.wait(timeout=10)
