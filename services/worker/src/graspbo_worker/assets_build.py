@@ -41,10 +41,11 @@ from graspbo_worker import hand
 
 __all__ = ["build_all", "build_mesh", "default_assets_dir", "obj_text"]
 
-# Tessellation: fine enough that faceting stays below a grid step of the 101 x 101 scans.
+# Tessellation: the contact normals are interpolated (graspbo_worker.normals), so the
+# facets only need to keep the surface within ~0.1 mm of the true shape.
 ICOSPHERE_SUBDIVISIONS = 4
-REVOLVE_SECTIONS = 64
-TORUS_SECTIONS = (48, 16)
+REVOLVE_SECTIONS = 48
+TORUS_SECTIONS = (36, 12)
 
 MANIFEST = "manifest.json"
 URDF_NAME = "barrett_like.urdf"

@@ -165,7 +165,14 @@ def plot_scan(result: ScanResult, path: Path) -> None:
                 **style,
             )
         if touching.any():
-            image = ax.imshow(np.ma.masked_where(~touching, q), cmap="viridis", **style)
+            from matplotlib.colors import TwoSlopeNorm
+
+            # Force closure (Q > 0) gets the upper half of the colour scale however small
+            # epsilon is next to the distances of the grasps that are not force closure.
+            low = float(q[touching].min())
+            high = max(float(q[touching].max()), 1e-3)
+            norm = TwoSlopeNorm(vcenter=0.0, vmin=min(low, -1e-3), vmax=high)
+            image = ax.imshow(np.ma.masked_where(~touching, q), cmap="viridis", norm=norm, **style)
             fig.colorbar(image, ax=ax, label="quality (+ε force closure, −distance otherwise)")
         if result.force_closure.any():
             ax.contour(

@@ -47,7 +47,7 @@ from graspbo_worker.quality import (
     grasp_quality,
     no_contact_quality,
 )
-from graspbo_worker.world import World
+from graspbo_worker.world import ObjectModel, World
 
 __all__ = ["Contact", "EvaluationError", "GraspOutcome", "GraspSimulator", "PoseNoise"]
 
@@ -144,6 +144,57 @@ _LINK_GEOMETRY = {name: geom.to_dict() for name, geom in hand.LINK_GEOMETRY.item
 _SPEEDS = closure.FingerSpeeds.of_hand()
 
 
+class _LinkTrack:
+    """What is known of one link's distance along a closing motion (joint angle ``q``).
+
+    No point of the link moves faster than ``speed`` m/rad, so a distance ``d`` measured at
+    ``q0`` bounds it at ``q`` by ``d - speed |q - q0|``; an empty query at radius R bounds
+    it by R the same way. The last two exact distances extrapolate a guess for the query
+    radius.
+    """
+
+    def __init__(self, link: int, speed: float) -> None:
+        self.link = link
+        self.speed = speed
+        self.q = 0.0
+        self.d = -math.inf  # unknown: no bound yet
+        self.exact = False
+        self._previous: tuple[float, float] | None = None
+
+    def record(self, q: float, d: float, exact: bool) -> None:
+        if self.exact and exact:
+            self._previous = (self.q, self.d)
+        elif not exact:
+            self._previous = None
+        self.q, self.d, self.exact = q, d, exact
+
+    def record_bound(self, q: float, other: _LinkTrack) -> None:
+        """Start from another track of the same link (a different speed, same distances)."""
+        self.q, self.d, self.exact = other.q, other.d, other.exact
+        self._previous = None
+        del q
+
+    def lower_bound(self, q: float) -> float:
+        return self.d - self.speed * abs(q - self.q)
+
+    def safe_lower_bound(self, q: float, target: float) -> float:
+        return (self.lower_bound(q) - target) / self.speed
+
+    def safe(self, target: float) -> float:
+        return (self.d - target) / self.speed
+
+    def guess(self, q: float) -> float:
+        if not self.exact:
+            # Nothing answered last time: most likely nothing is near now either, and an
+            # empty query at the full radius is cheap.
+            return closure.QUERY_RADIUS_M if self.d > 0 else 0.0
+        if self._previous is not None and self._previous[0] != self.q:
+            q0, d0 = self._previous
+            slope = (self.d - d0) / (self.q - q0)
+            return max(self.d + slope * (q - self.q), self.lower_bound(q), 0.0)
+        return max(self.d, 0.0)
+
+
 class GraspSimulator:
     """A PyBullet (DIRECT) grasp simulator: one per process, many objects, many trials."""
 
@@ -151,7 +202,6 @@ class GraspSimulator:
         self.assets_dir = Path(assets_dir) if assets_dir is not None else default_assets_dir()
         self.mu = float(mu)
         self._world: World | None = World(self.assets_dir)
-        self._last_distance: dict[int, float] = {}
         self._closest_approach = math.inf
 
     # -- public API -------------------------------------------------------------------------
@@ -180,13 +230,13 @@ class GraspSimulator:
                 assert noise is not None
                 rng = np.random.default_rng(seed)
                 exec_centre, exec_rotation, output_noise = apply_noise(centre, rotation, noise, rng)
-                clean = self._trial(world, obj.body, obj.rho_m, centre, rotation, spread)
-                trial = self._trial(world, obj.body, obj.rho_m, exec_centre, exec_rotation, spread)
+                clean = self._trial(world, obj, centre, rotation, spread)
+                trial = self._trial(world, obj, exec_centre, exec_rotation, spread)
                 quality = trial.quality + output_noise
                 quality_noise_free: float | None = clean.quality
             else:
                 exec_centre, exec_rotation = centre, rotation
-                trial = self._trial(world, obj.body, obj.rho_m, centre, rotation, spread)
+                trial = self._trial(world, obj, centre, rotation, spread)
                 quality, quality_noise_free = trial.quality, None
             link_poses = self._link_poses(world)
         except pb.error as exc:
@@ -246,8 +296,7 @@ class GraspSimulator:
     def _trial(
         self,
         world: World,
-        obj: int,
-        rho: float,
+        model: ObjectModel,
         centre: Vector,
         rotation: NDArray[np.float64],
         spread: float,
@@ -255,6 +304,7 @@ class GraspSimulator:
         import pybullet as pb
 
         c = world.client
+        obj, rho = model.body, model.rho_m
         body = world.hand.body
         joint = world.hand.joint_index
         link = world.hand.link_index
@@ -268,7 +318,6 @@ class GraspSimulator:
         for name, value in joints.items():
             pb.resetJointState(body, joint[name], value, physicsClientId=c)
 
-        self._last_distance = {}
         self._closest_approach = math.inf
         # Radius 0: only touching or overlapping triangles answer.
         start_points = pb.getClosestPoints(body, obj, 0.0, physicsClientId=c)
@@ -298,7 +347,7 @@ class GraspSimulator:
             joints[f"{f}_proximal"] = q_p
             joints[f"{f}_distal"] = q_d
 
-        contacts = self._contacts(c, body, obj, world.hand.link_index)
+        contacts = self._contacts(c, body, model, world.hand.link_index)
         if not contacts:
             gap = self._closest_approach
             if not math.isfinite(gap):  # never within QUERY_RADIUS_M: measure the open hand
@@ -318,30 +367,28 @@ class GraspSimulator:
             q.quality, q.force_closure, False, contacts, q.epsilon, q.distance, 0.0, joints
         )
 
-    def _link_distance(self, c: int, body: int, obj: int, link: int) -> tuple[float, bool]:
+    def _link_distance(
+        self, c: int, body: int, obj: int, link: int, guess: float
+    ) -> tuple[float, bool]:
         """Closest distance of one link to the object, ``(d, exact)``.
 
         A concave mesh answers with one point per triangle within the query radius, and
-        turning points into Python objects is what costs; so the radius starts just above
-        the link's previous distance (closing moves links closer) and doubles while nothing
-        answers, up to ``QUERY_RADIUS_M`` (then ``d >= QUERY_RADIUS_M`` is all we know).
+        those points are what costs; so the radius starts just above ``guess`` (the link's
+        expected distance) and grows by ``RADIUS_GROWTH`` while nothing answers, up to
+        ``QUERY_RADIUS_M`` (then all we know is ``d >= QUERY_RADIUS_M``).
         """
         import pybullet as pb
 
-        last = self._last_distance.get(link)
-        radius = closure.MIN_QUERY_RADIUS_M if last is None else 1.25 * last + 3e-4
-        radius = min(max(radius, closure.MIN_QUERY_RADIUS_M), closure.QUERY_RADIUS_M)
+        radius = min(max(1.15 * guess + 2e-4, closure.MIN_QUERY_RADIUS_M), closure.QUERY_RADIUS_M)
         while True:
             points = pb.getClosestPoints(body, obj, radius, linkIndexA=link, physicsClientId=c)
             if points:
                 d = min(p[8] for p in points)
-                self._last_distance[link] = max(d, 0.0)
                 self._closest_approach = min(self._closest_approach, d)
                 return d, True
             if radius >= closure.QUERY_RADIUS_M:
-                self._last_distance.pop(link, None)
                 return closure.QUERY_RADIUS_M, False
-            radius = min(2 * radius, closure.QUERY_RADIUS_M)
+            radius = min(closure.RADIUS_GROWTH * radius, closure.QUERY_RADIUS_M)
 
     def _close_finger(
         self,
@@ -357,44 +404,58 @@ class GraspSimulator:
         import pybullet as pb
 
         target = closure.TARGET_GAP_M
-        touched_proximal = False
+        prox = _LinkTrack(l_prox, _SPEEDS.proximal_coupled)
+        dist = _LinkTrack(l_dist, _SPEEDS.distal_coupled)
+        binding: dict[float, bool] = {}  # q -> the proximal link decided at q
+
+        def measure(track: _LinkTrack, q: float) -> None:
+            d, exact = self._link_distance(c, body, obj, track.link, track.guess(q))
+            track.record(q, d, exact)
 
         def coupled(q: float) -> tuple[float, float, bool]:
-            nonlocal touched_proximal
             pb.resetJointState(body, j_prox, q, physicsClientId=c)
             pb.resetJointState(body, j_dist, closure.coupled_distal(q), physicsClientId=c)
-            d_p, exact_p = self._link_distance(c, body, obj, l_prox)
-            d_d, exact_d = self._link_distance(c, body, obj, l_dist)
-            s_p = (d_p - target) / _SPEEDS.proximal_coupled
-            s_d = (d_d - target) / _SPEEDS.distal_coupled
-            # The link nearer to contact (in joint angle) decides.
-            touched_proximal = s_p <= s_d
-            if touched_proximal:
-                return s_p, d_p - target, exact_p
-            return s_d, d_d - target, exact_d
+            # Query the link nearer to contact (by its lower bound) first; the other only if
+            # its lower bound could still be the nearer one (a lower bound keeps CA safe).
+            first, second = sorted((prox, dist), key=lambda t: t.safe_lower_bound(q, target))
+            measure(first, q)
+            if second.safe_lower_bound(q, target) < first.safe(target):
+                measure(second, q)
+                nearer = min((first, second), key=lambda t: t.safe(target))
+            else:
+                nearer = first
+            binding[q] = nearer is prox
+            return nearer.safe(target), nearer.d - target, nearer.exact
 
         q_p, touched = closure.first_contact(coupled, 0.0, closure.PROXIMAL_MAX)
-        coupled(q_p)  # leave the finger at the contact configuration
+        pb.resetJointState(body, j_prox, q_p, physicsClientId=c)
         q_d = closure.coupled_distal(q_p)
-        if touched and not touched_proximal:
+        pb.resetJointState(body, j_dist, q_d, physicsClientId=c)
+        if touched and not binding.get(q_p, True):
             return q_p, q_d  # the distal link touched: the whole finger stops
+
+        alone_track = _LinkTrack(l_dist, _SPEEDS.distal_alone)
+        alone_track.record_bound(q_d, dist)
 
         def alone(qd: float) -> tuple[float, float, bool]:
             pb.resetJointState(body, j_dist, qd, physicsClientId=c)
-            d_d, exact = self._link_distance(c, body, obj, l_dist)
-            return (d_d - target) / _SPEEDS.distal_alone, d_d - target, exact
+            measure(alone_track, qd)
+            return alone_track.safe(target), alone_track.d - target, alone_track.exact
 
         q_d, _ = closure.first_contact(alone, q_d, closure.DISTAL_MAX)
-        alone(q_d)
+        pb.resetJointState(body, j_dist, q_d, physicsClientId=c)
         return q_p, q_d
 
     @staticmethod
-    def _contacts(c: int, body: int, obj: int, link_index: dict[str, int]) -> tuple[Contact, ...]:
-        """The closest point of each link within TOUCH_M of the object."""
+    def _contacts(
+        c: int, body: int, model: ObjectModel, link_index: dict[str, int]
+    ) -> tuple[Contact, ...]:
+        """The closest point of each link within TOUCH_M of the object, with the inward
+        normal of the smooth surface there (of the contact itself on a crease)."""
         import pybullet as pb
 
         best: dict[int, Any] = {}
-        for p in pb.getClosestPoints(body, obj, closure.TOUCH_M, physicsClientId=c):
+        for p in pb.getClosestPoints(body, model.body, closure.TOUCH_M, physicsClientId=c):
             link = p[3]
             if link not in best or p[8] < best[link][8]:
                 best[link] = p
@@ -402,10 +463,14 @@ class GraspSimulator:
         contacts = []
         for link in sorted(best):
             p = best[link]
-            normal = -np.asarray(p[7], dtype=float)
-            norm = float(np.linalg.norm(normal))
+            outward = np.asarray(p[7], dtype=float)  # contactNormalOnB: object -> hand
+            norm = float(np.linalg.norm(outward))
             if norm < 0.5:  # degenerate normal (deep overlap): no usable contact
                 continue
+            if model.normals is not None:
+                outward = model.normals.normal_at(np.asarray(p[6], dtype=float), outward / norm)
+                norm = float(np.linalg.norm(outward))
+            normal = -outward
             contacts.append(
                 Contact(
                     link=names.get(link, str(link)),

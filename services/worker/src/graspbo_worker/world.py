@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from graspbo_worker import hand
 from graspbo_worker._pybullet import pybullet as load_pybullet
 from graspbo_worker.assets_build import MANIFEST
+from graspbo_worker.normals import SmoothNormals
 
 __all__ = ["AssetError", "HandModel", "ObjectModel", "World", "load_manifest", "read_obj"]
 
@@ -101,6 +102,7 @@ class ObjectModel:
     body: int
     vertices: NDArray[np.float64]
     rho_m: float
+    normals: SmoothNormals | None  # None: an exact primitive, whose normals are exact
 
 
 @dataclass(frozen=True)
@@ -153,7 +155,7 @@ class World:
         spec = get_object(name)
         entry = self.manifest["objects"][name]
         path = self.assets_dir / entry["mesh"]
-        vertices, _ = read_obj(path)
+        vertices, faces = read_obj(path)
         digest = hashlib.sha256(path.read_bytes()).hexdigest()
         if digest != entry.get("sha256"):
             raise AssetError(
@@ -178,7 +180,8 @@ class World:
             baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=self.client
         )
         rho = float(np.linalg.norm(vertices, axis=1).max())
-        model = ObjectModel(name, body, vertices, rho)
+        normals = None if isinstance(spec, Sphere) else SmoothNormals.from_mesh(vertices, faces)
+        model = ObjectModel(name, body, vertices, rho, normals)
         self._objects[name] = model
         return model
 
