@@ -314,7 +314,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             )
             service.start_new()
         run_dir = service.run_dir
-        procs = start_workers(args.workers, endpoint, run_dir, service.settings.run_id)
+        objective = service.settings.objective.name
+        allow = ["--allow", objective] if ":" in objective else []
+        procs = start_workers(args.workers, endpoint, run_dir, service.settings.run_id, allow)
         processes = [{"role": "router+optimizer", "pid": os.getpid(), "endpoint": endpoint}]
         processes += [{"role": "worker", "id": wid, "pid": p.pid} for wid, p in procs]
         (run_dir / "processes.json").write_text(json.dumps(processes, indent=2) + "\n")

@@ -12,7 +12,7 @@ from pathlib import Path
 from launching import Launch, completed, pid_alive
 from support import run_graspbo
 
-RUN = ("--objective", "slow:quality", "--workers", "2", "--quiet", "--json")
+RUN = ("--objective", "slow:quality", "--workers", "2", "--stop-ei", "0", "--quiet", "--json")
 
 
 def assert_each_trial_completed_once(records: list[dict], n: int) -> None:
@@ -52,8 +52,9 @@ def test_sigkill_of_a_worker_mid_trial_loses_and_duplicates_nothing(
     launches.append(launch)
     launch.wait_for(lambda r: len(completed(r)) >= 3, what="three trials")
     victim = launch.workers()[0]
-    records = launch.wait_for(lambda r: in_flight_on(r, victim["id"]) is not None,
-                              what="a trial in flight on the victim")
+    records = launch.wait_for(
+        lambda r: in_flight_on(r, victim["id"]) is not None, what="a trial in flight on the victim"
+    )
     trial = in_flight_on(records, victim["id"])
     os.kill(victim["pid"], signal.SIGKILL)
     assert launch.wait() == 0
@@ -71,15 +72,17 @@ def test_a_frozen_worker_is_noticed_and_its_trial_reissued_within_two_seconds(
     launches.append(launch)
     launch.wait_for(lambda r: len(completed(r)) >= 2, what="two trials")
     victim = launch.workers()[1]
-    records = launch.wait_for(lambda r: in_flight_on(r, victim["id"]) is not None,
-                              what="a trial in flight on the victim")
+    records = launch.wait_for(
+        lambda r: in_flight_on(r, victim["id"]) is not None, what="a trial in flight on the victim"
+    )
     trial = in_flight_on(records, victim["id"])
     os.kill(victim["pid"], signal.SIGSTOP)
     stopped_at = time.time()
     try:
         records = launch.wait_for(
             lambda r: any(x["event"] == "reissued" and x["trial"] == trial for x in r),
-            timeout=10, what="the re-issue",
+            timeout=10,
+            what="the re-issue",
         )
     finally:
         os.kill(victim["pid"], signal.SIGCONT)
@@ -106,8 +109,16 @@ def test_resume_after_sigkill_of_the_optimiser_keeps_every_earlier_trial(
     assert not any(pid_alive(w["pid"]) for w in workers)
 
     run_dir = launch.run_dir()
-    resumed = Launch(slow_objective, "--resume", str(run_dir), "--workers", "2", "--quiet",
-                     "--json", sleep_s=0.05)
+    resumed = Launch(
+        slow_objective,
+        "--resume",
+        str(run_dir),
+        "--workers",
+        "2",
+        "--quiet",
+        "--json",
+        sleep_s=0.05,
+    )
     launches.append(resumed)
     assert resumed.wait() == 0
     records = launch.journal()
@@ -128,17 +139,53 @@ def test_standalone_router_and_worker_serve_two_runs(slow_objective: Path, launc
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     env = {**os.environ, "GRASPBO_TEST_SLEEP_S": "0.01"}
-    procs = [subprocess.Popen([GRASPBO, "router", "--listen", endpoint], cwd=slow_objective,
-                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    procs = [
+        subprocess.Popen(
+            [GRASPBO, "router", "--listen", endpoint],
+            cwd=slow_objective,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
     try:
         time.sleep(0.5)
-        procs.append(subprocess.Popen(
-            [GRASPBO, "worker", "--connect", endpoint, "--id", "standalone", "--no-warmup"],
-            cwd=slow_objective, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(
+            subprocess.Popen(
+                [
+                    GRASPBO,
+                    "worker",
+                    "--connect",
+                    endpoint,
+                    "--id",
+                    "standalone",
+                    "--no-warmup",
+                    "--allow",
+                    "slow:quality",
+                ],
+                cwd=slow_objective,
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         for seed in ("1", "2"):
-            out = run_graspbo("optimizer", "--connect", endpoint, "--objective", "slow:quality",
-                              "--max-trials", "6", "--seed", seed, "--json", "--quiet",
-                              cwd=slow_objective, check=True, timeout=120)
+            out = run_graspbo(
+                "optimizer",
+                "--connect",
+                endpoint,
+                "--objective",
+                "slow:quality",
+                "--max-trials",
+                "6",
+                "--seed",
+                seed,
+                "--json",
+                "--quiet",
+                cwd=slow_objective,
+                check=True,
+                timeout=120,
+            )
             summary = json.loads(out.stdout)
             assert summary["counts"]["complete"] == 6
             assert summary["workers_seen"] == ["standalone"]

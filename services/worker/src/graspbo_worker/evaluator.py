@@ -7,9 +7,11 @@ A worker evaluates whatever objective a request names:
 * a synthetic benchmark (``branin``, ...) or ``package.module:function`` — resolved once by
   :func:`graspbo_common.objective.load_objective` and cached.
 
-To put a real robot behind the same protocol, pass ``graspbo worker --objective-module
-my_robot:quality``-style objectives, or subclass :class:`TrialEvaluator` and override
-:meth:`TrialEvaluator.evaluate_grasp`.
+A worker imports and calls a user function only when it was started with ``--allow
+package.module:function``: a request is data from the network and must never name arbitrary
+code for a worker to run. To put a real robot behind the same protocol, run its control code
+as such a function (``graspbo worker --allow my_robot:grasp_quality``), or subclass
+:class:`TrialEvaluator` and override :meth:`TrialEvaluator.evaluate_grasp`.
 """
 
 from __future__ import annotations
@@ -46,7 +48,13 @@ def _pose_list(pose: dict[str, list[float]]) -> list[float]:
 class TrialEvaluator:
     """Evaluates trial requests; stateless with respect to any optimisation."""
 
-    def __init__(self, assets_dir: Path | None = None, mu: float | None = None) -> None:
+    def __init__(
+        self,
+        assets_dir: Path | None = None,
+        mu: float | None = None,
+        allowed: frozenset[str] = frozenset(),
+    ) -> None:
+        self.allowed = allowed
         self.assets_dir = assets_dir
         self.mu = mu
         self._simulator: Any = None
@@ -59,6 +67,15 @@ class TrialEvaluator:
         return self.evaluate_function(spec, request.params)
 
     def evaluate_function(self, spec: ObjectiveSpec, params: dict[str, float]) -> Evaluation:
+        from graspbo_common.synthetic import SYNTHETIC
+
+        if spec.name not in SYNTHETIC and spec.name not in self.allowed:
+            raise RequestError(
+                f"objective {spec.name!r} is not served by this worker: it serves grasp, "
+                f"{', '.join(sorted(SYNTHETIC))}"
+                + (f", {', '.join(sorted(self.allowed))}" if self.allowed else "")
+                + f"; start it with --allow {spec.name} to serve it"
+            )
         key = (spec.name, spec.space_file)
         objective = self._objectives.get(key)
         if objective is None:

@@ -192,6 +192,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="do not build the simulator before announcing the worker",
     )
+    parser.add_argument(
+        "--allow",
+        action="append",
+        default=[],
+        metavar="MODULE:FUNCTION",
+        help="a user objective this worker may import and call (repeatable)",
+    )
     parser.add_argument("--parent-pid", type=int, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--log-level", default="INFO")
 
@@ -205,7 +212,7 @@ def run(args: argparse.Namespace) -> int:
         worker_id,
         args.connect or [DEFAULT_ENDPOINT],
         args.lease_ms,
-        TrialEvaluator(assets_dir=args.assets),
+        TrialEvaluator(assets_dir=args.assets, allowed=frozenset(args.allow)),
         args.parent_pid,
         warmup=not args.no_warmup,
     )

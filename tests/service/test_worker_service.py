@@ -1,0 +1,113 @@
+"""One real worker process answering real Zenoh queries: good requests and bad ones."""
+
+from __future__ import annotations
+
+import subprocess
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+from support import GRASPBO
+
+from graspbo.launch import free_port
+from graspbo_common import keys
+from graspbo_common.protocol import (
+    ObjectiveSpec,
+    TrialError,
+    TrialRequest,
+    TrialResult,
+    decode_reply,
+    encode,
+)
+from graspbo_common.zenoh_config import session_config
+
+
+@pytest.fixture(scope="module")
+def worker_session() -> Iterator[Any]:
+    import zenoh
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = zenoh.open(session_config("router", listen=[endpoint]))
+    proc = subprocess.Popen(
+        [GRASPBO, "worker", "--connect", endpoint, "--id", "w-test"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    try:
+        alive = threading.Event()
+        sub = router.liveliness().declare_subscriber(
+            keys.worker_alive("w-test"), lambda _s: alive.set(), history=True
+        )
+        assert alive.wait(60), "the worker never announced itself"
+        sub.undeclare()
+        yield router
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        router.close()
+
+
+def ask(session: Any, payload: bytes) -> list[tuple[bool, bytes]]:
+    replies: list[tuple[bool, bytes]] = []
+    for reply in session.get(keys.worker_trial("w-test"), payload=payload, timeout=20.0):
+        if reply.ok is not None:
+            replies.append((True, reply.ok.payload.to_bytes()))
+        else:
+            replies.append((False, reply.err.payload.to_bytes()))
+    return replies
+
+
+def request(objective: ObjectiveSpec, params: dict[str, float], trial: int = 0) -> bytes:
+    return encode(TrialRequest(run_id="r", trial=trial, attempt=0, objective=objective,
+                               params=params, noise_seed=trial))
+
+
+def one(session: Any, payload: bytes) -> TrialResult | TrialError:
+    replies = ask(session, payload)
+    assert len(replies) == 1 and replies[0][0], replies
+    return decode_reply(replies[0][1])
+
+
+def test_worker_evaluates_a_grasp_and_sends_what_a_viewer_needs(worker_session) -> None:
+    reply = one(worker_session, request(ObjectiveSpec("grasp", object="sphere"),
+                                        {"distance_m": 0.01, "offset_m": 0.0}))
+    assert isinstance(reply, TrialResult), reply
+    assert reply.worker_id == "w-test" and reply.trial == 0
+    assert reply.grasp is not None and reply.grasp.link_poses
+    assert reply.diagnostics["n_contacts"] == len(reply.grasp.contact_points)
+
+
+def test_worker_evaluates_a_synthetic_objective(worker_session) -> None:
+    reply = one(worker_session, request(ObjectiveSpec("branin"), {"x1": 3.14159, "x2": 2.275}))
+    assert isinstance(reply, TrialResult)
+    assert reply.value == pytest.approx(-0.397887, abs=1e-4)
+
+
+@pytest.mark.parametrize(
+    ("objective", "params", "message"),
+    [
+        (ObjectiveSpec("os:system"), {"a": 1.0}, "not served by this worker"),
+        (ObjectiveSpec("grasp", object="cup"), {"distance_m": 0.01},
+         "unknown object 'cup': expected one of"),
+        (ObjectiveSpec("grasp", object="mug"), {"distance_m": 5.0}, "outside its bounds"),
+        (ObjectiveSpec("branin"), {"x1": 1.0}, "missing x2"),
+    ],
+)
+def test_worker_rejects_bad_requests_with_a_clear_error(
+    worker_session, objective: ObjectiveSpec, params: dict[str, float], message: str
+) -> None:
+    reply = one(worker_session, request(objective, params))
+    assert isinstance(reply, TrialError) and reply.kind == "bad_request"
+    assert message in reply.error
+
+
+def test_malformed_payload_gets_an_error_reply_and_the_worker_keeps_serving(
+    worker_session,
+) -> None:
+    replies = ask(worker_session, b"\x00not json")
+    assert len(replies) == 1 and not replies[0][0]
+    assert b"malformed trial request" in replies[0][1]
+    t = time.perf_counter()
+    reply = one(worker_session, request(ObjectiveSpec("branin"), {"x1": 0.0, "x2": 0.0}))
+    assert isinstance(reply, TrialResult) and time.perf_counter() - t < 5
