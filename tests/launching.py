@@ -50,8 +50,13 @@ class Launch:
         env = {**os.environ, "GRASPBO_TEST_SLEEP_S": str(sleep_s)}
         self.log = (cwd / "launch.log").open("ab")
         self.proc = subprocess.Popen(
-            [GRASPBO, "run", *args], cwd=cwd, env=env, stdout=self.log,
-            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
+            [GRASPBO, "run", *args],
+            cwd=cwd,
+            env=env,
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
         )
         self.pids: set[int] = {self.proc.pid}
 

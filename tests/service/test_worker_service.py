@@ -9,9 +9,6 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from support import GRASPBO
-
-from graspbo.launch import free_port
 from graspbo_common import keys
 from graspbo_common.protocol import (
     ObjectiveSpec,
@@ -22,6 +19,9 @@ from graspbo_common.protocol import (
     encode,
 )
 from graspbo_common.zenoh_config import session_config
+from support import GRASPBO
+
+from graspbo.launch import free_port
 
 
 @pytest.fixture(scope="module")

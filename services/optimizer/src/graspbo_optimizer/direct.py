@@ -60,7 +60,7 @@ def _half_diagonal_table(dim: int, max_total: int) -> Array:
     """
     t = np.arange(max_total + 1)
     k, j = t // dim, t % dim
-    return 0.5 * np.sqrt((dim - j) * 9.0 ** -k + j * 9.0 ** -(k + 1))
+    return 0.5 * np.sqrt((dim - j) * 9.0**-k + j * 9.0 ** -(k + 1))
 
 
 def _finite(values: Array) -> Array:
