@@ -68,8 +68,37 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--trial-timeout", type=float, default=60.0, help="seconds per attempt")
     g.add_argument("--max-attempts", type=int, default=3, help="attempts before a trial fails")
     g.add_argument("--wait-for-workers", type=float, default=120.0, metavar="S")
+    g.add_argument(
+        "--no-journal-fsync",
+        action="store_true",
+        help="flush the journal but do not fsync it (faster, not crash-safe)",
+    )
     g.add_argument("--quiet", action="store_true", help="no progress line")
     g.add_argument("--json", action="store_true", help="print the summary as JSON")
+    r = p.add_argument_group("recording (runs/<run-id>/recording.rrd, see docs/recording.md)")
+    r.add_argument("--no-record", action="store_true", help="write no Rerun recording")
+    r.add_argument(
+        "--record-every",
+        type=int,
+        default=1,
+        metavar="K",
+        help="draw the GP model maps every K trials (default 1)",
+    )
+    r.add_argument(
+        "--rerun-connect",
+        default=None,
+        metavar="URL",
+        help="also stream live to a Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy",
+    )
+
+
+def _recorders(args: argparse.Namespace, run_dir: Path) -> list[Any]:
+    """The run's observers: the Rerun recording unless --no-record."""
+    if args.no_record:
+        return []
+    from graspbo_optimizer.recording import RerunRecorder
+
+    return [RerunRecorder(run_dir, model_every=args.record_every, connect_url=args.rerun_connect)]
 
 
 def register(sub: Any) -> None:
@@ -157,6 +186,7 @@ def settings_from(args: argparse.Namespace) -> Any:
         trial_timeout_s=args.trial_timeout,
         max_attempts=args.max_attempts,
         wait_for_workers_s=args.wait_for_workers,
+        journal_fsync=not args.no_journal_fsync,
     )
 
 
@@ -305,12 +335,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         if args.resume is not None:
             service = OptimizerService.resume(
-                session, args.resume, max_trials=_explicit_max_trials(args), on_progress=progress
+                session,
+                args.resume,
+                max_trials=_explicit_max_trials(args),
+                on_progress=progress,
+                observers=_recorders(args, args.resume),
             )
         else:
             settings = settings_from(args)
+            run_dir = args.out / settings.run_id
             service = OptimizerService(
-                session, settings, args.out / settings.run_id, on_progress=progress
+                session,
+                settings,
+                run_dir,
+                on_progress=progress,
+                observers=_recorders(args, run_dir),
             )
             service.start_new()
         run_dir = service.run_dir
@@ -347,12 +386,21 @@ def cmd_optimizer(args: argparse.Namespace) -> int:
     with zenoh.open(session_config("client", connect)) as session:
         if args.resume is not None:
             service = OptimizerService.resume(
-                session, args.resume, max_trials=_explicit_max_trials(args), on_progress=progress
+                session,
+                args.resume,
+                max_trials=_explicit_max_trials(args),
+                on_progress=progress,
+                observers=_recorders(args, args.resume),
             )
         else:
             settings = settings_from(args)
+            run_dir = args.out / settings.run_id
             service = OptimizerService(
-                session, settings, args.out / settings.run_id, on_progress=progress
+                session,
+                settings,
+                run_dir,
+                on_progress=progress,
+                observers=_recorders(args, run_dir),
             )
             service.start_new()
         return _serve_until_done(service, service.run_dir, args.json, progress)

@@ -81,6 +81,7 @@ class RunSettings:
     trial_timeout_s: float = 60.0
     max_attempts: int = 3
     wait_for_workers_s: float = 120.0
+    journal_fsync: bool = True
 
     def to_json(self) -> dict[str, Any]:
         config = asdict(self.bo_config)
@@ -95,6 +96,7 @@ class RunSettings:
             "trial_timeout_s": self.trial_timeout_s,
             "max_attempts": self.max_attempts,
             "wait_for_workers_s": self.wait_for_workers_s,
+            "journal_fsync": self.journal_fsync,
         }
 
     @classmethod
@@ -114,6 +116,7 @@ class RunSettings:
             trial_timeout_s=data["trial_timeout_s"],
             max_attempts=data["max_attempts"],
             wait_for_workers_s=data.get("wait_for_workers_s", 120.0),
+            journal_fsync=data.get("journal_fsync", True),
         )
 
 
@@ -277,15 +280,13 @@ class OptimizerService:
 
     # ------------------------------------------------------------ bookkeeping
     def _log_event(
-        self,
-        event: str,
-        trial: int,
-        attempt: int,
-        worker: str | None,
-        sync: bool = True,
-        **fields: Any,
+        self, event: str, trial: int, attempt: int, worker: str | None, **fields: Any
     ) -> None:
         assert self._journal is not None
+        # A trial counts as done once its completed/failed line is on disk; issue lines are
+        # flushed and reach the disk with the next fsync (an fsync costs ~4 ms here, and a
+        # lost issue line only means the trial is asked again on resume).
+        sync = self.settings.journal_fsync and event in ("completed", "failed")
         self._journal.append(
             event, sync=sync, trial=trial, attempt=attempt, worker=worker, **fields
         )
