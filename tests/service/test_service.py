@@ -10,7 +10,7 @@ from collections import Counter
 from pathlib import Path
 
 from launching import Launch, completed, pid_alive
-from support import run_graspbo
+from support import GRASPBO, run_graspbo
 
 RUN = ("--objective", "slow:quality", "--workers", "2", "--stop-ei", "0", "--quiet", "--json")
 
@@ -194,3 +194,47 @@ def test_standalone_router_and_worker_serve_two_runs(slow_objective: Path, launc
         for p in reversed(procs):
             p.terminate()
             p.wait(timeout=10)
+
+
+def test_ctrl_c_leaves_a_consistent_journal_and_no_process(
+    slow_objective: Path, launches: list[Launch]
+) -> None:
+    launch = Launch(slow_objective, *RUN, "--max-trials", "30", sleep_s=0.2)
+    launches.append(launch)
+    launch.wait_for(lambda r: len(completed(r)) >= 4, what="four trials")
+    workers = launch.workers()
+    os.kill(launch.proc.pid, signal.SIGINT)
+    assert launch.wait(timeout=30) == 130
+    run_dir = launch.run_dir()
+    lines = (run_dir / "trials.jsonl").read_text().splitlines()
+    records = [json.loads(line) for line in lines]  # every line is whole
+    done = Counter(r["trial"] for r in completed(records))
+    assert max(done.values()) == 1
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["stopped_by"] == "interrupted"
+    assert summary["counts"]["complete"] == len(done)
+    time.sleep(0.5)
+    assert not any(pid_alive(w["pid"]) for w in workers)
+
+
+def test_a_reply_that_misses_its_deadline_is_reissued_then_the_trial_fails(
+    slow_objective: Path,
+) -> None:
+    import subprocess
+
+    env = {**os.environ, "GRASPBO_TEST_SLEEP_S": "1.5"}
+    out = subprocess.run(
+        [GRASPBO, "run", *RUN, "--max-trials", "2",
+         "--trial-timeout", "0.5", "--max-attempts", "2"],
+        cwd=slow_objective, env=env, capture_output=True, text=True, timeout=120, check=False,
+    )
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    journal = Path(summary["run_dir"], "trials.jsonl")
+    records = [json.loads(x) for x in journal.read_text().splitlines()]
+    reissued = [r for r in records if r["event"] == "reissued"]
+    failed = [r for r in records if r["event"] == "failed"]
+    assert {r["trial"] for r in failed} == {0, 1}
+    assert all("deadline" in r["reason"] for r in reissued)
+    assert all("gave up after 2 attempts" in r["error"] for r in failed)
+    assert not completed(records)  # the late replies were dropped
