@@ -238,3 +238,19 @@ def test_a_reply_that_misses_its_deadline_is_reissued_then_the_trial_fails(
     assert all("deadline" in r["reason"] for r in reissued)
     assert all("gave up after 2 attempts" in r["error"] for r in failed)
     assert not completed(records)  # the late replies were dropped
+
+
+def test_one_worker_runs_the_same_trials_as_the_in_process_loop(tmp_path: Path) -> None:
+    def service_params() -> list[dict[str, float]]:
+        out = run_graspbo("run", "--objective", "branin", "--workers", "1", "--seed", "3",
+                          "--max-trials", "8", "--stop-ei", "0", "--quiet", "--json",
+                          cwd=tmp_path, check=True)
+        journal = Path(json.loads(out.stdout)["run_dir"], "trials.jsonl")
+        records = [json.loads(x) for x in journal.read_text().splitlines()]
+        return [r["params"] for r in records if r["event"] == "issued"]
+
+    first = service_params()
+    assert first == service_params()
+    local = run_graspbo("optimize", "--objective", "branin", "--seed", "3", "--trials", "8",
+                        "--stop-ei", "0", "--json", cwd=tmp_path, check=True)
+    assert first == [t["params"] for t in json.loads(local.stdout)["trials"]]
