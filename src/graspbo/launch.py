@@ -102,6 +102,7 @@ def _recorders(args: argparse.Namespace, run_dir: Path) -> list[Any]:
 
 
 def register(sub: Any) -> None:
+    from graspbo_common.zenoh_config import add_zenoh_config_argument
     from graspbo_worker.service import add_arguments as add_worker_arguments
 
     run = sub.add_parser(
@@ -126,6 +127,7 @@ def register(sub: Any) -> None:
     _run_arguments(opt)
     opt.add_argument("--connect", action="append", default=None, metavar="ENDPOINT")
     opt.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR")
+    add_zenoh_config_argument(opt)
     opt.set_defaults(handler=cmd_optimizer)
 
     router = sub.add_parser("router", help="a Zenoh router for optimiser and workers")
@@ -134,8 +136,9 @@ def register(sub: Any) -> None:
         action="append",
         default=None,
         metavar="ENDPOINT",
-        help="default tcp/127.0.0.1:7447; tcp/0.0.0.0:7447 for other hosts",
+        help="default tcp/127.0.0.1:7447 (or the file's); tcp/0.0.0.0:7447 for other hosts",
     )
+    add_zenoh_config_argument(router)
     router.set_defaults(handler=cmd_router)
 
     worker = sub.add_parser("worker", help="a grasp worker serving trials until stopped")
@@ -376,14 +379,14 @@ def _explicit_max_trials(args: argparse.Namespace) -> int | None:
 
 
 def cmd_optimizer(args: argparse.Namespace) -> int:
-    import zenoh
-    from graspbo_common.zenoh_config import DEFAULT_ENDPOINT, session_config
+    from graspbo_common.zenoh_config import DEFAULT_ENDPOINT, open_session, session_config
     from graspbo_optimizer.service import OptimizerService
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     progress = ProgressLine(args.quiet or args.json)
-    connect = args.connect or [DEFAULT_ENDPOINT]
-    with zenoh.open(session_config("client", connect)) as session:
+    connect = args.connect or (None if args.zenoh_config else [DEFAULT_ENDPOINT])
+    config = session_config("client", connect, config_file=args.zenoh_config)
+    with open_session(config, "client") as session:
         if args.resume is not None:
             service = OptimizerService.resume(
                 session,
@@ -407,18 +410,20 @@ def cmd_optimizer(args: argparse.Namespace) -> int:
 
 
 def cmd_router(args: argparse.Namespace) -> int:
-    import zenoh
-    from graspbo_common.zenoh_config import DEFAULT_ENDPOINT, session_config
+    from graspbo_common.zenoh_config import (
+        DEFAULT_ENDPOINT,
+        endpoints_of,
+        open_session,
+        session_config,
+    )
 
-    listen = args.listen or [DEFAULT_ENDPOINT]
+    listen = args.listen or (None if args.zenoh_config else [DEFAULT_ENDPOINT])
+    config = session_config("router", listen=listen, config_file=args.zenoh_config)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    try:
-        session = zenoh.open(session_config("router", listen=listen))
-    except Exception as exc:
-        raise GraspboError(f"cannot start the Zenoh router on {listen}: {exc}") from None
-    print(f"graspbo router listening on {', '.join(listen)}", flush=True)
+    session = open_session(config, "router")
+    print(f"graspbo router listening on {', '.join(endpoints_of(config, 'router'))}", flush=True)
     try:
         stop.wait()
     finally:

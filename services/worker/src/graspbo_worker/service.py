@@ -37,7 +37,12 @@ from graspbo_common.protocol import (
     decode_request,
     encode,
 )
-from graspbo_common.zenoh_config import DEFAULT_ENDPOINT, session_config
+from graspbo_common.zenoh_config import (
+    DEFAULT_ENDPOINT,
+    add_zenoh_config_argument,
+    open_session,
+    session_config,
+)
 
 from graspbo_worker.evaluator import TrialEvaluator
 
@@ -60,12 +65,13 @@ class WorkerService:
     def __init__(
         self,
         worker_id: str,
-        connect: list[str],
+        connect: list[str] | None,
         lease_ms: int = 1000,
         evaluator: TrialEvaluator | None = None,
         parent_pid: int | None = None,
         config_extra: dict[str, Any] | None = None,
         warmup: bool = True,
+        config_file: Path | None = None,
     ) -> None:
         self.warmup = warmup
         self.worker_id = keys.valid_id(worker_id)
@@ -74,6 +80,7 @@ class WorkerService:
         self.evaluator = evaluator or TrialEvaluator()
         self.parent_pid = parent_pid
         self.config_extra = config_extra
+        self.config_file = config_file
         self.stop = threading.Event()
         self._queries: queue.Queue[Any] = queue.Queue()
         self.served = 0
@@ -82,12 +89,14 @@ class WorkerService:
         self._queries.put(query)
 
     def serve(self) -> None:
-        import zenoh
-
         config = session_config(
-            "client", self.connect, lease_ms=self.lease_ms, extra=self.config_extra
+            "client",
+            self.connect,
+            lease_ms=self.lease_ms,
+            extra=self.config_extra,
+            config_file=self.config_file,
         )
-        with zenoh.open(config) as session:
+        with open_session(config, "client") as session:
             if self.warmup:
                 # Build the world before announcing: the first trial should not pay for it.
                 self.evaluator.simulator()
@@ -199,6 +208,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="MODULE:FUNCTION",
         help="a user objective this worker may import and call (repeatable)",
     )
+    add_zenoh_config_argument(parser)
     parser.add_argument("--parent-pid", type=int, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--log-level", default="INFO")
 
@@ -210,11 +220,12 @@ def run(args: argparse.Namespace) -> int:
     worker_id = args.id or f"{socket.gethostname()}-{os.getpid()}"
     service = WorkerService(
         worker_id,
-        args.connect or [DEFAULT_ENDPOINT],
+        args.connect or (None if args.zenoh_config else [DEFAULT_ENDPOINT]),
         args.lease_ms,
         TrialEvaluator(assets_dir=args.assets, allowed=frozenset(args.allow)),
         args.parent_pid,
         warmup=not args.no_warmup,
+        config_file=args.zenoh_config,
     )
 
     def stop(signum: int, _frame: Any) -> None:
