@@ -234,7 +234,7 @@ class WineGlass:
     rim_radius_m: float
     bowl_height_m: float
     wall_m: float
-    samples: int = 12
+    samples: int = 10
     kind: Literal["wine_glass"] = "wine_glass"
 
     def _bowl_outside(self) -> NDArray[np.float64]:

@@ -44,7 +44,7 @@ __all__ = ["build_all", "build_mesh", "default_assets_dir", "obj_text"]
 # Tessellation: the contact normals are interpolated (graspbo_worker.normals), so the
 # facets only need to keep the surface within ~0.1 mm of the true shape.
 ICOSPHERE_SUBDIVISIONS = 4
-REVOLVE_SECTIONS = 48
+REVOLVE_SECTIONS = 32
 TORUS_SECTIONS = (36, 12)
 
 MANIFEST = "manifest.json"
