@@ -117,11 +117,8 @@ def test_outcome_is_plain_json(sim: GraspSimulator) -> None:
     data = json.loads(json.dumps(outcome.to_dict()))
     assert data["quality"] == outcome.quality
     assert len(data["contacts"]) == outcome.n_contacts
-    assert set(data["link_poses"]) == set(data["link_geometry"]) | {
-        "f1_knuckle",
-        "f2_knuckle",
-        "f3_knuckle",
-    }
+    assert set(data["link_poses"]) == set(data["link_geometry"])
+    assert not data["link_geometry"]["f1_knuckle"]["collision"]
     assert data["link_geometry"]["f1_proximal"]["shape"] == "capsule"
     assert len(data["executed_pose"]["quaternion_xyzw"]) == 4
 

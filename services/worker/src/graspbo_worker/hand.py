@@ -72,15 +72,22 @@ class LinkGeometry:
     radius_m: float = 0.0
     z0_m: float = 0.0
     z1_m: float = 0.0
+    collision: bool = True  # False: drawn only (the knuckles)
 
     def to_dict(self) -> dict[str, Any]:
         if self.shape == "box":
-            return {"shape": "box", "size_m": list(self.size_m), "centre_m": list(self.centre_m)}
+            return {
+                "shape": "box",
+                "size_m": list(self.size_m),
+                "centre_m": list(self.centre_m),
+                "collision": self.collision,
+            }
         return {
             "shape": "capsule",
             "radius_m": self.radius_m,
             "from_m": [0.0, 0.0, self.z0_m],
             "to_m": [0.0, 0.0, self.z1_m],
+            "collision": self.collision,
         }
 
 
@@ -88,8 +95,16 @@ _PALM = LinkGeometry("box", size_m=PALM_SIZE_M, centre_m=(0.0, 0.0, -PALM_SIZE_M
 _PROXIMAL = LinkGeometry("capsule", radius_m=PROXIMAL_RADIUS_M, z1_m=PROXIMAL_LENGTH_M)
 _DISTAL = LinkGeometry("capsule", radius_m=DISTAL_RADIUS_M, z1_m=DISTAL_LENGTH_M - DISTAL_RADIUS_M)
 
+_KNUCKLE = LinkGeometry(
+    "box",
+    size_m=(0.02, KNUCKLE_OFFSET_M, KNUCKLE_HEIGHT_M),
+    centre_m=(0.0, -KNUCKLE_OFFSET_M / 2, KNUCKLE_HEIGHT_M / 2),
+    collision=False,
+)
+
 LINK_GEOMETRY: dict[str, LinkGeometry] = {
     "palm": _PALM,
+    **{f"{f}_knuckle": _KNUCKLE for f in FINGERS},
     **{f"{f}_proximal": _PROXIMAL for f in FINGERS},
     **{f"{f}_distal": _DISTAL for f in FINGERS},
 }
@@ -134,8 +149,8 @@ def _finger(
     grey = "0.55 0.55 0.6 1"
     out = f'  <link name="{finger}_knuckle">\n' + _inertial(0.05)
     out += (
-        f'    <visual><origin xyz="{_v(0, -KNUCKLE_OFFSET_M / 2, KNUCKLE_HEIGHT_M / 2)}"/>'
-        f'<geometry><box size="{_v(0.02, KNUCKLE_OFFSET_M, KNUCKLE_HEIGHT_M)}"/></geometry>'
+        f'    <visual><origin xyz="{_v(*_KNUCKLE.centre_m)}"/>'
+        f'<geometry><box size="{_v(*_KNUCKLE.size_m)}"/></geometry>'
         f'<material name="{finger}_knuckle_m"><color rgba="{grey}"/></material></visual>\n'
         "  </link>\n"
     )

@@ -168,11 +168,10 @@ class _LinkTrack:
             self._previous = None
         self.q, self.d, self.exact = q, d, exact
 
-    def record_bound(self, q: float, other: _LinkTrack) -> None:
+    def start_from(self, other: _LinkTrack) -> None:
         """Start from another track of the same link (a different speed, same distances)."""
         self.q, self.d, self.exact = other.q, other.d, other.exact
         self._previous = None
-        del q
 
     def lower_bound(self, q: float) -> float:
         return self.d - self.speed * abs(q - self.q)
@@ -435,7 +434,7 @@ class GraspSimulator:
             return q_p, q_d  # the distal link touched: the whole finger stops
 
         alone_track = _LinkTrack(l_dist, _SPEEDS.distal_alone)
-        alone_track.record_bound(q_d, dist)
+        alone_track.start_from(dist)
 
         def alone(qd: float) -> tuple[float, float, bool]:
             pb.resetJointState(body, j_dist, qd, physicsClientId=c)
