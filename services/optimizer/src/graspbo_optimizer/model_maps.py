@@ -1,0 +1,81 @@
+"""The GP model on a grid, in quality units: what Figs 5-9 of the paper draw (pure NumPy).
+
+Notation (shapes)::
+
+    X: (n, d)   complete trials, unit cube        y: (n,)  their qualities
+    P: (p, d)   trials in flight (pending)        G: (m, d) grid points, unit cube
+    y_bar, s    the optimiser's standardisation:  F = (y - y_bar) / s
+
+On the standardised scale the optimiser's GP gives mu(G) and sigma^2(G) (eqs. 10-11) and
+EI_xi(G) (eqs. 17-18) against f_max = max F, after conditioning on its own mean at every
+pending point (the Kriging believer: EI is what DIRECT maximised for the next trial).
+Back in quality units::
+
+    mean = y_bar + s mu,     sd = s sigma,     EI = s EI_xi.
+
+The maps are drawn with the optimiser's current hyperparameters and never refit them, so
+drawing them does not change the run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from graspbo_optimizer.expected_improvement import expected_improvement
+from graspbo_optimizer.gaussian_process import GaussianProcess, Hyperparameters
+
+__all__ = ["ModelMap", "model_map", "unit_grid"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ModelMap:
+    """Mean, standard deviation and EI on the grid points (quality units), shapes (m,)."""
+
+    mean: Array
+    sd: Array
+    ei: Array
+
+
+def unit_grid(d: int, per_axis: int) -> Array:
+    """(per_axis^d, d) grid on the unit cube; for d = 2 axis 0 varies fastest (row-major
+    images with x along columns)."""
+    ticks = np.linspace(0.0, 1.0, per_axis)
+    if d == 1:
+        return ticks[:, None]
+    if d == 2:
+        u0, u1 = np.meshgrid(ticks, ticks)
+        return np.column_stack([u0.ravel(), u1.ravel()])
+    raise ValueError(f"model maps are drawn for 1 or 2 parameters, got {d}")
+
+
+def model_map(
+    X: Array,
+    y: Array,
+    y_mean: float,
+    y_sd: float,
+    hyperparameters: Hyperparameters,
+    xi: float,
+    grid: Array,
+    pending: Array | None = None,
+) -> ModelMap:
+    """The posterior and EI of the GP on ``(X, (y - y_mean) / y_sd)`` at ``grid``."""
+    F = (np.asarray(y, dtype=float) - y_mean) / y_sd
+    gp = GaussianProcess.fit(np.asarray(X, dtype=float), F, hyperparameters)
+    f_max = float(F.max())
+    mean, var = gp.posterior(grid)
+    believer = gp
+    for x in np.zeros((0, grid.shape[1])) if pending is None else pending:
+        m, _ = believer.posterior(x.reshape(1, -1))
+        believer = believer.with_observation(x, float(m[0]))
+    if believer is not gp:
+        _, believer_var = believer.posterior(grid)
+    else:
+        believer_var = var
+    # The believer keeps the mean (it observes its own mean) and only shrinks the variance.
+    ei = expected_improvement(mean, believer_var, f_max, xi)
+    return ModelMap(mean=y_mean + y_sd * mean, sd=y_sd * np.sqrt(var), ei=y_sd * ei)
