@@ -1,0 +1,122 @@
+"""Real graspbo services started by the deployment tests, their journals, and their clean-up."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import time
+from collections import Counter
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from launching import pid_alive
+from support import GRASPBO
+
+REPO = Path(__file__).resolve().parents[2]
+DEPLOY = REPO / "deploy"
+
+
+class Services:
+    """Background processes of one test; ``end_all`` kills each by its PID and reaps it."""
+
+    def __init__(self, cwd: Path, env: dict[str, str] | None = None) -> None:
+        self.cwd = cwd
+        self.env = {**os.environ, **(env or {})}
+        self.procs: list[tuple[str, subprocess.Popen[bytes], Path]] = []
+
+    def start(self, name: str, *argv: str, prefix: tuple[str, ...] = ()) -> subprocess.Popen[bytes]:
+        """``graspbo ARGV`` (after ``prefix``, e.g. ``ip netns exec NS``), logging to NAME.log."""
+        log = self.cwd / f"{name}.log"
+        with log.open("ab") as out:
+            proc = subprocess.Popen(
+                [*prefix, GRASPBO, *argv],
+                cwd=self.cwd,
+                env=self.env,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+        self.procs.append((name, proc, log))
+        return proc
+
+    def log(self, name: str) -> str:
+        path = self.cwd / f"{name}.log"
+        return path.read_text(errors="replace") if path.exists() else ""
+
+    def logs(self) -> str:
+        return "\n".join(f"--- {n}:\n{self.log(n)}" for n, _, _ in self.procs)
+
+    def wait_for_log(self, name: str, text: str, timeout: float = 30) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if text in self.log(name):
+                return
+            time.sleep(0.05)
+        pytest.fail(f"{name} never logged {text!r}:\n{self.logs()}")
+
+    def end_all(self) -> None:
+        for _, proc, _ in self.procs:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.kill(proc.pid, signal.SIGCONT)
+                os.kill(proc.pid, signal.SIGKILL)
+        for _, proc, _ in self.procs:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(timeout=10)
+        alive = [p.pid for _, p, _ in self.procs if pid_alive(p.pid)]
+        assert not alive, f"processes left running: {alive}"
+
+
+def read_journal(path: Path) -> list[dict]:
+    lines = path.read_text().splitlines() if path.exists() else []
+    out = []
+    for line in lines:
+        with contextlib.suppress(json.JSONDecodeError):
+            out.append(json.loads(line))
+    return out
+
+
+def wait_for_journal(
+    path: Path,
+    predicate: Callable[[list[dict]], bool],
+    what: str,
+    timeout: float = 60,
+    services: Services | None = None,
+) -> list[dict]:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        records = read_journal(path)
+        if predicate(records):
+            return records
+        time.sleep(0.02)
+    pytest.fail(f"timed out waiting for {what}" + (f":\n{services.logs()}" if services else ""))
+
+
+def completed(records: list[dict]) -> list[dict]:
+    return [r for r in records if r.get("event") == "completed"]
+
+
+def in_flight_on(records: list[dict], worker: str) -> int | None:
+    """The trial the journal shows as issued to ``worker`` and not yet back."""
+    current = None
+    for r in records:
+        if r.get("event") in ("issued", "reissued") and r.get("worker") == worker:
+            current = (r["trial"], r["attempt"])
+        elif r.get("event") in ("completed", "failed") and current == (r["trial"], r["attempt"]):
+            current = None
+    return None if current is None else current[0]
+
+
+def assert_each_trial_completed_once(records: list[dict], n: int) -> None:
+    """None lost (every trial 0..n-1 completed), none duplicated (each exactly once)."""
+    done = Counter(r["trial"] for r in completed(records))
+    lost = sorted(set(range(n)) - set(done))
+    twice = sorted(k for k, c in done.items() if c > 1)
+    assert not lost, f"{len(lost)} trials never completed: {lost[:20]}"
+    assert not twice, f"{len(twice)} trials completed more than once: {twice[:20]}"
+    assert sorted(done) == list(range(n)), f"unexpected trial numbers: {sorted(done)[-5:]}"
+    assert not [r for r in records if r.get("event") == "failed"]
