@@ -141,10 +141,10 @@ def direct_minimize(
             if 2 * len(longest) > budget:
                 break
             delta = third_powers[lmin + 1]
-            offsets = np.zeros((2 * len(longest), dim))
-            offsets[0::2, longest] = np.eye(len(longest)) * delta
-            offsets[1::2, longest] = -np.eye(len(longest)) * delta
-            new_points.append(centres[j] + offsets)
+            k = len(longest)
+            points = np.repeat(centres[j][None, :], 2 * k, axis=0)
+            points[np.arange(2 * k), np.repeat(longest, 2)] += np.tile([delta, -delta], k)
+            new_points.append(points)
             plans.append((j, longest))
             budget -= 2 * len(longest)
         if not plans:

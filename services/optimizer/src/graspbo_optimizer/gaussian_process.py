@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import LinAlgError, cholesky, solve_triangular
 
-from graspbo_optimizer.kernel import matern32
+from graspbo_optimizer.kernel import SQRT3, matern32
 
 __all__ = ["GaussianProcess", "Hyperparameters"]
 
@@ -151,11 +151,30 @@ class GaussianProcess:
             jitter=self.jitter,
         )
 
+    def _scaled_data(self) -> tuple[Array, Array, Array]:
+        # X / l and |X / l|^2 are the same for every prediction batch: compute them once.
+        cached = self.__dict__.get("_scaled")
+        if cached is None:
+            ls = self.hyperparameters.per_axis(self.X.shape[1])
+            scaled = self.X / ls
+            cached = (ls, scaled, np.sum(scaled * scaled, axis=1))
+            object.__setattr__(self, "_scaled", cached)
+        return cached
+
+    def cross_covariance(self, Xs: Array) -> Array:
+        """``k(Xs, X)``, shape (m, n), the same values as :func:`matern32`."""
+        ls, scaled, sqnorm = self._scaled_data()
+        A = Xs / ls
+        sq = np.sum(A * A, axis=1)[:, None] + sqnorm[None, :] - 2.0 * (A @ scaled.T)
+        np.maximum(sq, 0.0, out=sq)
+        s = SQRT3 * np.sqrt(sq, out=sq)
+        return self.hyperparameters.signal_variance * (1.0 + s) * np.exp(-s)
+
     def posterior(self, Xs: Array) -> tuple[Array, Array]:
         """Posterior mean and variance of the latent f at ``Xs`` (eqs. 10-11), shapes (m,)."""
         hp = self.hyperparameters
         Xs = np.atleast_2d(np.asarray(Xs, dtype=float))
-        Ks = matern32(Xs, self.X, hp.per_axis(Xs.shape[1]), hp.signal_variance)
+        Ks = self.cross_covariance(Xs)
         mean = Ks @ self.alpha
         v = solve_triangular(self.L, Ks.T, lower=True, check_finite=False)
         var = hp.signal_variance - np.einsum("ij,ij->j", v, v)
