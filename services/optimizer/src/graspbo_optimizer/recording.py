@@ -18,7 +18,7 @@ Entity paths (object frame, metres)::
     world/pose/{commanded,executed}
                                    palm axes (x red, y green, z = approach blue)
     metrics/quality                observed quality per completed trial
-    metrics/quality_noise_free     the simulator's noise-free quality, when it reports one
+    metrics/quality_noise_free     the simulator's noise-free quality, when it differs
     metrics/best_so_far            best observed quality when the trial completed
     metrics/acquisition/{log10_max_ei,log10_xi,log10_stop_threshold}
                                    EI of each proposal, its margin, the stop rule's bar
@@ -335,7 +335,8 @@ class RerunRecorder(RunObserver):
         self._time(trial)
         rec = self._rec
         rec.log("metrics/quality", rr.Scalars(result.value))
-        if result.value_noise_free is not None:
+        # Without noise the worker's noise-free value is the value itself: draw it once.
+        if result.value_noise_free is not None and result.value_noise_free != result.value:
             rec.log("metrics/quality_noise_free", rr.Scalars(result.value_noise_free))
         best = optimizer.best
         if best is not None and best.value is not None:
@@ -734,7 +735,14 @@ class RerunRecorder(RunObserver):
         rr = _rr()
         p, q = space.parameters[:2]
         n = float(GRID_2D)
-        positions = [(0.0, n + 2.0), (n, n + 2.0), (n / 2, n + 4.5), (-4.0, n), (-4.0, 0.0)]
+        # Label boxes keep their screen size: keep them clear of the image and of each other.
+        positions = [
+            (2.0, n + 4.0),
+            (n - 2.0, n + 4.0),
+            (n / 2, n + 9.0),
+            (-9.0, n - 2.0),
+            (-9.0, 2.0),
+        ]
         labels = [
             f"{p.low:.3g}",
             f"{p.high:.3g}",
@@ -749,7 +757,7 @@ class RerunRecorder(RunObserver):
         )
         self._rec.log(
             f"model/{key}/axes/y",
-            rr.Points2D([(-4.0, n / 2)], radii=0.05, labels=[f"y: {q.name}"], show_labels=True),
+            rr.Points2D([(-9.0, n / 2)], radii=0.05, labels=[f"y: {q.name}"], show_labels=True),
             static=True,
         )
 

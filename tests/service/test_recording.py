@@ -1,0 +1,231 @@
+"""The Rerun recording of real runs (real workers, real Zenoh), read back from the file."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+from support import run_graspbo
+
+rr_chunk = pytest.importorskip("rerun.chunk")
+
+RERUN = str(Path(sys.executable).with_name("rerun"))
+SPHERE = ("--objective", "grasp", "--object", "sphere", "--workers", "2", "--stop-ei", "0")
+QUIET = ("--quiet", "--json")
+
+
+@dataclass
+class Run:
+    run_dir: Path
+    summary: dict[str, Any]
+    journal: list[dict[str, Any]]
+
+    @property
+    def completed(self) -> dict[int, dict[str, Any]]:
+        return {r["trial"]: r for r in self.journal if r.get("event") == "completed"}
+
+    @property
+    def recording(self) -> Path:
+        return self.run_dir / "recording.rrd"
+
+
+def start(out: Path, run_id: str, *args: str) -> Run:
+    done = run_graspbo("run", *args, "--out", str(out), "--run-id", run_id, *QUIET, timeout=120)
+    assert done.returncode == 0, done.stderr
+    run_dir = out / run_id
+    journal = [json.loads(line) for line in (run_dir / "trials.jsonl").read_text().splitlines()]
+    return Run(run_dir, json.loads(done.stdout), journal)
+
+
+@pytest.fixture(scope="module")
+def out(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("recordings")
+
+
+@pytest.fixture(scope="module")
+def run_1d(out: Path) -> Run:
+    return start(out, "one-d", *SPHERE, "--dims", "1", "--max-trials", "10", "--seed", "1")
+
+
+@pytest.fixture(scope="module")
+def run_2d(out: Path) -> Run:
+    return start(out, "two-d", *SPHERE, "--dims", "2", "--max-trials", "12", "--record-every", "4")
+
+
+def chunks(path: Path, entity: str, component: str | None = None) -> Iterator[Any]:
+    stream = rr_chunk.RrdReader(path).stream()
+    if component is None:
+        yield from stream.filter(content=entity).to_chunks()
+    else:
+        yield from stream.filter(content=entity, components=component).to_chunks()
+
+
+def rows(path: Path, entity: str, component: str) -> list[tuple[int | None, Any]]:
+    """(trial, value) of every row of ``entity`` that has ``component``, in file order."""
+    out = []
+    for chunk in chunks(path, entity, component):
+        batch = chunk.to_record_batch()
+        trials = (
+            batch.column("trial").to_pylist()
+            if "trial" in batch.schema.names
+            else [None] * batch.num_rows
+        )
+        out += list(zip(trials, batch.column(component).to_pylist(), strict=True))
+    return out
+
+
+def entity_paths(path: Path) -> set[str]:
+    return {c.entity_path for c in rr_chunk.RrdReader(path).stream().to_chunks()}
+
+
+def test_recording_passes_rerun_verify(run_1d: Run, run_2d: Run) -> None:
+    for run in (run_1d, run_2d):
+        done = subprocess.run(
+            [RERUN, "rrd", "verify", str(run.recording)],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert done.returncode == 0, done.stderr
+
+
+def test_recording_id_is_the_run_id(run_1d: Run) -> None:
+    (store,) = rr_chunk.RrdReader(run_1d.recording).recordings()
+    assert (store.application_id, store.recording_id) == ("graspbo", "one-d")
+
+
+def test_one_quality_row_per_completed_trial_with_the_journals_value(run_1d: Run) -> None:
+    quality = rows(run_1d.recording, "/metrics/quality", "Scalars:scalars")
+    assert len(quality) == len(run_1d.completed) == 10
+    assert {t: v[0] for t, v in quality} == {t: r["value"] for t, r in run_1d.completed.items()}
+    best = rows(run_1d.recording, "/metrics/best_so_far", "Scalars:scalars")
+    assert len(best) == 10
+    assert max(v[0] for _, v in best) == run_1d.summary["best"]["value"]
+
+
+def test_the_scene_the_series_the_model_and_the_events_are_recorded(run_1d: Run) -> None:
+    workers = {r["worker"] for r in run_1d.completed.values()}
+    expected = {
+        "/world/object",
+        "/world/hand/boxes",
+        "/world/hand/capsules",
+        "/world/hand/cylinders",
+        "/world/contacts/points",
+        "/world/contacts/normals",
+        "/world/contacts/friction_cones",
+        "/world/pose/commanded",
+        "/world/pose/executed",
+        "/metrics/quality",
+        "/metrics/best_so_far",
+        "/metrics/acquisition/log10_max_ei",
+        "/metrics/acquisition/log10_xi",
+        "/metrics/hyperparameters/lengthscale",
+        "/metrics/hyperparameters/signal_variance",
+        "/metrics/hyperparameters/noise_variance",
+        "/model/mean",
+        "/model/band",
+        "/model/ei",
+        "/model/observations",
+        "/events",
+        *(f"/metrics/evaluation_s/{w}" for w in workers),
+    }
+    assert expected <= entity_paths(run_1d.recording)
+
+
+def test_touching_grasps_have_their_contacts_normals_and_cones(run_1d: Run) -> None:
+    n_trials = run_1d.summary["counts"]["trials"]
+    points = {
+        t: len(v)
+        for t, v in rows(run_1d.recording, "/world/contacts/points", "Points3D:positions")
+        if t < n_trials  # the best grasp is drawn again when the run stops
+    }
+    cones = {
+        t: len(v)
+        for t, v in rows(run_1d.recording, "/world/contacts/friction_cones", "LineStrips3D:strips")
+        if t < n_trials
+    }
+    contacts = {t: r["diagnostics"]["n_contacts"] for t, r in run_1d.completed.items()}
+    assert any(n > 0 for n in contacts.values()), "no trial touched the sphere"
+    assert points == contacts
+    # Eight edges and one ring per contact.
+    assert cones == {t: 9 * n for t, n in contacts.items()}
+
+
+def test_the_hand_is_drawn_for_every_completed_grasp(run_1d: Run) -> None:
+    capsules = [
+        len(v)
+        for t, v in rows(run_1d.recording, "/world/hand/capsules", "Capsules3D:lengths")
+        if t < run_1d.summary["counts"]["trials"]
+    ]
+    assert capsules == [6] * 10  # three fingers, two links each
+
+
+def test_the_default_blueprint_is_stored(run_1d: Run, run_2d: Run) -> None:
+    for run, n_2d in ((run_1d, 1), (run_2d, 3)):
+        reader = rr_chunk.RrdReader(run.recording)
+        (blueprint,) = reader.blueprints()
+        kinds: list[str] = []
+        for chunk in reader.stream(store=blueprint).to_chunks():
+            batch = chunk.to_record_batch()
+            if "ViewBlueprint:class_identifier" in batch.schema.names:
+                kinds += batch.column("ViewBlueprint:class_identifier").to_pylist()
+        kinds = [k[0] if isinstance(k, list) else k for k in kinds]
+        assert kinds.count("3D") == 1
+        assert kinds.count("TextLog") == 1
+        assert kinds.count("TimeSeries") >= 3
+        assert kinds.count("2D") == n_2d
+
+
+def test_events_log_workers_and_the_stop_reason(run_1d: Run) -> None:
+    texts = [v for _, v in rows(run_1d.recording, "/events", "TextLog:text")]
+    texts = [t[0] if isinstance(t, list) else t for t in texts]
+    for worker in run_1d.summary["workers_seen"]:
+        assert f"worker {worker} joined" in texts
+    assert any(t.startswith("run stopped by budget after 10 trials") for t in texts)
+
+
+def test_1d_model_has_mean_band_and_ei_along_the_parameter(run_1d: Run) -> None:
+    mean = rows(run_1d.recording, "/model/mean", "LineStrips2D:strips")
+    band = rows(run_1d.recording, "/model/band", "LineStrips2D:strips")
+    observed = rows(run_1d.recording, "/model/observations", "Points2D:positions")
+    assert len(mean) == len(band) == len(observed) >= 5
+    final = [v for t, v in observed if t == 10]
+    assert len(final) == 1 and len(final[0]) == 10  # the final model sees every trial
+    assert all(len(strips[0]) == 201 for _, strips in mean)
+
+
+def test_2d_heat_maps_every_k_trials_and_at_the_end(run_2d: Run) -> None:
+    for key in ("mean", "sd", "ei"):
+        times = sorted(
+            t for t, _ in rows(run_2d.recording, f"/model/{key}/map", "DepthImage:buffer")
+        )
+        assert 8 in times and times[-1] == 12 and set(times) <= {0, 4, 8, 12}, times
+        observed = dict(rows(run_2d.recording, f"/model/{key}/observed", "Points2D:positions"))
+        assert len(observed[12]) == 12
+
+
+def test_resume_writes_a_second_file_of_the_same_recording(out: Path) -> None:
+    first = start(out, "resumed", *SPHERE, "--dims", "1", "--max-trials", "4")
+    done = run_graspbo(
+        "run", "--resume", str(first.run_dir), "--max-trials", "7", "--workers", "2", *QUIET
+    )
+    assert done.returncode == 0, done.stderr
+    second = first.run_dir / "recording-2.rrd"
+    (store,) = rr_chunk.RrdReader(second).recordings()
+    assert store.recording_id == "resumed"
+    before = rows(first.recording, "/metrics/quality", "Scalars:scalars")
+    after = rows(second, "/metrics/quality", "Scalars:scalars")
+    assert sorted(t for t, _ in before) == [0, 1, 2, 3]
+    assert sorted(t for t, _ in after) == [4, 5, 6]
+
+
+def test_no_record_writes_no_recording(out: Path) -> None:
+    run = start(out, "silent", *SPHERE, "--dims", "1", "--max-trials", "2", "--no-record")
+    assert run.summary["counts"]["complete"] == 2
+    assert not list(run.run_dir.glob("*.rrd"))
