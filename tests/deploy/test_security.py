@@ -1,0 +1,231 @@
+"""Secure mode on loopback: TLS on every link, user/password authentication, access control.
+
+The certificates, passwords and configs are made at test time by the script the guide tells
+users to run (deploy/secure/make-secrets.sh, openssl) into a temporary folder; the router, the
+workers and the optimiser are the real ``graspbo`` commands with those configs.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from deploy.deployment import DEPLOY, Services, assert_each_trial_completed_once, read_journal
+from graspbo_common import keys
+from graspbo_common.protocol import ObjectiveSpec, TrialRequest, decode_reply, encode
+from support import GRASPBO
+
+from graspbo.launch import free_port
+
+MAKE_SECRETS = DEPLOY / "secure" / "make-secrets.sh"
+
+
+@pytest.fixture(scope="module")
+def secrets(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    if shutil.which("openssl") is None:
+        pytest.skip("openssl is not installed: make-secrets.sh needs it")
+    out = tmp_path_factory.mktemp("tls") / "secrets"
+    subprocess.run(
+        ["bash", str(MAKE_SECRETS), str(out), "localhost", "IP:127.0.0.1"],
+        check=True,
+        capture_output=True,
+        timeout=60,
+    )
+    return out
+
+
+@pytest.fixture(scope="module")
+def router(secrets: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """A secure router on loopback; yields the TLS endpoint clients connect to."""
+    port = free_port()
+    services = Services(tmp_path_factory.mktemp("router"))
+    services.start(
+        "router",
+        "router",
+        "--zenoh-config",
+        str(secrets / "router.json5"),
+        "--listen",
+        f"tls/127.0.0.1:{port}",
+    )
+    try:
+        services.wait_for_log("router", "listening on")
+        yield f"tls/localhost:{port}"  # the name in the router's certificate
+    finally:
+        services.end_all()
+
+
+@pytest.fixture
+def services(tmp_path: Path) -> Iterator[Services]:
+    s = Services(tmp_path)
+    try:
+        yield s
+    finally:
+        s.end_all()
+
+
+def variant(secrets: Path, role: str, tmp: Path, name: str, edit: str) -> Path:
+    """A copy of a role's config with a 'wrong-password' or with 'no-password' at all.
+
+    Each also waits 2 s instead of 30 for the router, so a refused worker gives up quickly.
+    """
+    text = (secrets / f"{role}.json5").read_text().replace("timeout_ms: 30000", "timeout_ms: 2000")
+    if edit == "wrong-password":
+        text = re.sub(r'password: "[^"]+"', 'password: "not-the-password"', text)
+    elif edit == "no-password":
+        text = re.sub(r"\n\s*auth: \{ usrpwd: \{[^}]*\} \},", "", text)
+    assert text != (secrets / f"{role}.json5").read_text()
+    path = tmp / f"{name}.json5"
+    path.write_text(text)
+    return path
+
+
+def start_worker(services: Services, name: str, config: Path, endpoint: str) -> None:
+    services.start(
+        name,
+        "worker",
+        "--zenoh-config",
+        str(config),
+        "--connect",
+        endpoint,
+        "--id",
+        name,
+        "--no-warmup",
+    )
+
+
+def run_optimizer(services: Services, secrets: Path, endpoint: str, trials: int) -> dict:
+    proc = subprocess.run(
+        [
+            GRASPBO,
+            "optimizer",
+            "--zenoh-config",
+            str(secrets / "optimizer.json5"),
+            "--connect",
+            endpoint,
+            "--objective",
+            "branin",
+            "--strategy",
+            "random",
+            "--max-trials",
+            str(trials),
+            "--no-record",
+            "--quiet",
+            "--json",
+            "--wait-for-workers",
+            "20",
+            "--out",
+            str(services.cwd / "runs"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr + services.logs()
+    return json.loads(proc.stdout)
+
+
+def request_for(worker: str) -> bytes:
+    return encode(
+        TrialRequest(
+            run_id="intruder",
+            trial=0,
+            attempt=0,
+            objective=ObjectiveSpec("branin"),
+            params={"x1": 0.0, "x2": 0.0},
+            noise_seed=0,
+        )
+    )
+
+
+def replies_to(config: Path, endpoint: str, key: str, payload: bytes) -> list[bytes]:
+    """Every OK reply a session with ``config`` gets to one query on ``key``."""
+    import zenoh
+    from graspbo_common.zenoh_config import session_config
+
+    with zenoh.open(session_config("client", [endpoint], config_file=config)) as session:
+        replies = session.get(key, payload=payload, timeout=3.0)
+        return [r.ok.payload.to_bytes() for r in replies if r.ok is not None]
+
+
+def test_an_authenticated_worker_serves_a_run_and_refused_ones_never_join(
+    secrets: Path, router: str, services: Services, tmp_path: Path
+) -> None:
+    start_worker(services, "good", secrets / "worker.json5", router)
+    wrong = variant(secrets, "worker", tmp_path, "wrong", "wrong-password")
+    start_worker(services, "wrong-password", wrong, router)
+    missing = variant(secrets, "worker", tmp_path, "missing", "no-password")
+    start_worker(services, "no-password", missing, router)
+    services.wait_for_log("good", "serving on")
+
+    summary = run_optimizer(services, secrets, router, trials=12)
+    assert summary["workers_seen"] == ["good"]
+    records = read_journal(Path(summary["run_dir"]) / "trials.jsonl")
+    assert_each_trial_completed_once(records, 12)
+    assert {r.get("worker") for r in records if r.get("worker")} == {"good"}
+
+    # The refused workers never opened a session: they exit with one line saying why.
+    for name in ("wrong-password", "no-password"):
+        proc = next(p for n, p, _ in services.procs if n == name)
+        assert proc.wait(timeout=30) == 2, services.log(name)
+        assert "cannot connect to the Zenoh router at tls/localhost" in services.log(name)
+        assert "serving on" not in services.log(name)
+
+
+def test_only_the_optimizer_credentials_can_issue_trials(
+    secrets: Path, router: str, services: Services
+) -> None:
+    start_worker(services, "target", secrets / "worker.json5", router)
+    services.wait_for_log("target", "serving on")
+    key = keys.worker_trial("target")
+    # A session with worker credentials (say, a compromised worker host): the router drops
+    # its query, so the worker never sees it.
+    assert replies_to(secrets / "worker.json5", router, key, request_for("target")) == []
+    # The same query from the optimiser's credentials is answered by that worker.
+    answered = replies_to(secrets / "optimizer.json5", router, key, request_for("target"))
+    assert len(answered) == 1
+    assert decode_reply(answered[0]).worker_id == "target"
+
+    proc = next(p for n, p, _ in services.procs if n == "target")
+    proc.terminate()
+    proc.wait(timeout=10)
+    assert "worker target served 1 trials" in services.log("target")
+
+
+def test_a_session_without_the_worker_role_cannot_pose_as_a_worker(
+    secrets: Path, router: str, services: Services
+) -> None:
+    import zenoh
+    from graspbo_common.zenoh_config import session_config
+
+    start_worker(services, "real", secrets / "worker.json5", router)
+    services.wait_for_log("real", "serving on")
+    seen: list[str] = []
+    lock = threading.Lock()
+
+    def on_query(query: object) -> None:
+        with lock:
+            seen.append(str(query.key_expr))  # type: ignore[attr-defined]
+        query.drop()  # type: ignore[attr-defined]
+
+    config = session_config("client", [router], config_file=secrets / "optimizer.json5")
+    with zenoh.open(config) as impostor:
+        queryable = impostor.declare_queryable(keys.worker_trial("impostor"), on_query)
+        token = impostor.liveliness().declare_token(keys.worker_alive("impostor"))
+        time.sleep(0.3)
+        summary = run_optimizer(services, secrets, router, trials=6)
+        asked = replies_to(
+            secrets / "optimizer.json5", router, keys.worker_trial("impostor"), b"{}"
+        )
+        token.undeclare()
+        queryable.undeclare()
+    assert summary["workers_seen"] == ["real"]  # its token never reached the optimiser
+    assert asked == []
+    assert seen == []  # no query reached its queryable
