@@ -229,3 +229,15 @@ def test_a_session_without_the_worker_role_cannot_pose_as_a_worker(
     assert summary["workers_seen"] == ["real"]  # its token never reached the optimiser
     assert asked == []
     assert seen == []  # no query reached its queryable
+
+
+def test_the_secure_router_refuses_to_listen_on_plain_tcp(secrets: Path) -> None:
+    from support import run_graspbo
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    result = run_graspbo(
+        "router", "--zenoh-config", str(secrets / "router.json5"), "--listen", endpoint, timeout=30
+    )
+    assert result.returncode == 2
+    assert f"cannot start the Zenoh router on {endpoint}" in result.stderr
+    assert "Unsupported protocol: tcp" in result.stderr
