@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -88,6 +90,22 @@ def test_a_bad_config_file_stops_each_service_with_one_line(
     assert lines[0].startswith(f"graspbo {command}: error: ")
     assert expected in lines[0]
     assert ".rs:" not in lines[0]  # no Rust source locations in a user-facing message
+
+
+def test_the_worker_module_reports_a_bad_config_in_one_line_too(tmp_path: Path) -> None:
+    # `python -m graspbo_worker.service` is what worker-only hosts and the worker image run.
+    result = subprocess.run(
+        [sys.executable, "-m", "graspbo_worker.service", "--zenoh-config", str(tmp_path / "x")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        f"graspbo worker: error: Zenoh config file {tmp_path / 'x'} does not exist: expected a "
+        "Zenoh 1.x JSON5 file (examples in deploy/etc/graspbo/ and deploy/secure/)"
+    ]
 
 
 def test_a_worker_with_a_config_file_and_no_connect_option_uses_the_files_router(

@@ -71,7 +71,7 @@ def load_config_file(path: str | Path) -> Any:
     if not path.is_file():
         raise ZenohConfigError(
             f"Zenoh config file {path} does not exist: expected a Zenoh 1.x JSON5 file "
-            "(examples in deploy/zenoh/ and deploy/secure/)"
+            "(examples in deploy/etc/graspbo/ and deploy/secure/)"
         )
     try:
         config = zenoh.Config.from_file(str(path))

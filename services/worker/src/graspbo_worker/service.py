@@ -234,7 +234,13 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     started = time.perf_counter()
-    service.serve()
+    try:
+        service.serve()
+    except GraspboError as exc:
+        # One line, as `graspbo worker` prints it, also under `python -m graspbo_worker.service`
+        # (what worker-only hosts, their systemd units and the worker image run).
+        print(f"graspbo worker: error: {exc}", file=sys.stderr)
+        return 2
     log.info(
         "worker %s served %d trials in %.1f s",
         worker_id,
