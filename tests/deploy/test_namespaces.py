@@ -80,20 +80,7 @@ def hosts() -> Iterator[Hosts]:
             ip("-n", ns, "link", "set", "lo", "up")
         # The veths are made inside the namespaces: the host's own stack never sees them.
         for peer, subnet, ours in ((h.b, 1, "tob"), (h.c, 2, "toc")):
-            ip(
-                "-n",
-                h.a,
-                "link",
-                "add",
-                ours,
-                "type",
-                "veth",
-                "peer",
-                "name",
-                "eth0",
-                "netns",
-                peer,
-            )
+            ip(*f"-n {h.a} link add {ours} type veth peer name eth0 netns {peer}".split())
             ip("-n", h.a, "addr", "add", f"198.18.{subnet}.1/24", "dev", ours)
             ip("-n", peer, "addr", "add", f"198.18.{subnet}.2/24", "dev", "eth0")
             ip("-n", h.a, "link", "set", ours, "up")
