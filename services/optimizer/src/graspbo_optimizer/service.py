@@ -275,7 +275,9 @@ class OptimizerService:
             keys.worker_trial(worker),
             zenoh.handlers.Callback(on_reply, on_done),
             payload=encode(request),
-            timeout=timeout,
+            # Zenoh's own timeout is a backstop after ours: the deadline check below names
+            # the cause, a bare end of the query could not.
+            timeout=timeout + max(1.0, 0.2 * timeout),
         )
 
     # ------------------------------------------------------------ bookkeeping
