@@ -1,0 +1,87 @@
+import numpy as np
+import pytest
+
+from graspbo_common import keys
+from graspbo_common.protocol import (
+    GraspData,
+    ObjectiveSpec,
+    PoseNoiseSpec,
+    ProtocolError,
+    TrialError,
+    TrialRequest,
+    TrialResult,
+    decode_reply,
+    decode_request,
+    encode,
+)
+
+
+def request() -> TrialRequest:
+    return TrialRequest(
+        run_id="r1",
+        trial=3,
+        attempt=1,
+        objective=ObjectiveSpec("grasp", object="mug", noise=PoseNoiseSpec(0.002, 0.02, 0.01)),
+        params={"distance_m": 0.02, "offset_m": -0.01},
+        noise_seed=42,
+    )
+
+
+def test_request_round_trips_through_json() -> None:
+    payload = encode(request())
+    assert payload.startswith(b'{"type":"trial_request"')
+    assert decode_request(payload) == request()
+
+
+def test_result_and_error_round_trip_and_are_told_apart() -> None:
+    result = TrialResult(
+        run_id="r1",
+        trial=3,
+        attempt=1,
+        worker_id="w0",
+        value=0.12,
+        seconds=0.002,
+        grasp=GraspData(contact_points=[[0.0, 0.1, 0.0]]),
+    )
+    error = TrialError(run_id="r1", trial=3, attempt=1, worker_id="w0", error="boom")
+    assert decode_reply(encode(result)) == result
+    assert decode_reply(encode(error)) == error
+
+
+def test_numpy_values_encode_as_plain_numbers() -> None:
+    result = TrialResult(
+        run_id="r",
+        trial=0,
+        attempt=0,
+        worker_id="w",
+        value=np.float64(0.5),
+        seconds=1.0,
+        diagnostics={"epsilon": np.float32(0.25), "normal": np.array([0.0, 1.0])},
+    )
+    assert decode_reply(encode(result)).diagnostics == {"epsilon": 0.25, "normal": [0.0, 1.0]}
+
+
+@pytest.mark.parametrize(
+    ("payload", "message"),
+    [
+        (b"", "not a trial request"),
+        (b"\xff\x00garbage", "not a trial request"),
+        (b'{"type":"trial_result"}', "not a trial request"),
+        (encode(request()).replace(b'"trial":3', b'"trial":"3"'), "Expected `int`"),
+        (encode(request()).replace(b'"version":1', b'"version":2'), "version 2 is not supported"),
+        (encode(request()).replace(b'"noise_seed"', b'"evil":1,"noise_seed"'), "unknown field"),
+    ],
+)
+def test_malformed_requests_raise_protocol_errors(payload: bytes, message: str) -> None:
+    with pytest.raises(ProtocolError, match=message):
+        decode_request(payload)
+
+
+def test_keys_are_versioned_and_ids_validated() -> None:
+    assert keys.worker_trial("host-1.w0") == "graspbo/v1/worker/host-1.w0/trial"
+    assert keys.worker_id_from_key("graspbo/v1/worker/w7/alive") == "w7"
+    assert keys.worker_id_from_key("graspbo/v1/worker/w7/trial") is None
+    with pytest.raises(ValueError, match="is not valid"):
+        keys.worker_trial("a/b")
+    with pytest.raises(ValueError, match="is not valid"):
+        keys.run_event("*")
