@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 from graspbo_common import keys
 from graspbo_common.protocol import (
     GraspData,
