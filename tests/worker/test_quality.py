@@ -1,7 +1,8 @@
 """Wrench-space grasp quality on analytic contact sets, against independent computations.
 
 References used here and nowhere in the code under test: Qhull's facet offsets, a brute-force
-facet enumeration, and an SLSQP solution of the min-norm-point QP.
+facet enumeration, SLSQP solutions of the min-norm-point QP, and distance bounds certified by
+points from an LP and BVLS.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from graspbo_worker.quality import (
 )
 from graspbo_worker.wrench import primitive_wrenches
 from numpy.typing import NDArray
-from scipy.optimize import minimize
+from scipy.optimize import linprog, lsq_linear, minimize
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
@@ -79,6 +80,54 @@ def qp_distance(W: Array, starts: int = 4, seed: int = 0) -> float:
         lam = np.clip(result.x, 0.0, None)
         best = min(best, float(np.linalg.norm(W.T @ (lam / lam.sum()))))
     return best
+
+
+def certified_distance_bounds(W: Array) -> tuple[float, float]:
+    """(lower, upper) bounds on the distance from 0 to conv(W), proven by their own points.
+
+    Any convex combination x = W^T lam gives upper = |x|, and all wrenches lie beyond the
+    plane y . x = min_j w_j . x, so min_j w_j . x / |x| is a lower bound. The points come from
+    solvers that share no code with the one under test: an L-infinity LP (HiGHS; it reaches
+    x = 0 when the origin is inside) and BVLS on [W^T ; 1^T] u = e, u >= 0, each then
+    polished to the exact affine minimiser of its support (smallest weights dropped until
+    all are positive), which makes the bounds meet.
+    """
+    n = len(W)
+    cost = np.zeros(n + 1)
+    cost[-1] = 1.0  # min t subject to -t <= W^T lam <= t, lam in the simplex
+    lp = linprog(
+        cost,
+        A_ub=np.block([[W.T, -np.ones((6, 1))], [-W.T, -np.ones((6, 1))]]),
+        b_ub=np.zeros(12),
+        A_eq=np.concatenate([np.ones(n), [0.0]])[None, :],
+        b_eq=[1.0],
+        bounds=[(0.0, None)] * (n + 1),
+        method="highs",
+    )
+    A = np.vstack([W.T, np.ones(n)])
+    e = np.zeros(7)
+    e[-1] = 1.0
+    bvls = lsq_linear(A, e, bounds=(0.0, np.inf), method="bvls", tol=1e-15).x
+    candidates = [np.clip(lam, 0.0, None) for lam in (lp.x[:n], bvls)]
+    for lam in list(candidates):
+        support = list(np.flatnonzero(lam > 1e-9 * lam.max()))
+        while support:
+            S = W[support]
+            c = np.linalg.lstsq((S[1:] - S[0]).T, -S[0], rcond=None)[0]
+            a = np.concatenate([[1.0 - c.sum()], c])
+            if a.min() >= 0.0:
+                candidates.append(np.zeros(n))
+                candidates[-1][support] = a
+                break
+            support.pop(int(np.argmin(a)))
+    lower, upper = 0.0, math.inf
+    for lam in candidates:
+        x = W.T @ (lam / lam.sum())
+        length = float(np.linalg.norm(x))
+        upper = min(upper, length)
+        if length > 0.0:
+            lower = max(lower, float(np.min(W @ x)) / length)
+    return lower, upper
 
 
 def brute_force_epsilon(W: Array) -> float:
@@ -291,19 +340,94 @@ def test_one_contact_gives_exactly_the_distance_of_its_cone_hull() -> None:
         assert q.quality == -q.distance
 
 
-def test_distance_matches_a_brute_force_qp_on_random_small_sets() -> None:
+def test_torque_free_contact_found_by_the_simulator_has_distance_exactly_one() -> None:
+    # A sphere contact the simulator reported: p x n ~ 3e-17, so every wrench is
+    # [n + mu t ; mu p x t / rho] and the centroid [n ; 0] is the min-norm point. SciPy's
+    # NNLS answered 1.156 here (and 1.0 for the same numbers rounded to 8 digits).
+    hex_floats = np.vectorize(float.fromhex)
+    points = hex_floats([["0x1.a4b291eea0722p-8", "0x1.4b96eab997382p-8", "0x1.d8ecdc98a5020p-6"]])
+    normals = hex_floats(
+        [["-0x1.b63a02ade7219p-3", "-0x1.5967df2bfd852p-3", "-0x1.eca165c9abe22p-1"]]
+    )
+    q = grasp_quality(points, normals, rho=float.fromhex("0x1.eb87f36f13880p-6"))
+    assert q.quality == pytest.approx(-1.0, abs=1e-12)
+
+
+def test_every_torque_free_single_contact_has_distance_exactly_one() -> None:
+    # Normal through the centre of mass: all edges have unit force along n, the centroid
+    # [n ; 0] is in the hull, so the distance is exactly 1 for any mu, rho, m and direction.
+    rng = np.random.default_rng(61)
+    distances = []
+    for _ in range(1500):
+        direction = unit_rows(rng.normal(size=(1, 3)))
+        rho = float(10.0 ** rng.uniform(-4, 2))
+        points = direction * rho * rng.uniform(0.05, 1.0)
+        mu = float(rng.choice([0.0, 1e-9, rng.uniform(0.05, 2.0)]))
+        cone_edges = int(rng.choice([3, 4, 8]))
+        distances.append(grasp_quality(points, -direction, rho, mu, cone_edges).distance)
+    assert np.max(np.abs(np.array(distances) - 1.0)) <= 1e-12
+
+
+def degenerate_contact_sets(rng: np.random.Generator) -> list[tuple[Array, Array, float, float]]:
+    """(points, normals, rho, mu) of 1-3 contacts that make flat or nearly flat hulls."""
+    sets = []
+    for _ in range(25):
+        k = int(rng.integers(1, 4))
+        # Generic contacts at a tiny and a huge scale (rho 0.1 mm and 100 m).
+        for rho in (1e-4, 1e2):
+            points, normals = random_contacts(rng, k, rho=rho)
+            sets.append((points, normals, rho, float(rng.uniform(0.0, 1.5))))
+        # Torque-free contacts: normals through the centre of mass.
+        points, normals = random_contacts(rng, k)
+        sets.append((points, -unit_rows(points), 1.0, float(rng.uniform(0.1, 1.0))))
+        # Near-parallel normals (within 1e-7 rad), points spread out.
+        normal = unit_rows(rng.normal(size=(1, 3)))
+        normals = unit_rows(normal + 1e-7 * rng.normal(size=(k, 3)))
+        sets.append((random_contacts(rng, k)[0], normals, 1.0, float(rng.uniform(0.1, 1.0))))
+        # Contacts very close to the centre of mass: torques 1e-4 of the forces.
+        points, normals = random_contacts(rng, k)
+        sets.append((points * 1e-4, normals, 1.0, float(rng.uniform(0.1, 1.0))))
+        # Hard and nearly hard contacts: duplicate and near-duplicate edges.
+        points, normals = random_contacts(rng, k)
+        sets.append((points, normals, 1.0, float(rng.choice([0.0, 1e-9, 5.0]))))
+    return sets
+
+
+def test_distance_lies_within_certified_bounds_of_an_independent_qp() -> None:
     rng = np.random.default_rng(31)
-    compared = 0
-    for k in (1, 2, 2, 3, 3, 4):
-        for _ in range(4):
-            points, normals = random_contacts(rng, k)
-            mu = float(rng.uniform(0.0, 0.8))
-            W = wrenches_of(points, normals, mu)
-            distance = hull_distance(W)
-            reference = qp_distance(W, seed=compared)
-            assert distance <= reference + 1e-9
-            assert distance == pytest.approx(reference, abs=1e-6)
-            compared += 1
+    sets = [(*random_contacts(rng, k), 1.0, float(rng.uniform(0.0, 0.8))) for k in (1, 2, 3) * 20]
+    sets += degenerate_contact_sets(rng)
+    for index, (points, normals, rho, mu) in enumerate(sets):
+        W = wrenches_of(points, normals, mu, rho=rho)
+        lower, upper = certified_distance_bounds(W)
+        assert upper - lower <= 1e-9, (index, lower, upper)  # the reference is exact
+        distance = hull_distance(W)
+        assert lower - 1e-12 <= distance <= upper + 1e-12, (index, distance, lower, upper)
+
+
+def test_a_wrong_nnls_answer_is_polished_to_the_same_quality(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # SciPy's NNLS can return feasible but non-optimal weights; stand in for it with ones
+    # that put all the weight on one random wrench (or give up), and the certificate check
+    # must send every set, force closure or not, through Wolfe's iterations to the same Q.
+    rng = np.random.default_rng(67)
+    sets = [(*random_contacts(rng, k), float(rng.uniform(0.1, 1.0))) for k in (1, 2, 3, 4, 6) * 8]
+    expected = [grasp_quality(p, n, 1.0, mu) for p, n, mu in sets]
+    assert 5 < sum(q.force_closure for q in expected) < len(sets) - 5
+
+    def wrong_nnls(A: Array, b: Array, maxiter: int) -> tuple[Array, float]:
+        if rng.random() < 0.2:
+            raise RuntimeError("Maximum number of iterations reached.")
+        u = np.zeros(A.shape[1])
+        u[rng.integers(A.shape[1])] = rng.uniform(0.1, 1.0)
+        return u, 0.0
+
+    monkeypatch.setattr("graspbo_worker.quality.nnls", wrong_nnls)
+    for (points, normals, mu), reference in zip(sets, expected, strict=True):
+        q = grasp_quality(points, normals, 1.0, mu)
+        assert q.force_closure == reference.force_closure
+        assert q.quality == pytest.approx(reference.quality, abs=1e-12)
 
 
 def test_distance_is_exact_for_flat_hulls_qhull_cannot_build() -> None:

@@ -38,13 +38,29 @@ the GP sees which way to go instead of a plateau:
 Algorithms, chosen for N <= ~100 wrenches in about a millisecond:
 
 - distance: the min-norm-point problem is an NNLS problem (Lawson and Hanson's active set,
-  finite and exact, also for flat hulls and single points, where Qhull cannot build a 6-D
-  hull at all). With A = [W^T ; 1^T] (7 x N) and e = (0, .., 0, 1), write u = t lam:
+  also for flat hulls and single points, where Qhull cannot build a 6-D hull at all). With
+  A = [W^T ; 1^T] (7 x N) and e = (0, .., 0, 1), write u = t lam:
 
       ||A u - e||^2 = t^2 ||W^T lam||^2 + (t - 1)^2,   minimised over t at t = 1 / (1 + d^2)
                     = d^2 / (1 + d^2),                  d = ||W^T lam||,
 
   which increases with d, so min over u >= 0 gives the min-norm point: lam = u / sum(u).
+  The answer is then certified: for x = W^T lam and any wrench set, the hyperplane
+  {y : y . x = min_j w_j . x} has all of P on one side, so
+
+      min_j (w_j . x) / |x|  <=  distance  <=  |x|,
+
+  and lam is accepted when the two bounds agree within _MNP_TOL (relative to max_j |w_j|) or
+  |x| itself is below it. Otherwise Wolfe's (1976) min-norm-point iterations continue from
+  lam: add the wrench minimising w_j . x to the corral, move to the corral's affine
+  minimiser, drop the weights that line search drives to zero, until the bounds agree.
+  The check is needed: A is rank deficient whenever P is flat (rank 3 for one contact,
+  whose m wrenches lie in a plane), and at the optimum the duals A^T (e - A u) of the
+  wrenches in that plane are rounding noise; SciPy's Lawson-Hanson (1.15-1.17) then tries
+  such a wrench, rejects it as dependent but leaves its column overwritten by the Householder
+  vector, later accepts the corrupted column, and returns a non-optimal lam with a residual
+  it does not have. A torque-free contact (normal through the centre of mass, every contact
+  on a sphere) hits this in about 1 of 60 cases: distance 1.156 instead of 1.
 - epsilon: a full hull is wasteful (48 wrenches of 6 contacts have ~2 500 facets and Qhull
   needs ~10 ms), so an expanding polytope (EPA, as Zheng 2013 does for this measure) builds
   only the facets near the origin. It starts from a 6-simplex through the min-norm point's
@@ -87,6 +103,8 @@ DEFAULT_MU = 0.5  # Dex-Net's default
 
 # Wrenches are O(1) (|force| = sqrt(1 + mu^2), torque no larger), so absolute tolerances work.
 _DISTANCE_TOL = 1e-9  # origin is outside P when its distance exceeds this
+_MNP_TOL = 1e-12  # min-norm point: certified distance bounds this close, times max |w_j|
+_MAX_WOLFE_STEPS = 500  # major cycles; each adds one wrench and lowers |x| strictly
 _EPSILON_TOL = 1e-9  # force closure needs a ball at least this large
 _SUPPORT_TOL = 1e-10  # EPA: a wrench this close to a facet's plane is on it, not beyond it
 _FLAT_TOL = 1e-9  # P is flat when no wrench is farther than this from a 5-D affine hull
@@ -186,15 +204,95 @@ def collision_quality(depth_m: float, rho: float) -> float:
 
 
 def _min_norm_point(W: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
-    """Return (d, lam): d = ||W^T lam|| minimal over convex weights lam (module docstring)."""
+    """Return (d, lam): d = ||W^T lam|| minimal over convex weights lam (module docstring).
+
+    NNLS gives lam; unless |x| <= tol or the certificate gap |x| - min_j (w_j . x) / |x| is,
+    Wolfe's iterations polish it (x = W^T lam, tol = _MNP_TOL max_j |w_j|).
+    """
+    tol = _MNP_TOL * float(np.sqrt(np.max(np.einsum("ij,ij->i", W, W))))
+    weights = _nnls_weights(W)
+    x = W.T @ weights
+    length = float(np.linalg.norm(x))
+    if length <= tol or length - float(np.min(W @ x)) / length <= tol:
+        return length, weights
+    return _wolfe_min_norm_point(W, weights, tol)
+
+
+def _nnls_weights(W: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Return lam = u / sum(u), u = argmin_{u >= 0} ||[W^T ; 1^T] u - e|| (module docstring)."""
     n_wrenches = W.shape[0]
     A = np.vstack([W.T, np.ones(n_wrenches)])
     e = np.zeros(_DIM + 1)
     e[-1] = 1.0
-    u, _ = nnls(A, e, maxiter=50 * n_wrenches)
-    # u = 0 would give residual 1 > d^2 / (1 + d^2) for any lam, so sum(u) > 0.
-    weights = u / u.sum()
-    return float(np.linalg.norm(W.T @ weights)), weights
+    try:
+        u, _ = nnls(A, e, maxiter=50 * n_wrenches)
+    except RuntimeError:  # iteration limit: Wolfe starts from the shortest wrench instead
+        u = np.zeros(n_wrenches)
+    total = u.sum()
+    if not total > 0.0:  # u = 0 has residual 1 > d^2 / (1 + d^2), so only a failed solve
+        u = np.zeros(n_wrenches)
+        u[np.argmin(np.einsum("ij,ij->i", W, W))] = 1.0
+        total = 1.0
+    return u / total
+
+
+def _wolfe_min_norm_point(
+    W: NDArray[np.float64], weights: NDArray[np.float64], tol: float
+) -> tuple[float, NDArray[np.float64]]:
+    """Return (d, lam) by Wolfe's min-norm-point algorithm, started from convex weights.
+
+    Corral C (rows of W with lam_i > 0). Minor cycle: a = affine minimiser of C; if some
+    a_i <= 0, step lam <- lam + theta (a - lam) with the largest theta keeping lam >= 0 and
+    drop the wrenches whose weight reached 0; repeat until a > 0, then lam = a. Major cycle:
+    stop when |x| <= tol or |x| - min_j (w_j . x) / |x| <= tol, else add argmin_j w_j . x.
+    Each major cycle lowers |x|, so no corral repeats; the step limit only guards rounding.
+    """
+    corral = np.flatnonzero(weights > 0.0)
+    lam = weights[corral] / weights[corral].sum()
+    best_length, best = math.inf, (corral, lam)
+    for _ in range(_MAX_WOLFE_STEPS):
+        while True:
+            a = _affine_minimiser_weights(W[corral])
+            negative = np.flatnonzero(a <= 0.0)
+            if negative.size == 0:
+                lam = a
+                break
+            ratio = lam[negative] / (lam[negative] - a[negative])
+            leaving = int(np.argmin(ratio))
+            lam = lam + ratio[leaving] * (a - lam)
+            keep = lam > 0.0
+            keep[negative[leaving]] = False
+            corral, lam = corral[keep], lam[keep] / lam[keep].sum()
+        x = lam @ W[corral]
+        length = float(np.linalg.norm(x))
+        if length >= best_length:
+            break  # no progress: rounding has the last word
+        best_length, best = length, (corral, lam)
+        if length <= tol:
+            break
+        support = W @ x
+        entering = int(np.argmin(support))
+        if length - support[entering] / length <= tol or entering in corral:
+            break
+        corral = np.append(corral, entering)
+        lam = np.append(lam, 0.0)
+    corral, lam = best
+    result = np.zeros(W.shape[0])
+    result[corral] = lam
+    return best_length, result
+
+
+def _affine_minimiser_weights(S: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Return a with sum(a) = 1 minimising ||S^T a|| over the affine hull of the rows of S.
+
+    a = (1 - sum(c), c) with c the least-squares (minimum-norm if S is affinely dependent)
+    solution of (S[1:] - S[0])^T c = -S[0]; differences keep it well posed when the hull
+    passes through the origin, where the Gram matrix S S^T is singular.
+    """
+    if len(S) == 1:
+        return np.ones(1)
+    c = np.linalg.lstsq((S[1:] - S[0]).T, -S[0], rcond=None)[0]
+    return np.concatenate([[1.0 - c.sum()], c])
 
 
 # --- epsilon: expanding polytope ------------------------------------------------------------
