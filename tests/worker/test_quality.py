@@ -286,18 +286,68 @@ def test_hard_contact_quality_is_invariant_under_any_rotation() -> None:
             assert rotated.quality == pytest.approx(q.quality, abs=1e-9)
 
 
-def test_frictional_quality_is_invariant_under_eighth_turns_about_the_vertical() -> None:
-    # The tangent basis turns with the normal up to a phase, which an eighth turn about z
-    # maps onto the same 8 cone edges; other rotations change the 8-edge pyramid slightly.
+def test_frictional_quality_is_invariant_under_any_rotation_about_the_vertical() -> None:
+    # t1 = z x n / |z x n| turns with the contact, so the cone edges do too, for any m.
     rng = np.random.default_rng(19)
-    for k in (3, 4, 6):
+    for k in (1, 2, 3, 4, 6):
         points, normals = random_contacts(rng, k)
-        q = grasp_quality(points, normals, rho=1.0, mu=0.5)
-        for eighths in (1, 3, 6):
-            R = Rotation.from_rotvec([0.0, 0.0, eighths * np.pi / 4]).as_matrix()
-            rotated = grasp_quality(points @ R.T, normals @ R.T, rho=1.0, mu=0.5)
-            assert rotated.force_closure == q.force_closure
-            assert rotated.quality == pytest.approx(q.quality, abs=1e-9)
+        for cone_edges in (3, 8):
+            q = grasp_quality(points, normals, rho=1.0, mu=0.5, cone_edges=cone_edges)
+            for angle_rad in rng.uniform(-np.pi, np.pi, size=4):
+                R = Rotation.from_rotvec([0.0, 0.0, angle_rad]).as_matrix()
+                rotated = grasp_quality(points @ R.T, normals @ R.T, 1.0, 0.5, cone_edges)
+                assert rotated.force_closure == q.force_closure
+                assert rotated.quality == pytest.approx(q.quality, abs=1e-9)
+
+
+def test_vertical_normals_keep_their_cone_only_through_multiples_of_the_edge_angle() -> None:
+    # At n = +-z the basis falls back to t1 = x, which does not turn: a contact on top of the
+    # object (n = -z) keeps its pyramid under turns by 2 pi / m, and only those.
+    points = np.array([[0.6, 0.0, 0.5], [-0.5, 0.2, -0.6]])
+    normals = unit_rows(np.array([[0.0, 0.0, -1.0], [0.5, -0.2, 0.8]]))
+    q = grasp_quality(points, normals, rho=1.0, mu=0.5)
+
+    def turned(angle_rad: float) -> float:
+        R = Rotation.from_rotvec([0.0, 0.0, angle_rad]).as_matrix()
+        return grasp_quality(points @ R.T, normals @ R.T, rho=1.0, mu=0.5).quality
+
+    eighths = np.arange(1, 8) * np.pi / 4
+    assert np.allclose([turned(a) for a in eighths], q.quality, atol=1e-9)
+    between = [turned(a) for a in eighths + np.pi / 8]
+    assert np.min(np.abs(np.array(between) - q.quality)) > 1e-4  # the pole is an exception
+
+
+def test_mirror_images_in_a_horizontal_plane_have_the_same_quality_for_any_cone() -> None:
+    # z -> -z is the +-offset_m symmetry of a grasp; it maps t1 to M t1 and t2 to -M t2.
+    rng = np.random.default_rng(53)
+    M = np.diag([1.0, 1.0, -1.0])
+    for k in (1, 2, 3, 4, 6):
+        for _ in range(4):
+            points, normals = random_contacts(rng, k)
+            mu = float(rng.uniform(0.1, 1.0))
+            for cone_edges in (3, 4, 5, 8):
+                q = grasp_quality(points, normals, 1.0, mu, cone_edges)
+                mirrored = grasp_quality(points @ M, normals @ M, 1.0, mu, cone_edges)
+                assert mirrored.force_closure == q.force_closure
+                assert mirrored.quality == pytest.approx(q.quality, abs=1e-9)
+
+
+def test_mirror_images_in_vertical_planes_have_the_same_quality_for_even_cones() -> None:
+    # A vertical mirror maps t1 to -M t1 and t2 to M t2: edge angle a goes to pi - a, which
+    # is again an edge angle when m is even.
+    rng = np.random.default_rng(59)
+    for k in (1, 2, 3, 4, 6):
+        for _ in range(4):
+            points, normals = random_contacts(rng, k)
+            mu = float(rng.uniform(0.1, 1.0))
+            for angle_rad in (np.pi / 2, float(rng.uniform(0.0, np.pi))):  # y -> -y, any plane
+                u = np.array([np.cos(angle_rad), np.sin(angle_rad), 0.0])
+                M = np.eye(3) - 2.0 * np.outer(u, u)
+                for cone_edges in (4, 8):
+                    q = grasp_quality(points, normals, 1.0, mu, cone_edges)
+                    mirrored = grasp_quality(points @ M, normals @ M, 1.0, mu, cone_edges)
+                    assert mirrored.force_closure == q.force_closure
+                    assert mirrored.quality == pytest.approx(q.quality, abs=1e-9)
 
 
 def test_adding_a_contact_never_lowers_quality() -> None:
@@ -497,10 +547,22 @@ def test_tangent_basis_is_orthonormal_and_right_handed_everywhere() -> None:
     assert np.allclose(np.linalg.det(frame), 1.0)
 
 
-def test_tangent_basis_is_continuous_away_from_the_upward_pole() -> None:
+def test_tangent_basis_is_horizontal_and_turns_with_rotations_about_the_vertical() -> None:
+    rng = np.random.default_rng(42)
+    normals = unit_rows(rng.normal(size=(100, 3)))
+    t1, t2 = tangent_basis(normals)
+    assert np.all(t1[:, 2] == 0.0)
+    for angle_rad in rng.uniform(-np.pi, np.pi, size=3):
+        R = Rotation.from_rotvec([0.0, 0.0, angle_rad]).as_matrix()
+        r1, r2 = tangent_basis(normals @ R.T)
+        assert np.allclose(r1, t1 @ R.T, atol=1e-12)
+        assert np.allclose(r2, t2 @ R.T, atol=1e-12)
+
+
+def test_tangent_basis_is_continuous_away_from_the_poles() -> None:
     rng = np.random.default_rng(43)
     normals = unit_rows(rng.normal(size=(500, 3)))
-    normals = normals[normals[:, 2] < 0.9]
+    normals = normals[np.abs(normals[:, 2]) < 0.9]
     nudged = unit_rows(normals + 1e-6 * rng.normal(size=normals.shape))
     t1, _ = tangent_basis(normals)
     t1_nudged, _ = tangent_basis(nudged)

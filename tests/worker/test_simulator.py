@@ -71,9 +71,9 @@ def test_sphere_is_symmetric_in_plus_and_minus_offset(sim: GraspSimulator) -> No
             point, normal = mirrored[c.link]
             assert np.array(c.point_m) == pytest.approx(point, abs=2e-6)
             assert np.array(c.normal) == pytest.approx(normal, abs=1e-4)
-        # The quality only up to the orientation of the 8-edge cones about each normal, which
-        # the tangent basis fixes with a rule that a mirror does not preserve.
-        assert up.quality == pytest.approx(down.quality, rel=0.15, abs=1e-6)
+        # The cone edges mirror with the contacts (horizontal first tangent), so the quality
+        # agrees as closely as PyBullet's contacts do (~4e-7 here; 9 % before that basis).
+        assert up.quality == pytest.approx(down.quality, rel=0.0, abs=2e-6)
         assert up.force_closure == down.force_closure
 
 

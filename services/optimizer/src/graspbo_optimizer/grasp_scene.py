@@ -199,17 +199,16 @@ def friction_cone_edges(normals: Array, mu: float, cone_edges: int = CONE_EDGES)
     """(k, m, 3) edges f_ij = n_i + mu (t1_i cos(2 pi j/m) + t2_i sin(2 pi j/m)).
 
     The same pyramid as ``graspbo_worker.friction_cone`` (which the quality uses; a test pins
-    them equal), with its tangent basis: c = 1 / (1 - n_z) (or (1 + n_z) / (n_x^2 + n_y^2)
-    for n_z > 0), t1 = (1 - c n_x^2, -c n_x n_y, n_x), t2 = n x t1. The optimiser may not
-    import the worker, hence the copy.
+    them equal), with its tangent basis: t1 = (z x n) / |z x n| = (-n_y, n_x, 0) / h with
+    h = hypot(n_x, n_y), t1 = x for n = +-z, t2 = n x t1. The optimiser may not import the
+    worker, hence the copy.
     """
     n = np.asarray(normals, dtype=float).reshape(-1, 3)
-    nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
-    xy2 = nx * nx + ny * ny
-    c = np.where(nz > 0.0, (1.0 + nz) / np.maximum(xy2, 1e-300), 1.0 / np.maximum(1.0 - nz, 1.0))
-    t1 = np.stack([1.0 - c * nx * nx, -c * nx * ny, nx], axis=1)
-    t1 -= np.einsum("ij,ij->i", t1, n)[:, None] * n
-    t1 /= np.sqrt(np.einsum("ij,ij->i", t1, t1))[:, None]
+    nx, ny = n[:, 0], n[:, 1]
+    h = np.hypot(nx, ny)
+    pole = h == 0.0
+    safe_h = np.where(pole, 1.0, h)
+    t1 = np.stack([np.where(pole, 1.0, -ny / safe_h), nx / safe_h, np.zeros_like(h)], axis=1)
     t2 = np.cross(n, t1)
     angle_rad = 2.0 * np.pi * np.arange(cone_edges) / cone_edges
     return (

@@ -15,13 +15,32 @@ edges of unit normal component (GraspIt!, Dex-Net and Simox all use m = 8):
 The edges' centroid is exactly n_i, since the cosines and sines of a full turn sum to zero;
 `graspbo_worker.quality` relies on this for its lower bound on touching grasps.
 
-Tangent basis: the minimal rotation carrying -z onto n_i, applied to (x, y) (Frisvad's basis,
-mirrored). No basis chosen from n alone can be continuous on the whole sphere (hairy-ball
-theorem); this one is smooth everywhere except at n = +z, an inward normal pointing straight
-up, i.e. a contact on the underside of an upright object, which a hand grasping from above or
-from the side seldom makes. Axis-picking bases ("cross with the least aligned axis") jump on
-several great circles instead, and every jump rotates the 8-edge pyramid, which shows up as a
-step in the grasp quality the GP has to model.
+Tangent basis: the first tangent is horizontal, t1 = (z x n) / |z x n|, t2 = n x t1 (for
+n = +-z, where z x n vanishes, t1 = x). It turns with the contact, which is what makes the
+quality respect the symmetries of the scene (z up; wrenches transform orthogonally, so Q is
+unchanged whenever the edge set maps onto the mirrored or rotated contact's edge set):
+
+- a rotation R about z maps (t1, t2) to (R t1, R t2): Q is invariant for every angle;
+- a mirror in a horizontal plane (z -> -z, as +-offset_m of a grasp) maps t1 to M t1 and
+  t2 to -M t2, so edge angles go to -angle: the same edges for every m;
+- a mirror in a vertical plane (y -> -y) maps t1 to -M t1 and t2 to M t2, angles go to
+  pi - angle: the same edges for even m (m = 8 here).
+
+Except at n = +-z exactly, where t1 = x stays put: there a rotation about z keeps the edges
+only through multiples of 2 pi / m, a vertical mirror only in planes at multiples of pi / m
+from the x-z plane (the horizontal mirror still for every m).
+
+A basis chosen by a rule on n alone that ignores the vertical (Frisvad's, used before, or
+"cross with the least aligned axis") lacks this: with Frisvad's, the mirror images +-offset_m
+of a grasp got differently turned 8-edge pyramids, and epsilon differed by 9 % (sphere,
+distance 5 mm, offset +-10 mm: 0.0700 and 0.0643).
+
+The price is at the two poles: no tangent field is continuous on the whole sphere (hairy-ball
+theorem), and one that turns with rotations about z must wind around both n = +z and n = -z.
+Near a pole the pyramid turns about n with the normal's azimuth. A turned edge stays on the
+cone's circle, within mu (1 - cos(pi / m)) of the other pyramid, so (with |p| <= rho) each
+wrench moves at most sqrt(2) mu (1 - cos(pi / m)) from the other hull (0.054 for mu = 0.5,
+m = 8), and Q = min over unit u of the hull's support function moves no more than that.
 """
 
 from __future__ import annotations
@@ -35,26 +54,22 @@ DEFAULT_CONE_EDGES = 8
 
 
 def tangent_basis(normals: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Return a deterministic orthonormal tangent basis (t1, t2), each (k, 3), for unit normals.
+    """Return the orthonormal tangent basis (t1, t2), each (k, 3), of unit normals n.
 
-    With c = 1 / (1 - n_z):
+    With h = hypot(n_x, n_y) = |z x n|:
 
-        t1 = (1 - c n_x^2,  -c n_x n_y,  n_x),    t2 = n x t1.
+        t1 = (-n_y, n_x, 0) / h,    t2 = n x t1 = (-n_x n_z, -n_y n_z, h^2) / h,
 
-    For n_z > 0 the factor is evaluated as c = (1 + n_z) / (n_x^2 + n_y^2), the same number
-    without the cancellation in 1 - n_z near the pole; c n_x^2 and c n_x n_y stay below 2, and
-    at the pole itself (n_x = n_y = 0) t1 = x.
+    and t1 = x, t2 = n x x for h = 0 (n = +-z). t1 . n = (-n_y n_x + n_x n_y) / h is 0 in
+    floating point too, and hypot does not underflow, so no re-orthonormalisation is needed.
     Precondition: `normals` is (k, 3) with unit rows (`quality.grasp_quality` checks this).
     """
     n = np.asarray(normals, dtype=np.float64)
-    nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
-    xy2 = nx * nx + ny * ny
-    # The clamps only keep the branch np.where discards finite.
-    c = np.where(nz > 0.0, (1.0 + nz) / np.maximum(xy2, 1e-300), 1.0 / np.maximum(1.0 - nz, 1.0))
-    t1 = np.stack([1.0 - c * nx * nx, -c * nx * ny, nx], axis=1)
-    # Re-orthonormalise against n so rounding in c never tilts the cone.
-    t1 -= np.einsum("ij,ij->i", t1, n)[:, None] * n
-    t1 /= np.sqrt(np.einsum("ij,ij->i", t1, t1))[:, None]
+    nx, ny = n[:, 0], n[:, 1]
+    h = np.hypot(nx, ny)
+    pole = h == 0.0
+    safe_h = np.where(pole, 1.0, h)
+    t1 = np.stack([np.where(pole, 1.0, -ny / safe_h), nx / safe_h, np.zeros_like(h)], axis=1)
     return t1, cross(n, t1)
 
 
