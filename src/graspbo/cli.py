@@ -18,7 +18,7 @@ def build_parser() -> argparse.ArgumentParser:
     import graspbo_optimizer.cli
     import graspbo_worker.cli
 
-    from graspbo import launch
+    from graspbo import experiments, launch
 
     parser = argparse.ArgumentParser(
         prog="graspbo",
@@ -28,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     graspbo_optimizer.cli.register(sub)
     graspbo_worker.cli.register(sub)
     launch.register(sub)
+    experiments.register(sub)
     return parser
 
 

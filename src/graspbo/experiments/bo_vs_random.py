@@ -1,0 +1,80 @@
+"""Experiment 4, the paper's Figs 10-12: BO against random search, 2-D, noisy observations.
+
+Both run ``curve_trials`` (60) trials per seed in-process (:mod:`graspbo.experiments.curves`)
+on the same noisy objective as Table I; the curves are the incumbent's noise-free quality,
+mean ± sd over seeds (:mod:`graspbo.experiments.comparison`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from graspbo_common.objects import OBJECT_NAMES
+
+from graspbo.experiments.comparison import curve_matrix, summarise_method, verdict
+from graspbo.experiments.curve_plots import plot_curves
+from graspbo.experiments.curves import CurveRun, run_curves, save_curves
+from graspbo.experiments.files import write_json
+from graspbo.experiments.settings import NOISE, Plan
+from graspbo.experiments.table1 import PERCENTS
+from graspbo.experiments.truth import load_truth
+
+__all__ = ["PAPER_FIGURES", "run_bo_vs_random"]
+
+RANDOM_DIR = "random"
+# The objects of the paper's Figs 10, 11 and 12.
+PAPER_FIGURES = (("fig10", "sphere"), ("fig11", "mug"), ("fig12", "star_prism"))
+
+
+def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
+    truth = load_truth(out)["objects"]
+    folder = out / RANDOM_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    runs = [
+        CurveRun(method, o, s, plan.curve_trials)
+        for method in ("bo", "random")
+        for o in OBJECT_NAMES
+        for s in range(plan.random_seeds)
+    ]
+    curves = run_curves(runs, plan.processes)
+    save_curves(folder / "curves.npz", curves)
+    panels: dict[str, dict[str, Any]] = {}
+    objects: dict[str, Any] = {}
+    for o in OBJECT_NAMES:
+        C = {
+            m: curve_matrix(curves[f"{m}/{o}"]["observed"], curves[f"{m}/{o}"]["noise_free"])
+            for m in ("bo", "random")
+        }
+        panels[o] = C
+        objects[o] = {
+            "bo": summarise_method(C["bo"], truth[o], PERCENTS),
+            "random": summarise_method(C["random"], truth[o], PERCENTS),
+            "bo_vs_random": verdict(C["bo"], C["random"]),
+            "run_seconds": {m: float(curves[f"{m}/{o}"]["seconds"].mean()) for m in C},
+        }
+    figures = {"all": f"{RANDOM_DIR}/bo_vs_random.png"}
+    plot_curves(
+        panels,
+        truth,
+        out / figures["all"],
+        f"BO vs random search: incumbent quality, mean ± sd over {plan.random_seeds} seeds",
+    )
+    for fig, o in PAPER_FIGURES:
+        figures[fig] = f"{RANDOM_DIR}/{fig}_{o}.png"
+        plot_curves(
+            {o: panels[o]},
+            truth,
+            out / figures[fig],
+            f"{fig.replace('fig', 'Fig. ')}: {o.replace('_', ' ')}, BO vs random",
+        )
+    record = {
+        "command": command,
+        "seeds": plan.random_seeds,
+        "trials": plan.curve_trials,
+        "noise": vars(NOISE),
+        "figures": figures,
+        "objects": objects,
+    }
+    write_json(folder / "random.json", record)
+    return record

@@ -1,0 +1,123 @@
+"""In-process runs of search methods on the noisy grasp objective, on all cores.
+
+A run is ``(method, object, seed)``: the method makes ``n`` trials of the 2-D grasp space;
+trial k is evaluated by the simulator with the experiment noise drawn from
+``noise_seed(seed, k)``, and its observed value, noise-free value and unit point are kept.
+Runs go to ``processes`` spawned processes (PyBullet is not fork-safe), one simulator and
+one BLAS thread each. ``curves.npz`` stores, per method and object, arrays of shape
+``(seeds, n)``: ``<method>/<object>/observed``, ``.../noise_free`` and ``.../seeds``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from graspbo_common.objects import grasp_space
+from numpy.typing import NDArray
+
+from graspbo.experiments.settings import NOISE, noise_seed
+
+__all__ = ["CurveRun", "load_curves", "run_curves", "save_curves"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class CurveRun:
+    method: str
+    object_name: str
+    seed: int
+    n_trials: int
+
+
+_SIMULATOR: Any = None
+
+
+def _init() -> None:
+    global _SIMULATOR
+    from graspbo_worker.simulator import GraspSimulator
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+    _SIMULATOR = GraspSimulator()
+
+
+def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, float]:
+    from graspbo_worker.simulator import PoseNoise
+
+    from graspbo.experiments.searchers import search
+
+    noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, NOISE.output)
+    observed: list[float] = []
+    noise_free: list[float] = []
+
+    def f(params: Any) -> float:
+        k = len(observed)
+        outcome = _SIMULATOR.evaluate(
+            run.object_name, dict(params), noise=noise, seed=noise_seed(run.seed, k)
+        )
+        clean = outcome.quality_noise_free
+        observed.append(outcome.quality)
+        noise_free.append(outcome.quality if clean is None else clean)
+        return outcome.quality
+
+    started = time.perf_counter()
+    search(run.method, f, grasp_space(run.object_name, 2), run.n_trials, run.seed)
+    seconds = time.perf_counter() - started
+    if len(observed) != run.n_trials:
+        raise RuntimeError(f"{run}: {len(observed)} trials were evaluated, expected {run.n_trials}")
+    return run, np.array(observed), np.array(noise_free), seconds
+
+
+# Slowest first, so that the last runs in the pool are short ones.
+_COST = {"skopt_gp": 0, "optuna_gp": 1, "bo": 2, "optuna_tpe": 3, "random": 4}
+
+
+def run_curves(runs: Sequence[CurveRun], processes: int) -> dict[str, Any]:
+    """Every run's observed and noise-free values, grouped by ``method/object``."""
+    ordered = sorted(runs, key=lambda r: (_COST.get(r.method, 0), r.object_name, r.seed))
+    if processes <= 1:
+        _init()
+        results = [_run(r) for r in ordered]
+    else:
+        with mp.get_context("spawn").Pool(processes, initializer=_init) as pool:
+            results = list(pool.imap_unordered(_run, ordered, chunksize=1))
+    grouped: dict[str, Any] = {}
+    for run, observed, noise_free, seconds in sorted(results, key=lambda r: r[0].seed):
+        g = grouped.setdefault(
+            f"{run.method}/{run.object_name}",
+            {"seeds": [], "observed": [], "noise_free": [], "seconds": []},
+        )
+        g["seeds"].append(run.seed)
+        g["observed"].append(observed)
+        g["noise_free"].append(noise_free)
+        g["seconds"].append(seconds)
+    return {
+        key: {
+            "seeds": np.array(g["seeds"]),
+            "observed": np.vstack(g["observed"]),
+            "noise_free": np.vstack(g["noise_free"]),
+            "seconds": np.array(g["seconds"]),
+        }
+        for key, g in grouped.items()
+    }
+
+
+def save_curves(path: Path, curves: dict[str, Any]) -> None:
+    arrays = {f"{key}/{field}": value for key, g in curves.items() for field, value in g.items()}
+    np.savez_compressed(path, **arrays)
+
+
+def load_curves(path: Path) -> dict[str, Any]:
+    curves: dict[str, Any] = {}
+    with np.load(path) as data:
+        for name in data.files:
+            method, object_name, field = name.split("/")
+            curves.setdefault(f"{method}/{object_name}", {})[field] = data[name]
+    return curves

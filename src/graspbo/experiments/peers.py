@@ -1,0 +1,101 @@
+"""Experiment 5: peers on the same objective and seeds as BO vs random.
+
+scikit-optimize ``gp_minimize`` (EI), Optuna TPE and Optuna GPSampler
+(:mod:`graspbo.experiments.searchers`) each run ``curve_trials`` trials on seeds
+0..k-1 (k per peer, see the plan: the GP peers take 10-20 s a run, so fewer seeds). The BO
+curves are those of the BO vs random experiment when it ran with at least as many seeds
+and the same trials, else BO runs here too. Verdicts compare BO on the peer's seeds only.
+A peer whose library is not installed is reported as such.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from graspbo_common.objects import OBJECT_NAMES
+
+from graspbo.experiments.comparison import curve_matrix, summarise_method, verdict
+from graspbo.experiments.curve_plots import plot_curves
+from graspbo.experiments.curves import CurveRun, load_curves, run_curves, save_curves
+from graspbo.experiments.files import write_json
+from graspbo.experiments.searchers import PEERS, missing_requirement
+from graspbo.experiments.settings import NOISE, Plan
+from graspbo.experiments.table1 import PERCENTS
+from graspbo.experiments.truth import load_truth
+
+__all__ = ["run_peers"]
+
+PEERS_DIR = "peers"
+
+
+def _bo_curves(out: Path, plan: Plan, seeds: int) -> dict[str, Any] | None:
+    path = out / "random" / "curves.npz"
+    if not path.exists():
+        return None
+    curves = load_curves(path)
+    for o in OBJECT_NAMES:
+        g = curves.get(f"bo/{o}")
+        if g is None or len(g["seeds"]) < seeds or g["observed"].shape[1] != plan.curve_trials:
+            return None
+    return {k: v for k, v in curves.items() if k.startswith("bo/")}
+
+
+def run_peers(out: Path, plan: Plan, command: str) -> dict[str, Any]:
+    truth = load_truth(out)["objects"]
+    folder = out / PEERS_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    status = {p: missing_requirement(p) or "ran" for p in PEERS}
+    ready = [p for p in PEERS if status[p] == "ran"]
+    most = max([plan.peer_seed_count(p) for p in ready], default=0)
+    runs = [
+        CurveRun(p, o, s, plan.curve_trials)
+        for p in ready
+        for o in OBJECT_NAMES
+        for s in range(plan.peer_seed_count(p))
+    ]
+    bo = _bo_curves(out, plan, most)
+    bo_source = "random/curves.npz"
+    if bo is None:
+        bo_source = "run here"
+        runs += [CurveRun("bo", o, s, plan.curve_trials) for o in OBJECT_NAMES for s in range(most)]
+    curves = run_curves(runs, plan.processes) if runs else {}
+    save_curves(folder / "curves.npz", {k: v for k, v in curves.items() if not k.startswith("bo/")})
+    if bo is None:
+        bo = {k: v for k, v in curves.items() if k.startswith("bo/")}
+    panels: dict[str, dict[str, Any]] = {}
+    objects: dict[str, Any] = {}
+    for o in OBJECT_NAMES:
+        C_bo = curve_matrix(bo[f"bo/{o}"]["observed"], bo[f"bo/{o}"]["noise_free"])
+        panels[o] = {"bo": C_bo}
+        objects[o] = {"bo": summarise_method(C_bo, truth[o], PERCENTS)}
+        for p in ready:
+            g = curves[f"{p}/{o}"]
+            C = curve_matrix(g["observed"], g["noise_free"])
+            panels[o][p] = C
+            objects[o][p] = {
+                **summarise_method(C, truth[o], PERCENTS),
+                "run_seconds": float(g["seconds"].mean()),
+                "bo_on_same_seeds": summarise_method(C_bo[: C.shape[0]], truth[o], PERCENTS),
+                "bo_vs_peer": verdict(C_bo[: C.shape[0]], C),
+            }
+    figure = f"{PEERS_DIR}/peers.png"
+    if ready:
+        plot_curves(
+            panels,
+            truth,
+            out / figure,
+            "BO vs peers: incumbent quality, mean ± sd over seeds (in brackets)",
+        )
+    record = {
+        "command": command,
+        "trials": plan.curve_trials,
+        "seeds": {p: plan.peer_seed_count(p) for p in PEERS},
+        "status": status,
+        "bo_curves": bo_source,
+        "noise": vars(NOISE),
+        "figure": figure if ready else None,
+        "objects": objects,
+    }
+    write_json(folder / "peers.json", record)
+    return record

@@ -1,0 +1,99 @@
+"""The search methods compared on one objective: graspbo's BO, random search and peers.
+
+Each method maximises ``f(params)`` over ``space`` with exactly ``n_trials`` calls, seeded.
+The peers search the unit cube (``space.from_unit``) with their documented defaults, only
+the acquisition named where it is a choice:
+
+* ``bo``: graspbo's Optimizer with the default BOConfig, its EI stop rule off
+  (``stop_ei = 0``) so that every run has ``n_trials`` trials;
+* ``random``: graspbo's ``random`` strategy (uniform in the box);
+* ``skopt_gp``: scikit-optimize ``gp_minimize(acq_func="EI")`` on -f (10 random initial
+  points, Matérn-5/2 GP with a learnt noise level, L-BFGS on EI);
+* ``optuna_tpe``: Optuna ``TPESampler`` (10 random start-up trials);
+* ``optuna_gp``: Optuna ``GPSampler`` (10 random start-up trials, log EI; needs PyTorch,
+  ``bench/install-torch.sh``).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from collections.abc import Callable, Mapping
+
+import numpy as np
+from graspbo_common.space import ParameterSpace
+
+__all__ = ["METHODS", "PEERS", "missing_requirement", "search"]
+
+Objective = Callable[[Mapping[str, float]], float]
+PEERS = ("skopt_gp", "optuna_tpe", "optuna_gp")
+METHODS = ("bo", "random", *PEERS)
+LABELS = {
+    "bo": "graspbo BO (GP-EI-DIRECT)",
+    "random": "random search",
+    "skopt_gp": "scikit-optimize gp_minimize (EI)",
+    "optuna_tpe": "Optuna TPE",
+    "optuna_gp": "Optuna GPSampler",
+}
+_REQUIRES = {"skopt_gp": ("skopt",), "optuna_tpe": ("optuna",), "optuna_gp": ("optuna", "torch")}
+
+
+def missing_requirement(method: str) -> str | None:
+    """Why ``method`` cannot run here (a module that is not installed), or None."""
+    for module in _REQUIRES.get(method, ()):
+        if importlib.util.find_spec(module) is None:
+            hint = "bench/install-torch.sh" if module == "torch" else "uv sync --group bench"
+            return f"{module} is not installed ({hint})"
+    return None
+
+
+def search(method: str, f: Objective, space: ParameterSpace, n_trials: int, seed: int) -> None:
+    if method in ("bo", "random"):
+        _graspbo(method, f, space, n_trials, seed)
+    elif method == "skopt_gp":
+        _skopt(f, space, n_trials, seed)
+    elif method in ("optuna_tpe", "optuna_gp"):
+        _optuna(method, f, space, n_trials, seed)
+    else:
+        raise ValueError(f"unknown method {method!r}: expected one of {', '.join(METHODS)}")
+
+
+def _graspbo(method: str, f: Objective, space: ParameterSpace, n_trials: int, seed: int) -> None:
+    from graspbo_optimizer.optimizer import BOConfig, Optimizer
+
+    opt = Optimizer(space, "bo" if method == "bo" else "random", seed, BOConfig(stop_ei=0.0))
+    for _ in range(n_trials):
+        trial = opt.ask()
+        opt.tell(trial.trial, f(trial.params))
+
+
+def _skopt(f: Objective, space: ParameterSpace, n_trials: int, seed: int) -> None:
+    from skopt import gp_minimize
+
+    gp_minimize(
+        lambda u: -f(space.from_unit(np.asarray(u, dtype=float))),
+        [(0.0, 1.0)] * space.dim,
+        acq_func="EI",
+        n_calls=n_trials,
+        n_initial_points=min(10, n_trials),
+        random_state=seed,
+    )
+
+
+def _optuna(method: str, f: Objective, space: ParameterSpace, n_trials: int, seed: int) -> None:
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    if method == "optuna_gp":
+        import torch
+
+        torch.set_num_threads(1)  # one process per core already
+        sampler: optuna.samplers.BaseSampler = optuna.samplers.GPSampler(seed=seed)
+    else:
+        sampler = optuna.samplers.TPESampler(seed=seed)
+    study = optuna.create_study(direction="maximize", sampler=sampler)
+
+    def objective(trial: optuna.Trial) -> float:
+        u = np.array([trial.suggest_float(f"u{i}", 0.0, 1.0) for i in range(space.dim)])
+        return f(space.from_unit(u))
+
+    study.optimize(objective, n_trials=n_trials)

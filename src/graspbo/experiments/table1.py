@@ -1,0 +1,213 @@
+"""Experiment 3, the paper's Table I: 2-D BO with noisy observations through the service.
+
+Every run is a real ``graspbo run`` (embedded router, optimiser, worker processes over
+Zenoh) as a subprocess, with the default BO settings and the noise of
+:mod:`graspbo.experiments.settings`, until the stop rule or the trial budget. From its
+journal (``trials.jsonl``: completed trials in completion order, each with its noisy
+``value`` and ``value_noise_free``) come the incumbent curve and the trials to 5, 10 and
+20 % of the global maximum (:mod:`graspbo.experiments.incumbent`).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from graspbo_common.errors import GraspboError
+from graspbo_common.objects import OBJECT_NAMES
+
+from graspbo.experiments.files import write_json
+from graspbo.experiments.incumbent import (
+    incumbent_quality,
+    summarise_counts,
+    threshold,
+    trials_to_within,
+)
+from graspbo.experiments.settings import NOISE, Plan
+from graspbo.experiments.truth import load_truth
+
+__all__ = ["PAPER_TABLE1", "PERCENTS", "run_table1"]
+
+TABLE1_DIR = "table1"
+PERCENTS = (5, 10, 20)
+# The paper's Table I (OpenRAVE, Barrett hand): total trials to the stop rule, then trials
+# until a value within 5, 10 and 20 % of the global maximum.
+PAPER_TABLE1: dict[str, tuple[int, int, int, int]] = {
+    "sphere": (551, 14, 14, 14),
+    "wine_glass": (306, 31, 19, 19),
+    "cylinder": (485, 39, 20, 20),
+    "mug": (331, 55, 55, 1),
+    "cuboid": (564, 1, 1, 1),
+    "rotated_cuboid": (388, 59, 59, 59),
+    "star_prism": (402, 105, 105, 31),
+}
+RUN_TIMEOUT_S = 1800.0
+EARLY_STOP_TRIALS = 10  # an EI stop this early says more about the GP fit than about EI
+
+
+def run_arguments(object_name: str, seed: int, plan: Plan, runs_dir: Path) -> list[str]:
+    """``graspbo run`` arguments of one Table I run (default BO settings)."""
+    return [
+        "run",
+        "--object",
+        object_name,
+        "--dims",
+        "2",
+        "--workers",
+        str(plan.table1_workers),
+        "--max-trials",
+        str(plan.table1_max_trials),
+        "--seed",
+        str(seed),
+        "--strategy",
+        "bo",
+        "--noise-position-m",
+        str(NOISE.position_m),
+        "--noise-rotation-rad",
+        str(NOISE.rotation_rad),
+        "--noise-output",
+        str(NOISE.output),
+        "--json",
+        "--quiet",
+        "--no-record",
+        "--no-journal-fsync",
+        "--out",
+        str(runs_dir),
+        "--run-id",
+        f"table1-{object_name}-s{seed}",
+    ]
+
+
+def _run_one(object_name: str, seed: int, plan: Plan, runs_dir: Path) -> dict[str, Any]:
+    args = run_arguments(object_name, seed, plan, runs_dir)
+    run_dir = runs_dir / args[-1]
+    if run_dir.exists():  # a previous regeneration's run: this one replaces it
+        shutil.rmtree(run_dir)
+    started = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, "-m", "graspbo.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=RUN_TIMEOUT_S,
+        check=False,
+    )
+    if proc.returncode != 0:
+        tail = proc.stderr.strip().splitlines()[-3:]
+        raise GraspboError(f"graspbo {' '.join(args)} exited {proc.returncode}: {' | '.join(tail)}")
+    summary = json.loads(proc.stdout)
+    return {"summary": summary, "wall_s": time.perf_counter() - started, "run_dir": run_dir}
+
+
+def journal_curves(run_dir: Path) -> tuple[list[float], list[float], int]:
+    """Observed and noise-free values of the completed trials in completion order, and the
+    number of failed trials."""
+    from graspbo_optimizer.journal import read_journal
+
+    observed: list[float] = []
+    noise_free: list[float] = []
+    failed = 0
+    for record in read_journal(run_dir / "trials.jsonl"):
+        if record["event"] == "completed":
+            observed.append(float(record["value"]))
+            clean = record.get("value_noise_free")
+            noise_free.append(float(record["value"] if clean is None else clean))
+        elif record["event"] == "failed":
+            failed += 1
+    return observed, noise_free, failed
+
+
+def measure_run(
+    observed: list[float], noise_free: list[float], truth: dict[str, Any]
+) -> dict[str, Any]:
+    """Trials to each percentage, against Q* and against the palm-clear maximum."""
+    curve = incumbent_quality(observed, noise_free)
+    out: dict[str, Any] = {"final_incumbent_quality": float(curve[-1]) if curve.size else None}
+    for key, maximum in (("", truth["max"]), ("clear_", truth["max_palm_clear"])):
+        for p in PERCENTS:
+            level = threshold(maximum, truth["min"], p)
+            out[f"{key}t{p}"] = trials_to_within(curve, level)
+    out["curve"] = curve
+    return out
+
+
+def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
+    truth = load_truth(out)["objects"]
+    folder = out / TABLE1_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    runs_dir = out / "raw" / TABLE1_DIR
+    jobs = [(o, s) for o in OBJECT_NAMES for s in range(plan.table1_seeds)]
+    with ThreadPoolExecutor(max_workers=plan.table1_parallel_runs) as pool:
+        finished = list(pool.map(lambda job: _run_one(*job, plan, runs_dir), jobs))
+    rows: list[dict[str, Any]] = []
+    curves: dict[str, np.ndarray] = {}
+    for (object_name, seed), done in zip(jobs, finished, strict=True):
+        observed, noise_free, failed = journal_curves(done["run_dir"])
+        measured = measure_run(observed, noise_free, truth[object_name])
+        curves[f"{object_name}/s{seed}"] = measured.pop("curve")
+        summary = done["summary"]
+        rows.append(
+            {
+                "object": object_name,
+                "seed": seed,
+                "trials": summary["counts"]["trials"],
+                "stopped_by": summary["stopped_by"],
+                "failed": failed,
+                **measured,
+                # The GP at the end: a run that EI stopped early shows why.
+                **{f"final_{k}": v for k, v in summary["hyperparameters"].items()},
+                "run_seconds": round(summary["seconds"], 2),
+                "wall_seconds": round(done["wall_s"], 2),
+            }
+        )
+    with (folder / "runs.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: "" if v is None else v for k, v in row.items()})
+    np.savez_compressed(folder / "incumbent_curves.npz", **curves)
+    objects: dict[str, Any] = {}
+    for object_name in OBJECT_NAMES:
+        mine = [r for r in rows if r["object"] == object_name]
+        objects[object_name] = {
+            "trials": summarise_counts([r["trials"] for r in mine]),
+            "stopped_by_ei": sum(r["stopped_by"] == "ei" for r in mine),
+            "stopped_by_ei_within_10": sum(
+                r["stopped_by"] == "ei" and r["trials"] <= EARLY_STOP_TRIALS for r in mine
+            ),
+            "early_stop_noise_variance": [
+                r.get("final_noise_variance")
+                for r in mine
+                if r["stopped_by"] == "ei" and r["trials"] <= EARLY_STOP_TRIALS
+            ],
+            **{
+                f"{key}t{p}": summarise_counts([r[f"{key}t{p}"] for r in mine])
+                for key in ("", "clear_")
+                for p in PERCENTS
+            },
+            "paper": dict(
+                zip(("trials", "t5", "t10", "t20"), PAPER_TABLE1[object_name], strict=True)
+            ),
+            "global_max": truth[object_name]["max"],
+            "max_palm_clear": truth[object_name]["max_palm_clear"],
+        }
+    example = "graspbo " + " ".join(run_arguments("mug", 0, plan, Path("runs")))
+    record = {
+        "command": command,
+        "run_command_example": example,
+        "seeds": plan.table1_seeds,
+        "max_trials": plan.table1_max_trials,
+        "workers": plan.table1_workers,
+        "parallel_runs": plan.table1_parallel_runs,
+        "noise": vars(NOISE),
+        "objects": objects,
+    }
+    write_json(folder / "table1.json", record)
+    return record

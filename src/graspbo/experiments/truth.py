@@ -1,0 +1,109 @@
+"""Experiment 1, the ground truth: dense noise-free 2-D scans of the seven objects.
+
+Each object's grasp space (``distance_m`` x ``offset_m``) is scanned on a regular grid by
+the worker's :func:`graspbo_worker.scan.scan` on all cores. ``truth/<object>.npz`` holds the
+grid, the quality map and the command that made it; ``truth/truth.json`` the maxima the
+other experiments measure against:
+
+* ``max``: the global maximum Q* (on every object it lies on the ``distance_m = 0`` column,
+  where the palm touches the object at the start pose and adds a contact);
+* ``max_palm_clear``: the maximum over ``distance_m > 0``, the best grasp whose palm starts
+  clear of the object (reported beside Q* because the palm-touching column is 0.3 mm wide
+  and no grasp commanded with 2 mm of pose noise lands on it reliably).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from graspbo_common.errors import GraspboError
+from graspbo_common.objects import OBJECT_NAMES
+
+from graspbo.experiments.files import write_json
+from graspbo.experiments.settings import Plan
+
+__all__ = ["load_truth", "run_truth", "scan_command"]
+
+TRUTH_DIR = "truth"
+SMALL_GRID_POINTS = 2_000
+
+
+def scan_command(object_name: str, grid: int, out: Path) -> str:
+    """The stand-alone command that makes the same scan."""
+    return (
+        f"graspbo scan --object {object_name} --dims 2 --grid {grid} "
+        f"--out {out / TRUTH_DIR / object_name}.npz"
+    )
+
+
+def summarise_scan(distance_m: np.ndarray, offset_m: np.ndarray, quality: np.ndarray) -> dict:
+    """Maxima, their grasps and the minimum of one 2-D quality map ``quality[i, j]``."""
+
+    def at(index: tuple[int, ...]) -> dict[str, float]:
+        return {"distance_m": float(distance_m[index[0]]), "offset_m": float(offset_m[index[1]])}
+
+    best = np.unravel_index(int(np.argmax(quality)), quality.shape)
+    clear = quality[1:] if distance_m[0] == 0 else quality
+    shift = 1 if distance_m[0] == 0 else 0
+    best_clear = np.unravel_index(int(np.argmax(clear)), clear.shape)
+    return {
+        "max": float(quality.max()),
+        "argmax": at(best),
+        "min": float(quality.min()),
+        "max_palm_clear": float(clear.max()),
+        "argmax_palm_clear": at((best_clear[0] + shift, best_clear[1])),
+        "force_closure_fraction": float(np.mean(quality > 0)),
+    }
+
+
+def _workers(grid: int) -> int:
+    """All cores; one (in this process) for a grid too small to pay for spawning a pool."""
+    return os.cpu_count() or 1 if grid * grid > SMALL_GRID_POINTS else 1
+
+
+def run_truth(out: Path, plan: Plan, command: str) -> dict[str, Any]:
+    from graspbo_worker.scan import plot_scan, scan
+
+    folder = out / TRUTH_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    objects: dict[str, Any] = {}
+    for name in OBJECT_NAMES:
+        result = scan(name, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid))
+        npz = folder / f"{name}.npz"
+        result.save(npz)
+        # The worker's format plus the command, so the file says how it was made.
+        with np.load(npz) as data:
+            arrays = dict(data)
+        np.savez_compressed(
+            npz,
+            **arrays,
+            command=np.array(command),
+            scan_command=np.array(scan_command(name, plan.truth_grid, out)),
+        )
+        plot_scan(result, folder / f"{name}.png")
+        summary = summarise_scan(result.axes[0], result.axes[1], result.quality)
+        objects[name] = {
+            **summary,
+            "seconds": result.seconds,
+            "workers": result.workers,
+            "npz": f"{TRUTH_DIR}/{name}.npz",
+            "png": f"{TRUTH_DIR}/{name}.png",
+            "scan_command": scan_command(name, plan.truth_grid, out),
+        }
+    record = {"grid": plan.truth_grid, "command": command, "objects": objects}
+    write_json(folder / "truth.json", record)
+    return record
+
+
+def load_truth(out: Path) -> dict[str, Any]:
+    path = out / TRUTH_DIR / "truth.json"
+    if not path.exists():
+        raise GraspboError(
+            f"{path} is missing: the experiments measure against the ground truth; "
+            f"run `graspbo experiment truth --out {out}` first"
+        )
+    return json.loads(path.read_text())
