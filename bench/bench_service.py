@@ -55,9 +55,11 @@ def run(workers: int, trials: int, strategy: str, burn_s: float, seed: int) -> d
             env=env,
             capture_output=True,
             text=True,
-            check=True,
+            check=False,
             cwd=tmp,
         )
+        if out.returncode != 0:
+            raise SystemExit(f"graspbo run exited {out.returncode}:\n{out.stderr[-4000:]}")
         summary = json.loads(out.stdout)
         records = [
             json.loads(x) for x in Path(summary["run_dir"], "trials.jsonl").read_text().splitlines()
