@@ -32,6 +32,8 @@ from graspbo_common.errors import GraspboError
 
 log = logging.getLogger("graspbo.run")
 
+DEFAULT_MAX_TRIALS = 60
+
 
 def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
@@ -62,7 +64,12 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     _objective_arguments(p)
     add_bo_arguments(p)
     g = p.add_argument_group("run")
-    g.add_argument("--max-trials", type=int, default=60, help="trial budget (default 60)")
+    g.add_argument(
+        "--max-trials",
+        type=int,
+        default=None,
+        help=f"trial budget (default {DEFAULT_MAX_TRIALS}; with --resume: the run's own)",
+    )
     g.add_argument("--out", type=Path, default=Path("runs"), help="runs folder (default runs/)")
     g.add_argument("--run-id", default=None, help="default: date-time-object-seed-random")
     g.add_argument("--trial-timeout", type=float, default=60.0, help="seconds per attempt")
@@ -153,8 +160,9 @@ def settings_from(args: argparse.Namespace) -> Any:
     from graspbo_optimizer.cli import bo_config_from
     from graspbo_optimizer.service import RunSettings
 
-    if args.max_trials < 1:
-        raise GraspboError(f"--max-trials must be >= 1, got {args.max_trials}")
+    max_trials = DEFAULT_MAX_TRIALS if args.max_trials is None else args.max_trials
+    if max_trials < 1:
+        raise GraspboError(f"--max-trials must be >= 1, got {max_trials}")
     if args.objective == "grasp":
         from graspbo_common.objects import get_object, grasp_space
 
@@ -185,7 +193,7 @@ def settings_from(args: argparse.Namespace) -> Any:
         strategy=args.strategy,
         seed=args.seed,
         bo_config=bo_config_from(args),
-        max_trials=args.max_trials,
+        max_trials=max_trials,
         trial_timeout_s=args.trial_timeout,
         max_attempts=args.max_attempts,
         wait_for_workers_s=args.wait_for_workers,
@@ -322,7 +330,6 @@ def _watch_workers(procs: list[tuple[str, subprocess.Popen[bytes]]], service: An
 def cmd_run(args: argparse.Namespace) -> int:
     import zenoh
     from graspbo_common.zenoh_config import session_config
-    from graspbo_optimizer.service import OptimizerService
 
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
     if args.workers < 1:
@@ -336,25 +343,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise GraspboError(f"cannot start the Zenoh router on {endpoint}: {exc}") from None
     procs: list[tuple[str, subprocess.Popen[bytes]]] = []
     try:
-        if args.resume is not None:
-            service = OptimizerService.resume(
-                session,
-                args.resume,
-                max_trials=_explicit_max_trials(args),
-                on_progress=progress,
-                observers=_recorders(args, args.resume),
-            )
-        else:
-            settings = settings_from(args)
-            run_dir = args.out / settings.run_id
-            service = OptimizerService(
-                session,
-                settings,
-                run_dir,
-                on_progress=progress,
-                observers=_recorders(args, run_dir),
-            )
-            service.start_new()
+        service = _open_service(session, args, progress)
         run_dir = service.run_dir
         objective = service.settings.objective.name
         allow = ["--allow", objective] if ":" in objective else []
@@ -374,38 +363,36 @@ def cmd_run(args: argparse.Namespace) -> int:
         session.close()
 
 
-def _explicit_max_trials(args: argparse.Namespace) -> int | None:
-    return args.max_trials if "--max-trials" in sys.argv else None
+def _open_service(session: Any, args: argparse.Namespace, progress: ProgressLine) -> Any:
+    """The optimiser service of a new run, or of the run in ``--resume``'s journal."""
+    from graspbo_optimizer.service import OptimizerService
+
+    if args.resume is not None:
+        return OptimizerService.resume(
+            session,
+            args.resume,
+            max_trials=args.max_trials,
+            on_progress=progress,
+            observers=_recorders(args, args.resume),
+        )
+    settings = settings_from(args)
+    run_dir = args.out / settings.run_id
+    service = OptimizerService(
+        session, settings, run_dir, on_progress=progress, observers=_recorders(args, run_dir)
+    )
+    service.start_new()
+    return service
 
 
 def cmd_optimizer(args: argparse.Namespace) -> int:
     from graspbo_common.zenoh_config import DEFAULT_ENDPOINT, open_session, session_config
-    from graspbo_optimizer.service import OptimizerService
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     progress = ProgressLine(args.quiet or args.json)
     connect = args.connect or (None if args.zenoh_config else [DEFAULT_ENDPOINT])
     config = session_config("client", connect, config_file=args.zenoh_config)
     with open_session(config, "client") as session:
-        if args.resume is not None:
-            service = OptimizerService.resume(
-                session,
-                args.resume,
-                max_trials=_explicit_max_trials(args),
-                on_progress=progress,
-                observers=_recorders(args, args.resume),
-            )
-        else:
-            settings = settings_from(args)
-            run_dir = args.out / settings.run_id
-            service = OptimizerService(
-                session,
-                settings,
-                run_dir,
-                on_progress=progress,
-                observers=_recorders(args, run_dir),
-            )
-            service.start_new()
+        service = _open_service(session, args, progress)
         return _serve_until_done(service, service.run_dir, args.json, progress)
 
 
