@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+import signal
+import socket
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,6 +17,8 @@ import pytest
 from support import run_graspbo
 
 rr_chunk = pytest.importorskip("rerun.chunk")
+# A viewer's --save file has no footer; the reader then scans it whole, which is what we want.
+pytestmark = pytest.mark.filterwarnings("ignore:RRD file has no footer")
 
 RERUN = str(Path(sys.executable).with_name("rerun"))
 SPHERE = ("--objective", "grasp", "--object", "sphere", "--workers", "2", "--stop-ei", "0")
@@ -119,18 +124,13 @@ def test_the_scene_the_series_the_model_and_the_events_are_recorded(run_1d: Run)
         "/world/contacts/points",
         "/world/contacts/normals",
         "/world/contacts/friction_cones",
-        "/world/pose/commanded",
-        "/world/pose/executed",
+        "/world/pose",
         "/metrics/quality",
         "/metrics/best_so_far",
-        "/metrics/acquisition/log10_max_ei",
-        "/metrics/acquisition/log10_xi",
-        "/metrics/hyperparameters/lengthscale",
-        "/metrics/hyperparameters/signal_variance",
-        "/metrics/hyperparameters/noise_variance",
-        "/model/mean",
+        "/metrics/acquisition",
+        "/metrics/hyperparameters",
+        "/model/curves",
         "/model/band",
-        "/model/ei",
         "/model/observations",
         "/events",
         *(f"/metrics/evaluation_s/{w}" for w in workers),
@@ -191,13 +191,16 @@ def test_events_log_workers_and_the_stop_reason(run_1d: Run) -> None:
 
 
 def test_1d_model_has_mean_band_and_ei_along_the_parameter(run_1d: Run) -> None:
-    mean = rows(run_1d.recording, "/model/mean", "LineStrips2D:strips")
+    curves = rows(run_1d.recording, "/model/curves", "LineStrips2D:strips")
     band = rows(run_1d.recording, "/model/band", "LineStrips2D:strips")
     observed = rows(run_1d.recording, "/model/observations", "Points2D:positions")
-    assert len(mean) == len(band) == len(observed) >= 5
+    assert len(curves) == len(band) == len(observed) >= 5
     final = [v for t, v in observed if t == 10]
     assert len(final) == 1 and len(final[0]) == 10  # the final model sees every trial
-    assert all(len(strips[0]) == 201 for _, strips in mean)
+    # Mean and EI along 201 grid points; while proposing, a third strip marks the next trial.
+    assert all(len(s[0]) == len(s[1]) == 201 for _, s in curves)
+    assert all(len(s) == (2 if t == 10 else 3) for t, s in curves)
+    assert all(len(strips) == 201 for _, strips in band)
 
 
 def test_2d_heat_maps_every_k_trials_and_at_the_end(run_2d: Run) -> None:
@@ -206,8 +209,8 @@ def test_2d_heat_maps_every_k_trials_and_at_the_end(run_2d: Run) -> None:
             t for t, _ in rows(run_2d.recording, f"/model/{key}/map", "DepthImage:buffer")
         )
         assert 8 in times and times[-1] == 12 and set(times) <= {0, 4, 8, 12}, times
-        observed = dict(rows(run_2d.recording, f"/model/{key}/observed", "Points2D:positions"))
-        assert len(observed[12]) == 12
+    points = dict(rows(run_2d.recording, "/model/points", "Points2D:positions"))
+    assert len(points[12]) == 12  # every trial observed, none pending, no next one
 
 
 def test_resume_writes_a_second_file_of_the_same_recording(out: Path) -> None:
@@ -229,3 +232,70 @@ def test_no_record_writes_no_recording(out: Path) -> None:
     run = start(out, "silent", *SPHERE, "--dims", "1", "--max-trials", "2", "--no-record")
     assert run.summary["counts"]["complete"] == 2
     assert not list(run.run_dir.glob("*.rrd"))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_rerun_connect_streams_live_while_writing_the_file(out: Path, tmp_path: Path) -> None:
+    import rerun_cli
+
+    port = free_port()
+    live = tmp_path / "live.rrd"
+    # The viewer's binary itself (the `rerun` script would leave it running when stopped).
+    viewer = subprocess.Popen(
+        [
+            str(Path(rerun_cli.__file__).with_name("rerun")),
+            "--bind",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--save",
+            str(live),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+                break
+            except OSError:
+                time.sleep(0.1)
+        url = f"rerun+http://127.0.0.1:{port}/proxy"
+        run = start(
+            out, "live", *SPHERE, "--dims", "1", "--max-trials", "4", "--rerun-connect", url
+        )
+    finally:
+        viewer.send_signal(signal.SIGINT)  # the viewer finishes its file on Ctrl-C
+        try:
+            viewer.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            viewer.kill()
+            viewer.wait()
+    for path in (run.recording, live):
+        (store,) = rr_chunk.RrdReader(path).recordings()
+        assert store.recording_id == "live"
+        assert sorted(t for t, _ in rows(path, "/metrics/quality", "Scalars:scalars")) == [
+            0,
+            1,
+            2,
+            3,
+        ]
+
+
+def test_rerun_connect_without_a_viewer_is_a_one_line_error(out: Path) -> None:
+    port = free_port()
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    done = run_graspbo("run", *SPHERE, "--dims", "1", "--out", str(out), "--rerun-connect", url)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        f"graspbo run: error: no Rerun viewer at {url} ([Errno 111] Connection refused): "
+        f"start one with `rerun --port {port}` (or `rerun --serve-web` "
+        "on a machine without a display), or drop --rerun-connect"
+    ]

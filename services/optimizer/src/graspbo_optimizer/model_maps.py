@@ -24,12 +24,47 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from graspbo_optimizer.expected_improvement import expected_improvement
+from graspbo_optimizer.expected_improvement import (
+    XiMode,
+    expected_improvement,
+    exploration_margin,
+)
 from graspbo_optimizer.gaussian_process import GaussianProcess, Hyperparameters
 
-__all__ = ["ModelMap", "model_map", "unit_grid"]
+__all__ = [
+    "GRID_1D",
+    "GRID_2D",
+    "ModelMap",
+    "ModelSnapshot",
+    "model_map",
+    "snapshot_map",
+    "unit_grid",
+]
 
 Array = NDArray[np.float64]
+GRID_1D = 201
+# 31 x 31 keeps a heat map at a few milliseconds (two posteriors on 961 points).
+GRID_2D = 31
+
+
+@dataclass(frozen=True)
+class ModelSnapshot:
+    """The GP's data when a trial was proposed (``chosen``) or the run stopped (None).
+
+    ``X`` (n, d) and ``y`` (n,) are the complete trials, ``P`` (p, d) the other trials in
+    flight, ``y_mean`` and ``y_sd`` the optimiser's standardisation, ``xi`` the proposal's
+    EI margin (None: recompute it as the optimiser would).
+    """
+
+    trial: int
+    X: Array
+    y: Array
+    P: Array
+    y_mean: float
+    y_sd: float
+    hyperparameters: Hyperparameters
+    xi: float | None
+    chosen: Array | None
 
 
 @dataclass(frozen=True)
@@ -79,3 +114,16 @@ def model_map(
     # The believer keeps the mean (it observes its own mean) and only shrinks the variance.
     ei = expected_improvement(mean, believer_var, f_max, xi)
     return ModelMap(mean=y_mean + y_sd * mean, sd=y_sd * np.sqrt(var), ei=y_sd * ei)
+
+
+def snapshot_map(snap: ModelSnapshot, xi_mode: XiMode, xi_fixed: float) -> tuple[Array, ModelMap]:
+    """The grid (``GRID_1D`` or ``GRID_2D`` per axis) and the maps of ``snap``; a snapshot
+    without a margin gets the optimiser's own, eq. (19) as configured."""
+    d = snap.X.shape[1]
+    xi = snap.xi
+    if xi is None:
+        gp = GaussianProcess.fit(snap.X, (snap.y - snap.y_mean) / snap.y_sd, snap.hyperparameters)
+        xi = exploration_margin(xi_mode, gp.quadratic_form(), gp.n, xi_fixed)
+    grid = unit_grid(d, GRID_1D if d == 1 else GRID_2D)
+    maps = model_map(snap.X, snap.y, snap.y_mean, snap.y_sd, snap.hyperparameters, xi, grid, snap.P)
+    return grid, maps

@@ -1,0 +1,605 @@
+"""Drawing a run into a Rerun recording stream: the Rerun side of :mod:`.recording`.
+
+:class:`RerunWriter` turns what the recorder's hooks captured (plain values and arrays,
+never the live optimiser) into Rerun archetypes. It runs in its own process,
+``python -m graspbo_optimizer.rerun_writer``, started by the recorder: :func:`main` reads
+pickled entries ``(what, wall time, trial, args)`` from stdin until the pipe closes, then
+flushes the file. Entity paths and timelines are documented in
+:mod:`graspbo_optimizer.recording`.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import pickle
+import signal
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+from numpy.typing import NDArray
+
+from graspbo_optimizer import grasp_scene
+
+if TYPE_CHECKING:
+    from graspbo_common.protocol import GraspData, TrialResult
+    from graspbo_common.space import ParameterSpace
+
+
+__all__ = ["APPLICATION_ID", "RerunWriter", "main"]
+
+log = logging.getLogger("graspbo.recording")
+
+APPLICATION_ID = "graspbo"
+AXIS_LENGTH_M = 0.03
+NORMAL_LENGTH_M = 0.02
+CONE_LENGTH_M = 0.015
+
+# 1-D model canvas (Spatial2DView units; y grows downwards as in an image).
+PLOT_W = 600.0
+PLOT_H = 300.0
+EI_TOP = 340.0
+EI_H = 110.0
+
+RED = (214, 39, 40)
+BLUE = (31, 119, 180)
+GREEN = (44, 160, 44)
+ORANGE = (255, 127, 14)
+GREY = (150, 150, 150)
+
+
+class RerunWriter:
+    """One recording stream: a file sink, and a live gRPC sink if ``connect_url`` is set."""
+
+    def __init__(
+        self,
+        path: Path,
+        run: dict[str, Any],
+        space: ParameterSpace,
+        connect_url: str | None,
+        assets: Path,
+    ) -> None:
+        """``run``: run_id, object (None: not a grasp run), stop_ei, xi_mode, xi_fixed and
+        blas_threads, as plain values (unpickling the optimiser's classes would import it)."""
+        self.path = path
+        self.space = space
+        self.run = run
+        self.assets = assets
+        self._hand: list[grasp_scene.HandPrimitive] = []
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=run["run_id"])
+        sinks: list[Any] = [rr.FileSink(str(path))]
+        if connect_url:
+            sinks.append(rr.GrpcSink(connect_url))
+        rec.set_sinks(*sinks, default_blueprint=self._blueprint(space))
+        rec.send_recording_name(run["run_id"])
+        self._rec = rec
+        self._static_styles()
+        if space.dim == 1:
+            self._log_axes_1d()
+        if space.dim == 2:
+            for key in ("mean", "sd", "ei"):
+                self._log_map_ticks(key, space)
+        if run.get("object") is not None:
+            self._log_scene(run["object"])
+
+    # ----------------------------------------------------------------- entries
+    def at(self, trial: int | None, wall: float) -> None:
+        """Set both timelines; ``trial`` None keeps the last trial (events between trials)."""
+        if trial is not None:
+            self._rec.set_time("trial", sequence=trial)
+        self._rec.set_time("wall", timestamp=wall)
+
+    def event(self, level: str, text: str) -> None:
+        self._rec.log("events", rr.TextLog(text, level=level))
+
+    def completed(self, trial: int, result: TrialResult, best: float | None) -> None:
+        rec = self._rec
+        rec.log("metrics/quality", rr.Scalars(result.value))
+        # Without noise the worker's noise-free value is the value itself: draw it once.
+        if result.value_noise_free is not None and result.value_noise_free != result.value:
+            rec.log("metrics/quality_noise_free", rr.Scalars(result.value_noise_free))
+        if best is not None:
+            rec.log("metrics/best_so_far", rr.Scalars(best))
+        rec.log(
+            f"metrics/evaluation_s/{rr.escape_entity_path_part(result.worker_id)}",
+            rr.Scalars(result.seconds),
+        )
+        d = result.diagnostics
+        detail = ""
+        if d:
+            closure = "force closure" if d.get("force_closure") else "no force closure"
+            detail = f", {d.get('n_contacts', 0)} contacts, {closure}"
+            if d.get("collision"):
+                detail += ", collision at the start pose"
+        self.event(
+            "DEBUG",
+            f"trial {trial} on {result.worker_id}: quality {result.value:.5g}{detail} "
+            f"({result.seconds:.3f} s)",
+        )
+        if result.grasp is not None:
+            self.grasp(result.grasp, bool(d.get("force_closure")))
+
+    def acquisition(self, max_ei: float, xi: float, hyperparameters: dict[str, Any]) -> None:
+        """One row of the acquisition and one of the hyperparameters (one entity each: a
+        log call costs far more than a value)."""
+        hp = hyperparameters
+        bar = (
+            self.run["stop_ei"] * math.sqrt(hp["signal_variance"])
+            if "signal_variance" in hp
+            else math.nan
+        )
+        self._rec.log("metrics/acquisition", rr.Scalars([_log10(max_ei), _log10(xi), _log10(bar)]))
+        if hp:
+            lengthscale = hp.get("lengthscale", math.nan)
+            ls = lengthscale if isinstance(lengthscale, list) else [lengthscale]
+            self._rec.log(
+                "metrics/hyperparameters",
+                rr.Scalars(
+                    [*ls, hp.get("signal_variance", math.nan), hp.get("noise_variance", math.nan)]
+                ),
+            )
+
+    def model(self, drawing: dict[str, Any]) -> None:
+        """The GP's maps (Figs 5-9), computed by the recorder: ``mean``, ``sd`` and ``ei`` on
+        the grid, observed ``X``, ``y``, pending ``P`` (unit cube) and the ``chosen`` point."""
+        X, P, chosen = drawing["X"], drawing["P"], drawing["chosen"]
+        if self.space.dim == 1:
+            self._log_model_1d(drawing, X[:, 0], drawing["y"], P[:, 0], chosen)
+        else:
+            self._log_model_2d(drawing, X, P, chosen)
+
+    def close(self) -> None:
+        try:
+            self._rec.flush(timeout_sec=30.0)
+        except RuntimeError as exc:
+            # A live viewer that went away: the file sink has everything all the same.
+            log.warning(
+                "the live viewer did not get everything (%s); %s is complete", exc, self.path
+            )
+        self._rec.disconnect()
+
+    # ---------------------------------------------------------------- drawing
+    def _blueprint(self, space: Any) -> Any:
+        dim = space.dim
+
+        scene = rrb.Spatial3DView(
+            name="grasp (object frame)",
+            origin="world",
+            eye_controls=rrb.EyeControls3D(
+                position=(0.06, -0.26, 0.14), look_target=(-0.03, 0.0, 0.0), eye_up=(0.0, 0.0, 1.0)
+            ),
+        )
+        series = rrb.Vertical(
+            rrb.TimeSeriesView(
+                name="quality",
+                origin="metrics",
+                contents=[
+                    "metrics/quality",
+                    "metrics/quality_noise_free",
+                    "metrics/best_so_far",
+                ],
+            ),
+            rrb.Tabs(
+                rrb.TimeSeriesView(name="acquisition (log10)", origin="metrics/acquisition"),
+                rrb.TimeSeriesView(name="hyperparameters", origin="metrics/hyperparameters"),
+                rrb.TimeSeriesView(name="evaluation time (s)", origin="metrics/evaluation_s"),
+            ),
+        )
+        if dim == 1:
+            model: Any = rrb.Spatial2DView(
+                name="GP: mean ±2σ (red), EI (blue)",
+                origin="model",
+                visual_bounds=rrb.VisualBounds2D(
+                    x_range=(-60.0, PLOT_W + 30.0), y_range=(-20.0, EI_TOP + EI_H + 60.0)
+                ),
+            )
+        elif dim == 2:
+            model = rrb.Horizontal(
+                *(
+                    rrb.Spatial2DView(
+                        name=title,
+                        origin=f"model/{key}",
+                        contents=["$origin/**", "/model/points"],
+                    )
+                    for key, title in (("mean", "GP mean"), ("sd", "GP σ"), ("ei", "EI"))
+                )
+            )
+        else:
+            model = None
+        right = rrb.Vertical(series, model, row_shares=[1, 1]) if model is not None else series
+        left = rrb.Vertical(
+            scene, rrb.TextLogView(name="events", origin="events"), row_shares=[3, 1]
+        )
+        return rrb.Blueprint(
+            rrb.Horizontal(left, right, column_shares=[1, 1]),
+            rrb.TimePanel(timeline="trial", state="collapsed"),
+            collapse_panels=True,
+        )
+
+    def _static_styles(self) -> None:
+        rec = self._rec
+        rec.log(
+            "metrics/quality",
+            rr.SeriesPoints(colors=[RED], names=["quality"], markers=["circle"], marker_sizes=[3]),
+            static=True,
+        )
+        rec.log(
+            "metrics/quality_noise_free",
+            rr.SeriesPoints(
+                colors=[GREY], names=["noise-free"], markers=["cross"], marker_sizes=[3]
+            ),
+            static=True,
+        )
+        rec.log(
+            "metrics/best_so_far",
+            rr.SeriesLines(colors=[(0, 0, 0)], names=["best so far"], widths=[2]),
+            static=True,
+        )
+        rec.log(
+            "metrics/acquisition",
+            rr.SeriesLines(
+                colors=[BLUE, ORANGE, GREY],
+                names=["log10 max EI", "log10 ξ", "log10 stop threshold"],
+            ),
+            static=True,
+        )
+        names = (
+            [f"lengthscale {n}" for n in self.space.names]
+            if self.run.get("ard")
+            else ["lengthscale"]
+        )
+        rec.log(
+            "metrics/hyperparameters",
+            rr.SeriesLines(
+                colors=[*([GREEN] * len(names)), RED, GREY],
+                names=[*names, "signal variance", "noise variance"],
+            ),
+            static=True,
+        )
+
+    def _log_scene(self, object_name: str) -> None:
+        root = self.assets
+        try:
+            manifest = json.loads((root / "manifest.json").read_text())
+            mesh_file = root / manifest["objects"][object_name]["mesh"]
+            vertices, faces = grasp_scene.parse_obj(mesh_file.read_text())
+            self._hand = grasp_scene.hand_primitives((root / manifest["hand"]).read_text())
+        except (OSError, KeyError, ValueError) as exc:
+            self.event("WARN", f"no 3-D scene: cannot read the assets in {root} ({exc})")
+            return
+        self._rec.log(
+            "world/object",
+            rr.Mesh3D(
+                vertex_positions=vertices.astype(np.float32),
+                triangle_indices=faces.astype(np.uint32),
+                vertex_normals=grasp_scene.vertex_normals(vertices, faces).astype(np.float32),
+                albedo_factor=(120, 170, 220, 255),
+            ),
+            static=True,
+        )
+
+    def grasp(self, grasp: GraspData, force_closure: bool) -> None:
+        """The hand at its final pose, the contacts, their normals and friction cones."""
+        rec = self._rec
+        if self._hand and grasp.link_poses:
+            boxes = grasp_scene.place_primitives(self._hand, grasp.link_poses, "box")
+            rec.log(
+                "world/hand/boxes",
+                rr.Boxes3D(
+                    centers=boxes.centres,
+                    half_sizes=boxes.sizes / 2,
+                    quaternions=boxes.quaternions,
+                    colors=boxes.colors,
+                    fill_mode="solid",
+                ),
+            )
+            capsules = grasp_scene.place_primitives(self._hand, grasp.link_poses, "capsule")
+            rec.log(
+                "world/hand/capsules",
+                rr.Capsules3D(
+                    lengths=capsules.sizes[:, 1],
+                    radii=capsules.sizes[:, 0],
+                    translations=capsules.starts,
+                    quaternions=capsules.quaternions,
+                    colors=capsules.colors,
+                    fill_mode="solid",
+                ),
+            )
+            cylinders = grasp_scene.place_primitives(self._hand, grasp.link_poses, "cylinder")
+            rec.log(
+                "world/hand/cylinders",
+                rr.Cylinders3D(
+                    lengths=cylinders.sizes[:, 1],
+                    radii=cylinders.sizes[:, 0],
+                    centers=cylinders.centres,
+                    quaternions=cylinders.quaternions,
+                    colors=cylinders.colors,
+                    fill_mode="solid",
+                ),
+            )
+        points = np.asarray(grasp.contact_points, dtype=float).reshape(-1, 3)
+        normals = np.asarray(grasp.contact_normals, dtype=float).reshape(-1, 3)
+        colour = GREEN if force_closure else ORANGE
+        rec.log(
+            "world/contacts/points",
+            rr.Points3D(
+                points,
+                radii=0.0025,
+                colors=[colour],
+                labels=list(grasp.contact_links),
+                show_labels=False,
+            ),
+        )
+        rec.log(
+            "world/contacts/normals",
+            rr.Arrows3D(
+                origins=points - NORMAL_LENGTH_M * normals,
+                vectors=NORMAL_LENGTH_M * normals,
+                radii=0.0008,
+                colors=[colour],
+            ),
+        )
+        edges = grasp_scene.friction_cone_edges(normals, grasp.mu)
+        if len(points):
+            ends = points[:, None, :] - CONE_LENGTH_M * edges / np.linalg.norm(
+                edges, axis=2, keepdims=True
+            )
+            spokes = np.stack([np.repeat(points[:, None, :], edges.shape[1], 1), ends], axis=2)
+            strips = [*spokes.reshape(-1, 2, 3), *np.concatenate([ends, ends[:, :1]], axis=1)]
+        else:
+            strips = []
+        rec.log(
+            "world/contacts/friction_cones",
+            rr.LineStrips3D(strips, radii=0.0003, colors=[(230, 200, 60)]),
+        )
+        # Commanded (faint) and executed palm axes in one entity: x red, y green, z blue.
+        origins, vectors, colours, radii, labels = [], [], [], [], []
+        for name, pose, alpha, radius in (
+            ("commanded", grasp.commanded_pose, 110, 0.0008),
+            ("executed", grasp.executed_pose, 255, 0.0012),
+        ):
+            if len(pose) != 7:
+                continue
+            o, v = grasp_scene.pose_axes(pose, AXIS_LENGTH_M)
+            origins.append(o)
+            vectors.append(v)
+            colours += [(220, 40, 40, alpha), (40, 180, 40, alpha), (40, 80, 220, alpha)]
+            radii += [radius] * 3
+            labels += [f"{name} {axis}" for axis in "xyz"]
+        if origins:
+            rec.log(
+                "world/pose",
+                rr.Arrows3D(
+                    origins=np.vstack(origins),
+                    vectors=np.vstack(vectors),
+                    radii=radii,
+                    colors=colours,
+                    labels=labels,
+                    show_labels=False,
+                ),
+            )
+
+    def _log_model_1d(
+        self,
+        maps: dict[str, Any],
+        x_obs: NDArray[np.float64],
+        y_obs: NDArray[np.float64],
+        x_pending: NDArray[np.float64],
+        chosen: NDArray[np.float64] | None,
+    ) -> None:
+        """Figs 5-6 on a canvas: quality panel on top, EI panel below, shared x axis."""
+        rec = self._rec
+        mean, sd, ei = maps["mean"], maps["sd"], maps["ei"]
+        u = np.linspace(0.0, 1.0, len(mean))
+        lower, upper = mean - 2 * sd, mean + 2 * sd
+        lo = float(min(lower.min(), y_obs.min()))
+        hi = float(max(upper.max(), y_obs.max()))
+        pad = 0.05 * max(hi - lo, 1e-9)
+        lo, hi = lo - pad, hi + pad
+
+        def qy(q: NDArray[np.float64]) -> NDArray[np.float64]:
+            return PLOT_H * (hi - q) / (hi - lo)
+
+        ei_max = float(ei.max())
+        ei_scale = EI_H / ei_max if ei_max > 0 else 0.0
+        x = PLOT_W * u
+        rec.log(
+            "model/band",
+            rr.LineStrips2D(
+                np.stack([np.column_stack([x, qy(lower)]), np.column_stack([x, qy(upper)])], 1),
+                radii=PLOT_W / len(u),  # overlapping: the band reads as filled
+                colors=[(250, 205, 205)],
+                draw_order=1.0,
+            ),
+        )
+        # Mean, EI and the next trial's line in one entity: a log call costs more than data.
+        strips = [
+            np.column_stack([x, qy(mean)]),
+            np.column_stack([x, EI_TOP + EI_H - ei_scale * ei]),
+        ]
+        colours = [RED, BLUE]
+        if chosen is not None:
+            strips.append(
+                np.array(
+                    [[PLOT_W * float(chosen[0]), 0.0], [PLOT_W * float(chosen[0]), EI_TOP + EI_H]]
+                )
+            )
+            colours.append((20, 20, 20))
+        rec.log(
+            "model/curves",
+            rr.LineStrips2D(
+                strips,
+                radii=[1.2, 1.2, 0.8][: len(strips)],
+                colors=colours,
+                labels=["mean", "EI", "next"][: len(strips)],
+                draw_order=3.0,
+            ),
+        )
+        rec.log(
+            "model/observations",
+            rr.Points2D(
+                np.vstack(
+                    [
+                        np.column_stack([PLOT_W * x_obs, qy(y_obs)]),
+                        np.column_stack([PLOT_W * x_pending, np.full(len(x_pending), PLOT_H)]),
+                    ]
+                ),
+                radii=[3.5] * len(x_obs) + [4.0] * len(x_pending),
+                colors=[(150, 0, 0)] * len(x_obs) + [GREY] * len(x_pending),
+                draw_order=4.0,
+            ),
+        )
+        # Ticks follow the quality axis, which rescales with the data.
+        x_ticks = np.linspace(0.0, 1.0, 5)
+        q_ticks = np.linspace(lo + pad, hi - pad, 4)
+        p = self.space.parameters[0]
+        tick_xy = [(PLOT_W * t, EI_TOP + EI_H + 14.0) for t in x_ticks]
+        tick_xy += [(-34.0, float(qy(np.array([q]))[0])) for q in q_ticks]
+        tick_xy += [(-34.0, EI_TOP), (-34.0, EI_TOP + EI_H)]
+        labels = [f"{p.low + t * (p.high - p.low):.3g}" for t in x_ticks]
+        labels += [f"{q:.3g}" for q in q_ticks]
+        labels += [f"EI {ei_max:.2g}", "EI 0"]
+        rec.log(
+            "model/axes/ticks",
+            rr.Points2D(tick_xy, radii=0.5, colors=[(90, 90, 90)], labels=labels, show_labels=True),
+        )
+
+    def _log_axes_1d(self) -> None:
+        """The 1-D canvas's frames and axis title (static)."""
+        p = self.space.parameters[0]
+        frames = [
+            [(0, 0), (PLOT_W, 0), (PLOT_W, PLOT_H), (0, PLOT_H), (0, 0)],
+            [
+                (0, EI_TOP),
+                (PLOT_W, EI_TOP),
+                (PLOT_W, EI_TOP + EI_H),
+                (0, EI_TOP + EI_H),
+                (0, EI_TOP),
+            ],
+        ]
+        self._rec.log(
+            "model/axes/frames",
+            rr.LineStrips2D(frames, radii=0.6, colors=[(90, 90, 90)]),
+            static=True,
+        )
+        self._rec.log(
+            "model/axes/title",
+            rr.Points2D(
+                [(PLOT_W / 2, EI_TOP + EI_H + 32.0)],
+                radii=0.1,
+                labels=[f"{p.name} ({p.unit})" if p.unit else p.name],
+                show_labels=True,
+            ),
+            static=True,
+        )
+
+    def _log_model_2d(
+        self,
+        maps: dict[str, Any],
+        X: NDArray[np.float64],
+        P: NDArray[np.float64],
+        chosen: NDArray[np.float64] | None,
+    ) -> None:
+        """Figs 7-9: heat maps (x: first parameter, y: second, growing upwards)."""
+        rec = self._rec
+        n = int(maps["n"])
+        for key, colormap in (("mean", "viridis"), ("sd", "magma"), ("ei", "turbo")):
+            values = maps[key]
+            image = values.reshape(n, n)[::-1].astype(np.float32)
+            lo, hi = float(values.min()), float(values.max())
+            if hi <= lo:
+                hi = lo + 1e-12
+            rec.log(
+                f"model/{key}/map",
+                rr.DepthImage(image, meter=1.0, colormap=colormap, depth_range=(lo, hi)),
+            )
+        # One set of points (observed white, pending grey, next red) drawn in all three views.
+        U = np.vstack([X, P, np.zeros((0, 2)) if chosen is None else chosen.reshape(1, 2)])
+        pixels = np.column_stack([U[:, 0] * (n - 1) + 0.5, (1.0 - U[:, 1]) * (n - 1) + 0.5])
+        k = 0 if chosen is None else 1
+        rec.log(
+            "model/points",
+            rr.Points2D(
+                pixels,
+                radii=[0.6] * (len(X) + len(P)) + [0.9] * k,
+                colors=[(255, 255, 255)] * len(X) + [GREY] * len(P) + [RED] * k,
+                draw_order=10.0,
+            ),
+        )
+
+    def _log_map_ticks(self, key: str, space: Any) -> None:
+        """Axis labels of a heat map (static): the parameters' bounds at the image's edges."""
+        p, q = space.parameters[:2]
+        n = float(self.run["grid_2d"])
+        # Label boxes keep their screen size: keep them clear of the image and of each other.
+        positions = [
+            (2.0, n + 4.0),
+            (n - 2.0, n + 4.0),
+            (n / 2, n + 9.0),
+            (-9.0, n - 2.0),
+            (-9.0, 2.0),
+            (-9.0, n / 2),
+        ]
+        labels = [
+            f"{p.low:.3g}",
+            f"{p.high:.3g}",
+            f"x: {p.name}",
+            f"{q.low:.3g}",
+            f"{q.high:.3g}",
+            f"y: {q.name}",
+        ]
+        self._rec.log(
+            f"model/{key}/axes",
+            rr.Points2D(positions, radii=0.05, labels=labels, show_labels=True),
+            static=True,
+        )
+
+
+def _log10(value: float) -> float:
+    """log10 of a positive finite value; NaN (a gap in the line) for 0, where EI underflowed."""
+    return math.log10(value) if value > 0 and math.isfinite(value) else math.nan
+
+
+def main() -> int:
+    """The writer process: draw the entries read from stdin, in order, until it closes."""
+    # Ctrl-C reaches the whole process group: the writer ends when the optimiser closes the
+    # pipe, after the optimiser has written its last entries.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import os
+
+    if os.environ.get("GRASPBO_RECORD_NICE"):
+        os.nice(int(os.environ["GRASPBO_RECORD_NICE"]))
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
+    stream = sys.stdin.buffer
+    writer: RerunWriter | None = None
+    failed = False
+    try:
+        while True:
+            try:
+                what, wall, trial, args = pickle.load(stream)
+            except (EOFError, pickle.UnpicklingError):
+                break  # closed, or cut mid-entry by a killed optimiser
+            if failed:
+                continue  # keep reading so the optimiser never blocks on a full pipe
+            try:
+                if what == "start":
+                    writer = RerunWriter(*args)
+                elif writer is not None:
+                    writer.at(trial, wall)
+                    getattr(writer, what)(*args)
+            except Exception:
+                log.exception("the Rerun recording failed at %r; the run goes on without it", what)
+                failed = True
+    finally:
+        if writer is not None:
+            writer.close()
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
