@@ -12,7 +12,12 @@ from typing import Any
 
 from graspbo_common.objects import OBJECT_NAMES
 
-from graspbo.experiments.comparison import curve_matrix, summarise_method, verdict
+from graspbo.experiments.comparison import (
+    boundary_share,
+    curve_matrix,
+    summarise_method,
+    verdict,
+)
 from graspbo.experiments.curve_plots import plot_curves
 from graspbo.experiments.curves import CurveRun, run_curves, save_curves
 from graspbo.experiments.files import write_json
@@ -51,6 +56,7 @@ def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
             "bo": summarise_method(C["bo"], truth[o], PERCENTS),
             "random": summarise_method(C["random"], truth[o], PERCENTS),
             "bo_vs_random": verdict(C["bo"], C["random"]),
+            "boundary_share": {m: boundary_share(curves[f"{m}/{o}"]["unit"]) for m in C},
             "run_seconds": {m: float(curves[f"{m}/{o}"]["seconds"].mean()) for m in C},
         }
     figures = {"all": f"{RANDOM_DIR}/bo_vs_random.png"}

@@ -4,9 +4,10 @@ For a method on one object, with S seeds of n trials: C[s, k] = incumbent qualit
 trial k+1 (:func:`graspbo.experiments.incumbent.incumbent_quality`). Per seed, the area
 A_s = mean_k C[s, k] (higher = better earlier) and the final value C[s, n-1].
 
-Verdict of A against B: two-sided Mann-Whitney U test on the per-seed areas; "better" or
-"worse" when p < 0.05, else "no clear difference". Seeds are not paired: only the noise
-sequence is shared, the methods choose different points.
+Verdict of A against B: two-sided Mann-Whitney U test on the per-seed areas (and, apart,
+on the final values); "better" or "worse" when p < 0.05, else "no clear difference".
+Seeds are not paired: only the noise sequence is shared, the methods choose different
+points.
 """
 
 from __future__ import annotations
@@ -23,9 +24,13 @@ from graspbo.experiments.incumbent import (
     trials_to_within,
 )
 
-__all__ = ["ALPHA", "curve_matrix", "summarise_method", "verdict"]
+__all__ = ["ALPHA", "boundary_share", "curve_matrix", "summarise_method", "verdict"]
 
 ALPHA = 0.05
+# Trials at a face of the box: the grasp spaces end out of the hand's reach on purpose, so
+# a face is a place where nothing is touched (offset) or the palm starts on the object.
+BOUNDARY_TRIALS = 20
+BOUNDARY_TOL = 0.01
 Array = NDArray[np.float64]
 
 
@@ -51,21 +56,32 @@ def summarise_method(C: Array, truth: dict[str, Any], percents: tuple[int, ...])
     return out
 
 
-def verdict(C_a: Array, C_b: Array) -> dict[str, Any]:
-    """Is method A better than B on this object (per-seed curve areas)?"""
+def _test(a: Array, b: Array) -> dict[str, Any]:
     from scipy.stats import mannwhitneyu
 
-    a, b = C_a.mean(axis=1), C_b.mean(axis=1)
     if np.allclose(a, a[0]) and np.allclose(b, b[0]) and np.isclose(a[0], b[0]):
-        return {
-            "p": 1.0,
-            "result": "no clear difference",
-            "a_mean": float(a.mean()),
-            "b_mean": float(b.mean()),
-        }
-    p = float(mannwhitneyu(a, b, alternative="two-sided").pvalue)
+        p = 1.0
+    else:
+        p = float(mannwhitneyu(a, b, alternative="two-sided").pvalue)
     if p < ALPHA:
         result = "better" if np.median(a) > np.median(b) else "worse"
     else:
         result = "no clear difference"
     return {"p": p, "result": result, "a_mean": float(a.mean()), "b_mean": float(b.mean())}
+
+
+def verdict(C_a: Array, C_b: Array) -> dict[str, Any]:
+    """Is method A better than B on this object: on the per-seed curve areas (how early)
+    and on the per-seed final incumbent quality (where the runs end)?"""
+    return {
+        **_test(C_a.mean(axis=1), C_b.mean(axis=1)),
+        "final": _test(C_a[:, -1], C_b[:, -1]),
+    }
+
+
+def boundary_share(units: Array, first: int = BOUNDARY_TRIALS, tol: float = BOUNDARY_TOL) -> float:
+    """Share of the first ``first`` trials (of every run: units is (runs, trials, d)) with a
+    coordinate within ``tol`` of the unit box's faces."""
+    head = np.asarray(units, dtype=float)[:, :first]
+    on_face = np.any((head < tol) | (head > 1.0 - tol), axis=-1)
+    return float(on_face.mean())

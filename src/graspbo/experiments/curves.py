@@ -5,7 +5,8 @@ trial k is evaluated by the simulator with the experiment noise drawn from
 ``noise_seed(seed, k)``, and its observed value, noise-free value and unit point are kept.
 Runs go to ``processes`` spawned processes (PyBullet is not fork-safe), one simulator and
 one BLAS thread each. ``curves.npz`` stores, per method and object, arrays of shape
-``(seeds, n)``: ``<method>/<object>/observed``, ``.../noise_free`` and ``.../seeds``.
+``(seeds, n)``: ``<method>/<object>/observed``, ``.../noise_free``, ``.../seeds``, and the
+trials' points in the unit box, ``.../unit`` ``(seeds, n, d)``.
 """
 
 from __future__ import annotations
@@ -48,14 +49,16 @@ def _init() -> None:
     _SIMULATOR = GraspSimulator()
 
 
-def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, float]:
+def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, float]:
     from graspbo_worker.simulator import PoseNoise
 
     from graspbo.experiments.searchers import search
 
     noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, NOISE.output)
+    space = grasp_space(run.object_name, 2)
     observed: list[float] = []
     noise_free: list[float] = []
+    units: list[Array] = []
 
     def f(params: Any) -> float:
         k = len(observed)
@@ -65,14 +68,15 @@ def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, float]:
         clean = outcome.quality_noise_free
         observed.append(outcome.quality)
         noise_free.append(outcome.quality if clean is None else clean)
+        units.append(space.to_unit(dict(params)))
         return outcome.quality
 
     started = time.perf_counter()
-    search(run.method, f, grasp_space(run.object_name, 2), run.n_trials, run.seed)
+    search(run.method, f, space, run.n_trials, run.seed)
     seconds = time.perf_counter() - started
     if len(observed) != run.n_trials:
         raise RuntimeError(f"{run}: {len(observed)} trials were evaluated, expected {run.n_trials}")
-    return run, np.array(observed), np.array(noise_free), seconds
+    return run, np.array(observed), np.array(noise_free), np.array(units), seconds
 
 
 # Slowest first, so that the last runs in the pool are short ones.
@@ -89,20 +93,22 @@ def run_curves(runs: Sequence[CurveRun], processes: int) -> dict[str, Any]:
         with mp.get_context("spawn").Pool(processes, initializer=_init) as pool:
             results = list(pool.imap_unordered(_run, ordered, chunksize=1))
     grouped: dict[str, Any] = {}
-    for run, observed, noise_free, seconds in sorted(results, key=lambda r: r[0].seed):
+    for run, observed, noise_free, unit, seconds in sorted(results, key=lambda r: r[0].seed):
         g = grouped.setdefault(
             f"{run.method}/{run.object_name}",
-            {"seeds": [], "observed": [], "noise_free": [], "seconds": []},
+            {"seeds": [], "observed": [], "noise_free": [], "unit": [], "seconds": []},
         )
         g["seeds"].append(run.seed)
         g["observed"].append(observed)
         g["noise_free"].append(noise_free)
+        g["unit"].append(unit)
         g["seconds"].append(seconds)
     return {
         key: {
             "seeds": np.array(g["seeds"]),
             "observed": np.vstack(g["observed"]),
             "noise_free": np.vstack(g["noise_free"]),
+            "unit": np.stack(g["unit"]),
             "seconds": np.array(g["seconds"]),
         }
         for key, g in grouped.items()

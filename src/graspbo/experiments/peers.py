@@ -15,7 +15,12 @@ from typing import Any
 
 from graspbo_common.objects import OBJECT_NAMES
 
-from graspbo.experiments.comparison import curve_matrix, summarise_method, verdict
+from graspbo.experiments.comparison import (
+    boundary_share,
+    curve_matrix,
+    summarise_method,
+    verdict,
+)
 from graspbo.experiments.curve_plots import plot_curves
 from graspbo.experiments.curves import CurveRun, load_curves, run_curves, save_curves
 from graspbo.experiments.files import write_json
@@ -68,7 +73,10 @@ def run_peers(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     for o in OBJECT_NAMES:
         C_bo = curve_matrix(bo[f"bo/{o}"]["observed"], bo[f"bo/{o}"]["noise_free"])
         panels[o] = {"bo": C_bo}
-        objects[o] = {"bo": summarise_method(C_bo, truth[o], PERCENTS)}
+        objects[o] = {
+            "bo": summarise_method(C_bo, truth[o], PERCENTS),
+            "bo_boundary_share": boundary_share(bo[f"bo/{o}"]["unit"]),
+        }
         for p in ready:
             g = curves[f"{p}/{o}"]
             C = curve_matrix(g["observed"], g["noise_free"])
@@ -78,6 +86,7 @@ def run_peers(out: Path, plan: Plan, command: str) -> dict[str, Any]:
                 "run_seconds": float(g["seconds"].mean()),
                 "bo_on_same_seeds": summarise_method(C_bo[: C.shape[0]], truth[o], PERCENTS),
                 "bo_vs_peer": verdict(C_bo[: C.shape[0]], C),
+                "boundary_share": boundary_share(g["unit"]),
             }
     figure = f"{PEERS_DIR}/peers.png"
     if ready:

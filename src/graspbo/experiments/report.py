@@ -53,7 +53,7 @@ def _link(doc_dir: Path, out: Path, relative: str) -> str:
     return Path(os.path.relpath(out / relative, doc_dir)).as_posix()
 
 
-def _section_commands(plan: Plan, timing: dict[str, Any] | None) -> list[str]:
+def _section_commands(timing: dict[str, Any] | None) -> list[str]:
     lines = [
         "## Regenerating",
         "",
@@ -120,7 +120,7 @@ def _maximum_notes(truth: dict[str, Any] | None) -> list[str]:
     ]
 
 
-def _section_differences(plan: Plan, truth: dict[str, Any] | None) -> list[str]:
+def _section_differences(budget: int, truth: dict[str, Any] | None) -> list[str]:
     return [
         "## How this set-up differs from the paper's, and what that does to the numbers",
         "",
@@ -145,7 +145,7 @@ def _section_differences(plan: Plan, truth: dict[str, Any] | None) -> list[str]:
         "(FᵀK⁻¹F / 100, `--xi paper`). The paper's margin grows with n, keeps the search "
         "exploring, and goes with its long runs (306-564 trials). With ours EI is spent much "
         'earlier, or the noise keeps it alive up to the budget: our "Total" column measures a '
-        f"different stop rule, capped at {plan.table1_max_trials} trials.",
+        f"different stop rule, capped at {budget} trials.",
         "* **Noise.** The paper says only that the 2-D observations are noisy. Ours: the "
         f"executed palm pose is the commanded one moved by N(0, {NOISE.position_m * 1000:g} mm) "
         f"per axis and turned by N(0, {NOISE.rotation_rad:g} rad) per axis (rotation vector), "
@@ -174,7 +174,7 @@ def _non_positive(truth: dict[str, Any] | None) -> str:
     return " The rule for a non-positive maximum applies to: " + ", ".join(cases) + "."
 
 
-def _section_definitions(plan: Plan, truth: dict[str, Any] | None) -> list[str]:
+def _section_definitions(grid: int, truth: dict[str, Any] | None) -> list[str]:
     return [
         "## Definitions",
         "",
@@ -182,8 +182,7 @@ def _section_definitions(plan: Plan, truth: dict[str, Any] | None) -> list[str]:
         "the highest *observed* (noisy) value among the first k completed trials (the "
         "earliest on ties). Its **quality** is the noise-free quality of that commanded grasp "
         "(`value_noise_free` in the journal, or re-evaluated noise-free in-process).",
-        "* **Global maximum** Q*: the maximum of the dense noise-free scan "
-        f"({plan.truth_grid}×{plan.truth_grid}).",
+        f"* **Global maximum** Q*: the maximum of the dense noise-free scan ({grid}×{grid}).",
         "* **Within p %**: incumbent quality ≥ (1 − p/100) Q* when Q* > 0. For Q* ≤ 0 the "
         "ratio would ask for more than the maximum, so the gap is measured against the "
         "scan's range instead: quality ≥ Q* − (p/100)(Q* − Q_min). The same rules apply with "
@@ -274,7 +273,9 @@ def _section_table1(table1: dict[str, Any] | None) -> list[str]:
     lines += [
         f"{table1['seeds']} seeds per object, each a real distributed run with "
         f"{table1['workers']} worker processes ({table1['parallel_runs']} runs at a time), "
-        f"default BO settings, budget {budget} trials. One run:",
+        f"default BO settings, budget {budget} trials: the cap that lets the whole set fit "
+        "in 30 minutes here (the paper's runs went on for 306-564 trials, so where ours reach "
+        "the budget the Total column is a lower bound). One run:",
         "",
         f"```\n{table1['run_command_example']}\n```",
         "",
@@ -324,40 +325,56 @@ def _section_table1(table1: dict[str, Any] | None) -> list[str]:
     return lines
 
 
+def _median(values: list[float]) -> float:
+    ordered = sorted(values)
+    return ordered[len(ordered) // 2]
+
+
 def _early_stops(table1: dict[str, Any]) -> list[str]:
     """How many runs EI stopped within 10 trials, and what the GP looked like then."""
     objects = table1["objects"]
     runs = sum(r["trials"]["runs"] for r in objects.values())
-    early = sum(r["stopped_by_ei_within_10"] for r in objects.values())
+    early = [h for r in objects.values() for h in r["early_stop_hyperparameters"]]
     budget = sum(r["trials"]["runs"] - r["stopped_by_ei"] for r in objects.values())
     text = (
         f"Of {runs} runs, {budget} ran to the budget of {table1['max_trials']} trials and "
-        f"{early} were stopped by EI within 10 trials."
+        f"EI stopped {len(early)} within 10 trials."
     )
-    variances = [
-        v for r in objects.values() for v in r["early_stop_noise_variance"] if v is not None
-    ]
-    if early and variances:
-        median = sorted(variances)[len(variances) // 2]
+    noisy = [h for h in early if h["noise_variance"] is not None and h["noise_variance"] > 0.5]
+    if noisy:
         text += (
-            f" At those early stops the fitted GP noise variance was {min(variances):.2g}-"
-            f"{max(variances):.2g} (median {median:.2g}) in the GP's standardised units, where "
-            "the observations have variance 1."
+            f" In {len(noisy)} of those {len(early)} the GP fitted at the stop (standardised "
+            "units, where the observations have variance 1) had noise variance "
+            f"{_median([h['noise_variance'] for h in noisy]):.2g}, signal variance "
+            f"{_median([h['signal_variance'] for h in noisy]):.2g} and length scale "
+            f"{_median([h['lengthscale'] for h in noisy]):.2g} (medians): the "
+            "marginal-likelihood fit explains the first few noisy observations as noise, "
+            "the posterior is flat, EI falls below the stop threshold and the run ends "
+            "before the search has begun. Such a run counts as censored at its length in the "
+            "p % columns. This comes from the optimiser's default fit and stop rule with "
+            "noisy observations, not from the object; the BO vs random runs below have the "
+            "stop rule off."
         )
-        if median > 0.5:
-            text += (
-                " The marginal-likelihood fit explains the first few noisy observations as "
-                "noise: the posterior mean is flat, its variance small, EI falls below the "
-                "stop threshold and the run ends before the search has begun. Such a run "
-                "counts as censored at its length in the p % columns. This is a property of "
-                "the optimiser's default stop rule with noisy observations, not of the "
-                "object; the BO vs random runs below have the stop rule off."
-            )
+    shares = ", ".join(
+        f"{o} {100 * objects[o]['boundary_share_first_20']:.0f} %" for o in OBJECT_NAMES
+    )
+    text += (
+        " Share of the first 20 trials on a face of the box (a unit coordinate within 0.01 "
+        f"of 0 or 1): {shares}."
+    )
     return [text]
 
 
 def _verdict(v: dict[str, Any]) -> str:
     return f"{v['result']} (p = {v['p']:.2g})"
+
+
+def _tally(verdicts: list[dict[str, Any]]) -> str:
+    counts = {k: sum(v["result"] == k for v in verdicts) for k in ("better", "worse")}
+    rest = len(verdicts) - counts["better"] - counts["worse"]
+    return (
+        f"better on {counts['better']}, worse on {counts['worse']}, no clear difference on {rest}"
+    )
 
 
 def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -> list[str]:
@@ -374,38 +391,68 @@ def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -
         "",
         f"![BO vs random, all objects]({link(random['figures']['all'])})",
         "",
-        "| object | BO: area | random: area | BO vs random | BO at trial "
-        f"{n} | random at trial {n} | BO: trials to 5 % (palm clear) | random: same |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        *_header(
+            "object",
+            "BO: area",
+            "random: area",
+            "BO vs random (area)",
+            f"BO at trial {n}",
+            f"random at trial {n}",
+            f"BO vs random (trial {n})",
+        ),
     ]
-    wins = 0
     for o in OBJECT_NAMES:
         r = random["objects"][o]
-        b, x = r["bo"], r["random"]
-        wins += r["bo_vs_random"]["result"] == "better"
+        b, x, v = r["bo"], r["random"], r["bo_vs_random"]
         lines.append(
             f"| {o} | {b['area_mean']:.3f} ± {b['area_sd']:.3f} | "
-            f"{x['area_mean']:.3f} ± {x['area_sd']:.3f} | {_verdict(r['bo_vs_random'])} | "
+            f"{x['area_mean']:.3f} ± {x['area_sd']:.3f} | {_verdict(v)} | "
             f"{b['final_mean']:.3f} ± {b['final_sd']:.3f} | {x['final_mean']:.3f} ± "
-            f"{x['final_sd']:.3f} | {_count(b['clear_t5'], n)} | {_count(x['clear_t5'], n)} |"
+            f"{x['final_sd']:.3f} | {_verdict(v['final'])} |"
         )
+    verdicts = [random["objects"][o]["bo_vs_random"] for o in OBJECT_NAMES]
     lines += [
         "",
-        f"BO is better than random search on {wins} of {len(OBJECT_NAMES)} objects by this "
-        "test. Area = mean incumbent quality over the trials (mean ± sd over seeds). Trials to "
-        "5 % of Q* itself:",
+        "Area = mean incumbent quality over the trials, mean ± sd over seeds (how early a "
+        f"method gets somewhere); the trial-{n} columns say where it ends. Against random "
+        f"search BO is, by area, {_tally(verdicts)} objects; by the final incumbent, "
+        f"{_tally([v['final'] for v in verdicts])}.",
         "",
-        "| object | BO | random |",
-        "| --- | --- | --- |",
+        "Trials to within 5 % of the best grasp with the palm clear and of Q*, and the share of "
+        "the first 20 trials on a face of the box (a unit coordinate within 0.01 of 0 or 1: "
+        "the faces are out of the hand's reach, or the palm starts on the object):",
+        "",
+        *_header(
+            "object",
+            "BO: palm clear",
+            "random: palm clear",
+            "BO: Q*",
+            "random: Q*",
+            "BO on a face",
+            "random on a face",
+        ),
     ]
     for o in OBJECT_NAMES:
         r = random["objects"][o]
-        lines.append(f"| {o} | {_count(r['bo']['t5'], n)} | {_count(r['random']['t5'], n)} |")
+        b, x, share = r["bo"], r["random"], r["boundary_share"]
+        lines.append(
+            f"| {o} | {_count(b['clear_t5'], n)} | {_count(x['clear_t5'], n)} | "
+            f"{_count(b['t5'], n)} | {_count(x['t5'], n)} | {100 * share['bo']:.0f} % | "
+            f"{100 * share['random']:.0f} % |"
+        )
     lines.append("")
     for key in ("fig10", "fig11", "fig12"):
         if key in random["figures"]:
             lines += [f"![{key}]({link(random['figures'][key])})", ""]
     return lines
+
+
+def _run_seconds(peers: dict[str, Any], ran: list[str]) -> str:
+    parts = []
+    for p in ran:
+        seconds = [peers["objects"][o][p]["run_seconds"] for o in OBJECT_NAMES]
+        parts.append(f"{LABELS[p]} {sum(seconds) / len(seconds):.1f}")
+    return ", ".join(parts)
 
 
 def _section_peers(peers: dict[str, Any] | None, link: Callable[[str], str]) -> list[str]:
@@ -416,11 +463,12 @@ def _section_peers(peers: dict[str, Any] | None, link: Callable[[str], str]) -> 
     ran = [p for p in PEERS if peers["status"][p] == "ran"]
     seeds = ", ".join(f"{LABELS[p]} {peers['seeds'][p]}" for p in PEERS)
     lines += [
-        f"{n} trials per run, seeds 0..k-1 with k = {seeds}. The GP peers take 10-20 s a run "
-        "on this machine, so they run fewer seeds than BO; each verdict compares BO on the "
-        "peer's seeds only. The peers run their documented defaults: scikit-optimize "
-        "`gp_minimize(acq_func='EI')` with 10 random initial points, Optuna `TPESampler()` and "
-        "`GPSampler()` with 10 random start-up trials, all in the unit box. BO curves: "
+        f"{n} trials per run, seeds 0..k-1 with k = {seeds}. Mean seconds per run here: "
+        f"{_run_seconds(peers, ran)}; the GP peers are the slow ones, so they run fewer seeds "
+        "than BO, and each verdict compares BO on the peer's seeds only. The peers run their "
+        "documented defaults: scikit-optimize `gp_minimize(acq_func='EI')` with 10 random "
+        "initial points, Optuna `TPESampler()` and `GPSampler()` with 10 random start-up "
+        "trials, all in the unit box. BO curves: "
         f"{peers['bo_curves']}. Made by `{peers['command']}`.",
         "",
     ]
@@ -432,8 +480,8 @@ def _section_peers(peers: dict[str, Any] | None, link: Callable[[str], str]) -> 
     lines += [
         f"![BO vs peers]({link(peers['figure'])})",
         "",
-        "Area under the incumbent curve (mean ± sd over the peer's seeds) and BO against the "
-        "peer on the same seeds:",
+        "Area under the incumbent curve (mean ± sd over the peer's seeds), and BO against the "
+        f"peer on the same seeds, by area and by the incumbent at trial {n}:",
         "",
         "| object | BO | " + " | ".join(LABELS[p] for p in ran) + " |",
         "| --- | --- | " + " | ".join("---" for _ in ran) + " |",
@@ -442,11 +490,19 @@ def _section_peers(peers: dict[str, Any] | None, link: Callable[[str], str]) -> 
         r = peers["objects"][o]
         b = r["bo"]
         cells = [
-            f"{r[p]['area_mean']:.3f} ± {r[p]['area_sd']:.3f}: BO {_verdict(r[p]['bo_vs_peer'])}"
+            f"{r[p]['area_mean']:.3f} ± {r[p]['area_sd']:.3f}; BO {_verdict(r[p]['bo_vs_peer'])}"
+            f", at trial {n} {_verdict(r[p]['bo_vs_peer']['final'])}"
             for p in ran
         ]
         lines.append(
             f"| {o} | {b['area_mean']:.3f} ± {b['area_sd']:.3f} | " + " | ".join(cells) + " |"
+        )
+    lines.append("")
+    for p in ran:
+        verdicts = [peers["objects"][o][p]["bo_vs_peer"] for o in OBJECT_NAMES]
+        lines.append(
+            f"* BO against {LABELS[p]}: by area {_tally(verdicts)} objects; by the final "
+            f"incumbent {_tally([v['final'] for v in verdicts])}."
         )
     lines += [
         "",
@@ -462,8 +518,36 @@ def _section_peers(peers: dict[str, Any] | None, link: Callable[[str], str]) -> 
         r = peers["objects"][o]
         cells = [f"{_count(r[m]['clear_t5'], n)} / {_count(r[m]['t5'], n)}" for m in ("bo", *ran)]
         lines.append(f"| {o} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Share of the first 20 trials on a face of the box:",
+        "",
+        *_header("object", "BO", *(LABELS[p] for p in ran)),
+    ]
+    for o in OBJECT_NAMES:
+        r = peers["objects"][o]
+        shares = [r["bo_boundary_share"], *(r[p]["boundary_share"] for p in ran)]
+        lines.append(f"| {o} | " + " | ".join(f"{100 * v:.0f} %" for v in shares) + " |")
     lines.append("")
     return lines
+
+
+def _section_left_out(budget: int) -> list[str]:
+    return [
+        "## Left out, and known limits",
+        "",
+        "* Figs 7-9 (the optimiser's samples over the 2-D maps) are not redrawn; the noise-free "
+        "maps of section 1 and the Table I journals (`results/raw/table1/*/trials.jsonl`, "
+        "regenerated, not committed) hold what they would show.",
+        "* Table I with the paper's margin (`--xi paper`) is not run: the default margin is "
+        "what graspbo ships, and the time budget holds one variant.",
+        f"* The Table I budget is capped at {budget} trials; the GP peers run "
+        "fewer seeds than BO (section 5).",
+        "* One noise level only; the paper gives no noise model to match.",
+        "* Wall times depend on the other jobs on this shared machine (load average in the "
+        "timing table); CPU time is the steadier measure of cost.",
+        "",
+    ]
 
 
 def render_report(out: Path, doc: Path, plan: Plan) -> str:
@@ -474,6 +558,10 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
         return _link(doc_dir, out, relative)
 
     truth = _load(out, "truth/truth.json")
+    table1 = _load(out, "table1/table1.json")
+    # What the results were made with, where they say it; the plan otherwise.
+    budget = table1["max_trials"] if table1 else plan.table1_max_trials
+    grid = truth["grid"] if truth else plan.truth_grid
     lines = [
         "# Results: the paper's Section III, regenerated",
         "",
@@ -481,14 +569,15 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
         f"`{Path(os.path.relpath(out, doc_dir)).as_posix()}/`; do not edit by hand. Paper: "
         "Veiga and Bernardino, *Active Tactile Exploration for Grasping* (ICRA 2013 workshop).",
         "",
-        *_section_commands(plan, _load(out, "timing.json")),
-        *_section_differences(plan, truth),
-        *_section_definitions(plan, truth),
+        *_section_commands(_load(out, "timing.json")),
+        *_section_differences(budget, truth),
+        *_section_definitions(grid, truth),
         *_section_truth(truth, link),
         *_section_scan1d(_load(out, "scan1d/scan1d.json"), link),
-        *_section_table1(_load(out, "table1/table1.json")),
+        *_section_table1(table1),
         *_section_random(_load(out, "random/random.json"), link),
         *_section_peers(_load(out, "peers/peers.json"), link),
+        *_section_left_out(budget),
     ]
     return "\n".join(lines).rstrip() + "\n"
 

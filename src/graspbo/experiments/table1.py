@@ -22,8 +22,9 @@ from typing import Any
 
 import numpy as np
 from graspbo_common.errors import GraspboError
-from graspbo_common.objects import OBJECT_NAMES
+from graspbo_common.objects import OBJECT_NAMES, grasp_space
 
+from graspbo.experiments.comparison import boundary_share
 from graspbo.experiments.files import write_json
 from graspbo.experiments.incumbent import (
     incumbent_quality,
@@ -51,6 +52,7 @@ PAPER_TABLE1: dict[str, tuple[int, int, int, int]] = {
 }
 RUN_TIMEOUT_S = 1800.0
 EARLY_STOP_TRIALS = 10  # an EI stop this early says more about the GP fit than about EI
+HYPERPARAMETERS = ("lengthscale", "signal_variance", "noise_variance")
 
 
 def run_arguments(object_name: str, seed: int, plan: Plan, runs_dir: Path) -> list[str]:
@@ -106,22 +108,29 @@ def _run_one(object_name: str, seed: int, plan: Plan, runs_dir: Path) -> dict[st
     return {"summary": summary, "wall_s": time.perf_counter() - started, "run_dir": run_dir}
 
 
-def journal_curves(run_dir: Path) -> tuple[list[float], list[float], int]:
-    """Observed and noise-free values of the completed trials in completion order, and the
-    number of failed trials."""
+def journal_curves(
+    run_dir: Path, object_name: str
+) -> tuple[list[float], list[float], int, np.ndarray]:
+    """Observed and noise-free values of the completed trials in completion order, the
+    number of failed trials, and the issued points in the unit box in trial order."""
     from graspbo_optimizer.journal import read_journal
 
+    space = grasp_space(object_name, 2)
     observed: list[float] = []
     noise_free: list[float] = []
+    issued: dict[int, np.ndarray] = {}
     failed = 0
     for record in read_journal(run_dir / "trials.jsonl"):
-        if record["event"] == "completed":
+        if record["event"] == "issued":
+            issued.setdefault(int(record["trial"]), space.to_unit(record["params"]))
+        elif record["event"] == "completed":
             observed.append(float(record["value"]))
             clean = record.get("value_noise_free")
             noise_free.append(float(record["value"] if clean is None else clean))
         elif record["event"] == "failed":
             failed += 1
-    return observed, noise_free, failed
+    units = np.array([issued[k] for k in sorted(issued)])
+    return observed, noise_free, failed, units
 
 
 def measure_run(
@@ -149,7 +158,7 @@ def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     rows: list[dict[str, Any]] = []
     curves: dict[str, np.ndarray] = {}
     for (object_name, seed), done in zip(jobs, finished, strict=True):
-        observed, noise_free, failed = journal_curves(done["run_dir"])
+        observed, noise_free, failed, units = journal_curves(done["run_dir"], object_name)
         measured = measure_run(observed, noise_free, truth[object_name])
         curves[f"{object_name}/s{seed}"] = measured.pop("curve")
         summary = done["summary"]
@@ -161,6 +170,7 @@ def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
                 "stopped_by": summary["stopped_by"],
                 "failed": failed,
                 **measured,
+                "boundary_share_first_20": boundary_share(units[None]),
                 # The GP at the end: a run that EI stopped early shows why.
                 **{f"final_{k}": v for k, v in summary["hyperparameters"].items()},
                 "run_seconds": round(summary["seconds"], 2),
@@ -182,8 +192,8 @@ def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
             "stopped_by_ei_within_10": sum(
                 r["stopped_by"] == "ei" and r["trials"] <= EARLY_STOP_TRIALS for r in mine
             ),
-            "early_stop_noise_variance": [
-                r.get("final_noise_variance")
+            "early_stop_hyperparameters": [
+                {k: r.get(f"final_{k}") for k in HYPERPARAMETERS}
                 for r in mine
                 if r["stopped_by"] == "ei" and r["trials"] <= EARLY_STOP_TRIALS
             ],
@@ -195,6 +205,7 @@ def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
             "paper": dict(
                 zip(("trials", "t5", "t10", "t20"), PAPER_TABLE1[object_name], strict=True)
             ),
+            "boundary_share_first_20": float(np.mean([r["boundary_share_first_20"] for r in mine])),
             "global_max": truth[object_name]["max"],
             "max_palm_clear": truth[object_name]["max_palm_clear"],
         }
