@@ -299,3 +299,22 @@ def test_rerun_connect_without_a_viewer_is_a_one_line_error(out: Path) -> None:
         f"start one with `rerun --port {port}` (or `rerun --serve-web` "
         "on a machine without a display), or drop --rerun-connect"
     ]
+
+
+def test_runs_with_more_than_two_parameters_are_recorded_without_maps(out: Path) -> None:
+    run = start(
+        out,
+        "three-d",
+        "--objective",
+        "hartmann3",
+        "--workers",
+        "2",
+        "--stop-ei",
+        "0",
+        "--max-trials",
+        "8",
+    )
+    paths = entity_paths(run.recording)
+    assert len(rows(run.recording, "/metrics/quality", "Scalars:scalars")) == 8
+    assert "/metrics/acquisition" in paths
+    assert not any(p.startswith("/model") or p.startswith("/world") for p in paths)

@@ -162,6 +162,7 @@ class RerunRecorder(RunObserver):
         self._closed = False
         self._writer: subprocess.Popen[bytes] | None = None
         self._config: Any = None
+        self._maps = False
         # The writer starts when the first worker has joined: its import of Rerun (most of
         # a second of CPU) then never competes with the workers' own start-up.
         self._go = threading.Event()
@@ -171,6 +172,8 @@ class RerunRecorder(RunObserver):
     # ------------------------------------------------------------------ hooks
     def run_started(self, settings: Any, optimizer: Optimizer) -> None:
         self._optimizer = optimizer
+        # Maps along one parameter or over two; higher-dimensional runs get none.
+        self._maps = settings.space.dim <= 2
         self.path = recording_path(self.run_dir)
         trials = len(optimizer.trials)
         config = self._config = optimizer.config
@@ -186,7 +189,6 @@ class RerunRecorder(RunObserver):
             "grid_2d": GRID_2D,
         }
         self._put("start", trials, self.path, run, settings.space, self.connect_url, self.assets)
-
         self._put(
             "event", trials, "INFO", _start_text(settings, self.path, trials, optimizer.n_complete)
         )
@@ -215,7 +217,7 @@ class RerunRecorder(RunObserver):
         self._put(
             "acquisition", trial, proposal.max_ei, proposal.xi, proposal.hyperparameters or {}
         )
-        if trial % self.model_every == 0:
+        if self._maps and trial % self.model_every == 0:
             self._put("model", trial, self._snapshot(trial, proposal.xi, record.unit))
 
     def trial_completed(self, trial: int, result: TrialResult, optimizer: Optimizer) -> None:
@@ -231,7 +233,7 @@ class RerunRecorder(RunObserver):
         if self._optimizer is None:
             return
         n = len(self._optimizer.trials)
-        if self._optimizer.strategy == "bo" and self._optimizer.n_complete >= 1:
+        if self._maps and self._optimizer.strategy == "bo" and self._optimizer.n_complete >= 1:
             self._put("model", n, self._snapshot(n, None, None))
         if self._best_grasp is not None:
             trial, grasp, force_closure = self._best_grasp

@@ -437,6 +437,7 @@ class RerunWriter:
                 radii=[1.2, 1.2, 0.8][: len(strips)],
                 colors=colours,
                 labels=["mean", "EI", "next"][: len(strips)],
+                show_labels=False,
                 draw_order=3.0,
             ),
         )
