@@ -102,6 +102,8 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
 def _recorders(args: argparse.Namespace, run_dir: Path) -> list[Any]:
     """The run's observers: the Rerun recording unless --no-record."""
     if args.no_record:
+        if args.rerun_connect:
+            raise GraspboError("--rerun-connect streams the recording: drop --no-record or it")
         return []
     from graspbo_optimizer.recording import RerunRecorder
 
