@@ -318,15 +318,17 @@ def stop_processes(procs: list[tuple[str, subprocess.Popen[bytes]]], grace_s: fl
             proc.wait()
 
 
-def _watch_workers(procs: list[tuple[str, subprocess.Popen[bytes]]], service: Any) -> None:
+def _watch_workers(
+    procs: list[tuple[str, subprocess.Popen[bytes]]], service: Any, run_over: threading.Event
+) -> None:
     """Stop the run when every worker process has died (nothing could ever finish it)."""
-    while not service.stop_requested.is_set():
+    while not (service.stop_requested.is_set() or run_over.is_set()):
         if procs and all(p.poll() is not None for _, p in procs):
             log.error("every worker process exited; see the logs in runs/<run-id>/workers/")
             service.worker_failure = True
             service.stop_requested.set()
             return
-        time.sleep(0.5)
+        run_over.wait(0.5)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -353,8 +355,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         processes = [{"role": "router+optimizer", "pid": os.getpid(), "endpoint": endpoint}]
         processes += [{"role": "worker", "id": wid, "pid": p.pid} for wid, p in procs]
         (run_dir / "processes.json").write_text(json.dumps(processes, indent=2) + "\n")
-        threading.Thread(target=_watch_workers, args=(procs, service), daemon=True).start()
-        code = _serve_until_done(service, run_dir, args.json, progress)
+        # The watcher ends before the workers are stopped, so a normal finish is never
+        # mistaken for dying workers, and no thread is left sleeping at interpreter exit.
+        run_over = threading.Event()
+        watcher = threading.Thread(target=_watch_workers, args=(procs, service, run_over))
+        watcher.start()
+        try:
+            code = _serve_until_done(service, run_dir, args.json, progress)
+        finally:
+            run_over.set()
+            watcher.join()
         if service.worker_failure:
             raise GraspboError(
                 f"every worker process exited; see the logs in {run_dir / 'workers'}"
