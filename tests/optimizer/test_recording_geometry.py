@@ -16,20 +16,6 @@ from graspbo_optimizer.optimizer import BOConfig, Optimizer
 from graspbo_optimizer.recording import assets_dir, recording_path
 
 
-def test_friction_cone_edges_are_the_ones_the_quality_uses() -> None:
-    friction_cone = pytest.importorskip("graspbo_worker.friction_cone")
-    rng = np.random.default_rng(3)
-    normals = rng.normal(size=(200, 3))
-    normals = np.vstack([normals, [[0, 0, 1], [0, 0, -1], [1e-9, 0, 1], [1, 0, 0]]])
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    for mu in (0.0, 0.3, 0.5, 1.2):
-        np.testing.assert_allclose(
-            grasp_scene.friction_cone_edges(normals, mu),
-            friction_cone.friction_cone_edges(normals, mu),
-            atol=1e-12,
-        )
-
-
 def test_cone_edges_make_the_angle_atan_mu_with_the_normal() -> None:
     n = np.array([[0.0, 0.6, 0.8]])
     edges = grasp_scene.friction_cone_edges(n, 0.5)[0]

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 from graspbo_common.errors import GraspboError
-from graspbo_worker.friction_cone import cross, friction_cone_edges, tangent_basis
+from graspbo_common.friction_cone import cross, friction_cone_edges, tangent_basis
 from graspbo_worker.quality import (
     TOUCH_BOUND,
     GraspQuality,

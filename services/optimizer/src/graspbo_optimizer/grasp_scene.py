@@ -22,6 +22,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
 import numpy as np
+from graspbo_common.friction_cone import DEFAULT_CONE_EDGES, friction_cone_edges
 from numpy.typing import NDArray
 
 __all__ = [
@@ -40,7 +41,7 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-CONE_EDGES = 8
+CONE_EDGES = DEFAULT_CONE_EDGES
 
 
 @dataclass(frozen=True)
@@ -193,29 +194,6 @@ def place_primitives(
     starts = centres - np.einsum("kij,kj->ki", quaternion_to_matrix(quaternions), half)
     colors = np.clip(np.round(np.array([p.rgba for p in chosen]) * 255), 0, 255).astype(np.uint8)
     return PlacedPrimitives([p.link for p in chosen], centres, starts, quaternions, sizes, colors)
-
-
-def friction_cone_edges(normals: Array, mu: float, cone_edges: int = CONE_EDGES) -> Array:
-    """(k, m, 3) edges f_ij = n_i + mu (t1_i cos(2 pi j/m) + t2_i sin(2 pi j/m)).
-
-    The same pyramid as ``graspbo_worker.friction_cone`` (which the quality uses; a test pins
-    them equal), with its tangent basis: t1 = (z x n) / |z x n| = (-n_y, n_x, 0) / h with
-    h = hypot(n_x, n_y), t1 = x for n = +-z, t2 = n x t1. The optimiser may not import the
-    worker, hence the copy.
-    """
-    n = np.asarray(normals, dtype=float).reshape(-1, 3)
-    nx, ny = n[:, 0], n[:, 1]
-    h = np.hypot(nx, ny)
-    pole = h == 0.0
-    safe_h = np.where(pole, 1.0, h)
-    t1 = np.stack([np.where(pole, 1.0, -ny / safe_h), nx / safe_h, np.zeros_like(h)], axis=1)
-    t2 = np.cross(n, t1)
-    angle_rad = 2.0 * np.pi * np.arange(cone_edges) / cone_edges
-    return (
-        n[:, None, :]
-        + mu * np.cos(angle_rad)[None, :, None] * t1[:, None, :]
-        + mu * np.sin(angle_rad)[None, :, None] * t2[:, None, :]
-    )
 
 
 def pose_axes(pose: list[float], length_m: float) -> tuple[Array, Array]:

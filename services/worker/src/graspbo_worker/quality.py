@@ -79,11 +79,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from graspbo_common.errors import GraspboError
+from graspbo_common.friction_cone import DEFAULT_CONE_EDGES, friction_cone_edges
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import nnls
 from scipy.spatial import ConvexHull, QhullError
 
-from graspbo_worker.friction_cone import DEFAULT_CONE_EDGES, friction_cone_edges
 from graspbo_worker.wrench import primitive_wrenches
 
 __all__ = [

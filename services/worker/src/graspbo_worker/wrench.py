@@ -19,9 +19,8 @@ wrenches do not depend on the object's size or on the unit of length.
 from __future__ import annotations
 
 import numpy as np
+from graspbo_common.friction_cone import cross
 from numpy.typing import NDArray
-
-from graspbo_worker.friction_cone import cross
 
 __all__ = ["primitive_wrenches"]
 

@@ -1,5 +1,8 @@
 """Linearised Coulomb friction cones at point contacts.
 
+Shared by the worker (the wrench-space quality is built on these edges) and the optimiser's
+recording (which draws them), so that what the viewer shows is exactly what was scored.
+
 Notation (k contacts, m cone edges; object frame):
 
     normals : (k, 3)     inward unit contact normals n_i (pointing into the object)
