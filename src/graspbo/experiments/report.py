@@ -280,7 +280,10 @@ def _section_table1(table1: dict[str, Any] | None) -> list[str]:
         f"```\n{table1['run_command_example']}\n```",
         "",
         f"Made by `{table1['command']}`; per-run numbers in `results/table1/runs.csv`, the "
-        "incumbent curves in `results/table1/incumbent_curves.npz`.",
+        "incumbent curves in `results/table1/incumbent_curves.npz`. These runs are not "
+        "bit-reproducible: with two trials in flight, which one completes first depends on "
+        "timing, and the GP takes the trials in that order (the in-process experiments of "
+        "sections 4-5 are).",
         "",
         "Against the global maximum Q* (the definition above):",
         "",
@@ -550,6 +553,44 @@ def _section_left_out(budget: int) -> list[str]:
     ]
 
 
+def _section_summary(
+    table1: dict[str, Any] | None, random: dict[str, Any] | None, peers: dict[str, Any] | None
+) -> list[str]:
+    lines = ["## Summary", ""]
+    if table1 is not None:
+        objects = table1["objects"].values()
+        runs = sum(r["trials"]["runs"] for r in objects)
+        q5 = sum(r["t5"]["reached"] for r in objects)
+        c5 = sum(r["clear_t5"]["reached"] for r in objects)
+        early = sum(len(r["early_stop_hyperparameters"]) for r in objects)
+        lines.append(
+            f"* Table I ({runs} noisy runs through the service, budget {table1['max_trials']}): "
+            f"the incumbent came within 5 % of Q* in {q5} runs and within 5 % of the best "
+            f"grasp with the palm clear in {c5}; EI stopped {early} runs within 10 trials. The "
+            "paper reports 1-105 trials to 5 % for every object; the set-up differences below "
+            "say why the two targets are not the same."
+        )
+    if random is not None:
+        verdicts = [random["objects"][o]["bo_vs_random"] for o in OBJECT_NAMES]
+        lines.append(
+            f"* BO against random search ({random['trials']} trials, {random['seeds']} seeds): "
+            f"by area {_tally(verdicts)} objects; by the incumbent at trial "
+            f"{random['trials']} {_tally([v['final'] for v in verdicts])}."
+        )
+    if peers is not None:
+        for p in PEERS:
+            if peers["status"][p] != "ran":
+                lines.append(f"* {LABELS[p]}: not run ({peers['status'][p]}).")
+                continue
+            verdicts = [peers["objects"][o][p]["bo_vs_peer"] for o in OBJECT_NAMES]
+            lines.append(
+                f"* BO against {LABELS[p]} ({peers['seeds'][p]} seeds): by area "
+                f"{_tally(verdicts)} objects; at trial {peers['trials']} "
+                f"{_tally([v['final'] for v in verdicts])}."
+            )
+    return [*lines, ""] if len(lines) > 2 else []
+
+
 def render_report(out: Path, doc: Path, plan: Plan) -> str:
     doc_dir = doc.parent.resolve()
     out = out.resolve()
@@ -559,6 +600,8 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
 
     truth = _load(out, "truth/truth.json")
     table1 = _load(out, "table1/table1.json")
+    random = _load(out, "random/random.json")
+    peers = _load(out, "peers/peers.json")
     # What the results were made with, where they say it; the plan otherwise.
     budget = table1["max_trials"] if table1 else plan.table1_max_trials
     grid = truth["grid"] if truth else plan.truth_grid
@@ -569,14 +612,15 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
         f"`{Path(os.path.relpath(out, doc_dir)).as_posix()}/`; do not edit by hand. Paper: "
         "Veiga and Bernardino, *Active Tactile Exploration for Grasping* (ICRA 2013 workshop).",
         "",
+        *_section_summary(table1, random, peers),
         *_section_commands(_load(out, "timing.json")),
         *_section_differences(budget, truth),
         *_section_definitions(grid, truth),
         *_section_truth(truth, link),
         *_section_scan1d(_load(out, "scan1d/scan1d.json"), link),
         *_section_table1(table1),
-        *_section_random(_load(out, "random/random.json"), link),
-        *_section_peers(_load(out, "peers/peers.json"), link),
+        *_section_random(random, link),
+        *_section_peers(peers, link),
         *_section_left_out(budget),
     ]
     return "\n".join(lines).rstrip() + "\n"
