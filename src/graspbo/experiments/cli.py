@@ -131,7 +131,7 @@ def _experiment(args: argparse.Namespace) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     names = EXPERIMENTS if args.which == "all" else () if args.which == "report" else (args.which,)
-    started, cpu_started, source = time.perf_counter(), cpu_seconds(), provenance()
+    started, cpu_started, source_at_start = time.perf_counter(), cpu_seconds(), provenance()
     for name in names:
         command = "graspbo experiment " + shlex.join(
             [name, *(["--quick"] if args.quick else []), "--out", str(out)]
@@ -145,7 +145,7 @@ def _experiment(args: argparse.Namespace) -> int:
         print(f"experiment {name}: {seconds:.0f} s", file=sys.stderr, flush=True)
     if args.which == "all":
         elapsed = time.perf_counter() - started
-        _record_time(out, "all", elapsed, cpu_seconds() - cpu_started, args.quick, source)
+        _record_time(out, "all", elapsed, cpu_seconds() - cpu_started, args.quick, source_at_start)
     doc = report_path(out, args.doc)
     write_report(out, doc, plan)
     print(f"report {doc}", file=sys.stderr)

@@ -53,6 +53,14 @@ def _link(doc_dir: Path, out: Path, relative: str) -> str:
     return Path(os.path.relpath(out / relative, doc_dir)).as_posix()
 
 
+def _provenance(timing: dict[str, Any]) -> str:
+    """The commit an experiment ran at, and the files of common/, services/ or assets/ that
+    other people had edited on top of it at the start (the checkout is shared)."""
+    modified = timing.get("modified") or []
+    names = ", ".join(f"`{Path(m).name}`" for m in modified)
+    return f"{timing.get('commit') or '?'}" + (f" ({names})" if names else "")
+
+
 def _section_commands(timing: dict[str, Any] | None) -> list[str]:
     lines = [
         "## Regenerating",
@@ -78,8 +86,8 @@ def _section_commands(timing: dict[str, Any] | None) -> list[str]:
             "average when each finished says how much they took; CPU time is this process "
             "and its children):",
             "",
-            "| experiment | wall | CPU | load average | mode |",
-            "| --- | --- | --- | --- | --- |",
+            "| experiment | wall | CPU | load average | mode | commit (files edited on top) |",
+            "| --- | --- | --- | --- | --- | --- |",
         ]
         for name in ("truth", "scan1d", "table1", "random", "peers", "all"):
             t = timing.get(name)
@@ -88,7 +96,7 @@ def _section_commands(timing: dict[str, Any] | None) -> list[str]:
             lines.append(
                 f"| {name} | {t['seconds'] / 60:.1f} min | {t.get('cpu_seconds', 0) / 60:.1f} min "
                 f"| {t.get('load_average_1min', float('nan')):.1f} | "
-                f"{'quick' if t['quick'] else 'full'} |"
+                f"{'quick' if t['quick'] else 'full'} | {_provenance(t)} |"
             )
         lines.append("")
     return lines

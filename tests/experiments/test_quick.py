@@ -1,0 +1,100 @@
+"""``graspbo experiment all --quick``: every experiment end to end, through the real command
+(the Table I part through the distributed service), and the outputs it promises."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from graspbo_common.objects import OBJECT_NAMES
+from support import run_graspbo
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("experiments") / "tmp"
+    result = run_graspbo("experiment", "all", "--quick", "--out", str(out), timeout=600)
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+def test_truth_scans_every_object_with_its_command(quick: Path):
+    truth = json.loads((quick / "truth" / "truth.json").read_text())
+    assert set(truth["objects"]) == set(OBJECT_NAMES)
+    for name, t in truth["objects"].items():
+        with np.load(quick / t["npz"]) as scan:
+            q = scan["quality"]
+            assert q.shape == (truth["grid"], truth["grid"])
+            assert float(q.max()) == pytest.approx(t["max"])
+            assert "graspbo experiment truth" in str(scan["command"])
+        assert t["max_palm_clear"] <= t["max"]
+        assert (quick / t["png"]).stat().st_size > 10_000, name
+
+
+def test_scan1d_stops_and_draws_both_cases(quick: Path):
+    scan1d = json.loads((quick / "scan1d" / "scan1d.json").read_text())
+    assert set(scan1d["cases"]) == {"sphere", "star_prism"}
+    sphere = scan1d["cases"]["sphere"]
+    assert sphere["start_contacts"] == 0
+    for case in scan1d["cases"].values():
+        assert case["stopped_by"] in ("ei", "budget")
+        assert len(case["samples_m"]) == case["trials"]
+        assert (quick / case["png"]).stat().st_size > 10_000
+
+
+def test_table1_has_a_run_per_object_and_seed_from_the_service(quick: Path):
+    with (quick / "table1" / "runs.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert {r["object"] for r in rows} == set(OBJECT_NAMES)
+    for r in rows:
+        assert 1 <= int(r["trials"]) <= 12
+        assert r["stopped_by"] in ("ei", "budget")
+        journal = quick / "raw" / "table1" / f"table1-{r['object']}-s{r['seed']}" / "trials.jsonl"
+        assert journal.exists()
+    table = json.loads((quick / "table1" / "table1.json").read_text())
+    assert table["objects"]["sphere"]["paper"] == {"trials": 551, "t5": 14, "t10": 14, "t20": 14}
+
+
+def test_bo_vs_random_curves_and_figures(quick: Path):
+    record = json.loads((quick / "random" / "random.json").read_text())
+    with np.load(quick / "random" / "curves.npz") as curves:
+        for method in ("bo", "random"):
+            for name in OBJECT_NAMES:
+                observed = curves[f"{method}/{name}/observed"]
+                assert observed.shape == (record["seeds"], record["trials"])
+                assert np.isfinite(curves[f"{method}/{name}/noise_free"]).all()
+    for figure in record["figures"].values():
+        assert (quick / figure).stat().st_size > 10_000
+
+
+def test_peers_ran_or_say_what_is_missing(quick: Path):
+    record = json.loads((quick / "peers" / "peers.json").read_text())
+    for peer, status in record["status"].items():
+        modules = {
+            "skopt_gp": ["skopt"],
+            "optuna_tpe": ["optuna"],
+            "optuna_gp": ["optuna", "torch"],
+        }
+        installed = all(importlib.util.find_spec(m) for m in modules[peer])
+        assert (status == "ran") == installed, (peer, status)
+        if status == "ran":
+            assert "bo_vs_peer" in record["objects"]["mug"][peer]
+
+
+def test_report_is_generated_with_links_that_resolve(quick: Path):
+    doc = quick / "results.md"
+    text = doc.read_text()
+    assert "## 3. Table I" in text and "| sphere |" in text
+    assert "Not run yet" not in text
+    links = [part.split(")")[0] for part in text.split("](")[1:]]
+    assert links
+    for link in links:
+        assert (doc.parent / link).exists(), link
+    timing = json.loads((quick / "timing.json").read_text())
+    assert timing["all"]["quick"] is True
