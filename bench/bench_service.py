@@ -51,6 +51,8 @@ def run(workers: int, trials: int, strategy: str, burn_s: float, seed: int) -> d
                 tmp,
                 "--json",
                 "--quiet",
+                # The service alone; what the Rerun recording costs is bench_recording.py's.
+                "--no-record",
             ],
             env=env,
             capture_output=True,
