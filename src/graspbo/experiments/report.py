@@ -111,12 +111,14 @@ def _maximum_notes(truth: dict[str, Any] | None) -> list[str]:
     if not on_palm:
         return []
     which = "every object" if len(on_palm) == len(objects) else ", ".join(on_palm)
-    ratios = [objects[o]["max_palm_clear"] / objects[o]["max"] for o in on_palm]
+    ratios = ", ".join(
+        f"{o} {100 * objects[o]['max_palm_clear'] / objects[o]['max']:.0f} %" for o in on_palm
+    )
     return [
         f"* **Where the maximum is.** On {which} the global maximum Q* of the scan is on the "
         "`distance_m = 0` column: the palm touches the object at the start pose and adds a "
-        "contact. Off that column the best grasp reaches "
-        f"{min(ratios) * 100:.0f}-{max(ratios) * 100:.0f} % of Q*. The column is a knife edge "
+        f"contact. Off that column the best grasp reaches, as a share of Q*: {ratios}. The "
+        "column is a knife edge "
         "(the palm counts as touching within 0.3 mm): with 2 mm of pose noise a grasp "
         "commanded there is executed on it only by luck, and its noisy observation is mostly "
         "a grasp without the palm or a start pose in collision. So 5-20 % of Q* is a much "
@@ -133,14 +135,15 @@ def _section_differences(budget: int, truth: dict[str, Any] | None) -> list[str]
         "## How this set-up differs from the paper's, and what that does to the numbers",
         "",
         "* **Simulator.** PyBullet in DIRECT mode, kinematic closing (each link closes until "
-        "it touches, with the BarrettHand breakaway), not OpenRAVE's grasper with the real "
+        "it touches, with the BarrettHand breakaway), not OpenRAVE's grasper with a manipulator "
         "arm. There are no dynamics: a grasp is scored where the fingers stop.",
         "* **Hand.** A Barrett-like hand built from primitives (box palm, capsule links, "
         "`services/worker/README.md`), not the BH8-280 meshes. Open, its fingertips are bent "
         "in towards the approach axis, so every map has a wide band of start poses in "
         'collision between "object inside the open hand" and "object beyond the '
-        'fingertips" (roughly 25-90 mm of `distance_m`). Those get the collision quality, '
-        "the worst value there is; the paper's landscapes (Figs 7-9) have no such band. Our "
+        'fingertips" (somewhere between 25 and 115 mm of `distance_m`, depending on the '
+        "object: red in the maps of section 1). Those get the collision quality, the worst "
+        "value there is; the paper describes no such region. Our "
         "landscapes are plateaus separated by cliffs.",
         "* **Metric.** +ε (Ferrari-Canny, L1) under force closure, minus the distance from the "
         "origin to the wrench hull otherwise, and penalties below every touching grasp for "
@@ -201,7 +204,8 @@ def _section_definitions(grid: int, truth: dict[str, Any] | None) -> list[str]:
         "`(r/n)` when only r of the n runs got there.",
         "* **BO better / worse than X**: a two-sided Mann-Whitney U test on the per-seed area "
         'under the incumbent curve (its mean over the trials), p < 0.05; otherwise "no clear '
-        'difference".',
+        'difference". The same test on the incumbent at the last trial gives the second '
+        "verdict (where the runs end rather than how early they get there).",
         "",
     ]
 
