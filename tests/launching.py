@@ -9,6 +9,7 @@ import signal
 import subprocess
 import textwrap
 import time
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -114,3 +115,25 @@ class Launch:
 
 def completed(records: list[dict]) -> list[dict]:
     return [r for r in records if r.get("event") == "completed"]
+
+
+def in_flight_on(records: list[dict], worker: str) -> int | None:
+    """The trial the journal shows as issued to ``worker`` and not yet back."""
+    current = None
+    for r in records:
+        if r.get("event") in ("issued", "reissued") and r.get("worker") == worker:
+            current = (r["trial"], r["attempt"])
+        elif r.get("event") in ("completed", "failed") and current == (r["trial"], r["attempt"]):
+            current = None
+    return None if current is None else current[0]
+
+
+def assert_each_trial_completed_once(records: list[dict], n: int) -> None:
+    """None lost (every trial 0..n-1 completed), none duplicated, none unexpected."""
+    done = Counter(r["trial"] for r in completed(records))
+    lost = sorted(set(range(n)) - set(done))
+    twice = sorted(k for k, c in done.items() if c > 1)
+    unexpected = sorted(set(done) - set(range(n)))
+    assert not lost, f"{len(lost)} trials never completed: {lost[:20]}"
+    assert not twice, f"{len(twice)} trials completed more than once: {twice[:20]}"
+    assert not unexpected, f"trials outside 0..{n - 1} completed: {unexpected[:20]}"

@@ -8,11 +8,11 @@ import os
 import signal
 import subprocess
 import time
-from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from launching import assert_each_trial_completed_once as each_trial_completed_once
 from launching import pid_alive
 from support import GRASPBO
 
@@ -96,27 +96,7 @@ def wait_for_journal(
     pytest.fail(f"timed out waiting for {what}" + (f":\n{services.logs()}" if services else ""))
 
 
-def completed(records: list[dict]) -> list[dict]:
-    return [r for r in records if r.get("event") == "completed"]
-
-
-def in_flight_on(records: list[dict], worker: str) -> int | None:
-    """The trial the journal shows as issued to ``worker`` and not yet back."""
-    current = None
-    for r in records:
-        if r.get("event") in ("issued", "reissued") and r.get("worker") == worker:
-            current = (r["trial"], r["attempt"])
-        elif r.get("event") in ("completed", "failed") and current == (r["trial"], r["attempt"]):
-            current = None
-    return None if current is None else current[0]
-
-
 def assert_each_trial_completed_once(records: list[dict], n: int) -> None:
-    """None lost (every trial 0..n-1 completed), none duplicated (each exactly once)."""
-    done = Counter(r["trial"] for r in completed(records))
-    lost = sorted(set(range(n)) - set(done))
-    twice = sorted(k for k, c in done.items() if c > 1)
-    assert not lost, f"{len(lost)} trials never completed: {lost[:20]}"
-    assert not twice, f"{len(twice)} trials completed more than once: {twice[:20]}"
-    assert sorted(done) == list(range(n)), f"unexpected trial numbers: {sorted(done)[-5:]}"
+    """None lost, none duplicated, none unexpected, and none failed."""
+    each_trial_completed_once(records, n)
     assert not [r for r in records if r.get("event") == "failed"]

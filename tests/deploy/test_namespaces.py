@@ -27,12 +27,10 @@ from deploy.deployment import (
     DEPLOY,
     Services,
     assert_each_trial_completed_once,
-    completed,
-    in_flight_on,
     read_journal,
     wait_for_journal,
 )
-from launching import SLOW_OBJECTIVE
+from launching import SLOW_OBJECTIVE, completed, in_flight_on
 
 PORT = 7447
 ETC = DEPLOY / "etc" / "graspbo"

@@ -9,27 +9,10 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from launching import Launch, completed, pid_alive
+from launching import Launch, assert_each_trial_completed_once, completed, in_flight_on, pid_alive
 from support import GRASPBO, run_graspbo
 
 RUN = ("--objective", "slow:quality", "--workers", "2", "--stop-ei", "0", "--quiet", "--json")
-
-
-def assert_each_trial_completed_once(records: list[dict], n: int) -> None:
-    done = Counter(r["trial"] for r in completed(records))
-    assert sorted(done) == list(range(n)), sorted(done)
-    assert max(done.values()) == 1, done
-
-
-def in_flight_on(records: list[dict], worker: str) -> int | None:
-    """The trial the journal shows as issued to ``worker`` and not yet back."""
-    current = None
-    for r in records:
-        if r.get("event") in ("issued", "reissued") and r.get("worker") == worker:
-            current = (r["trial"], r["attempt"])
-        elif r.get("event") in ("completed", "failed") and current == (r["trial"], r["attempt"]):
-            current = None
-    return None if current is None else current[0]
 
 
 def test_two_workers_complete_the_run_with_unique_trials(slow_objective: Path) -> None:
@@ -224,9 +207,23 @@ def test_a_reply_that_misses_its_deadline_is_reissued_then_the_trial_fails(
 
     env = {**os.environ, "GRASPBO_TEST_SLEEP_S": "1.5"}
     out = subprocess.run(
-        [GRASPBO, "run", *RUN, "--max-trials", "2",
-         "--trial-timeout", "0.5", "--max-attempts", "2"],
-        cwd=slow_objective, env=env, capture_output=True, text=True, timeout=120, check=False,
+        [
+            GRASPBO,
+            "run",
+            *RUN,
+            "--max-trials",
+            "2",
+            "--trial-timeout",
+            "0.5",
+            "--max-attempts",
+            "2",
+        ],
+        cwd=slow_objective,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
     )
     assert out.returncode == 0, out.stderr
     summary = json.loads(out.stdout)
@@ -242,15 +239,41 @@ def test_a_reply_that_misses_its_deadline_is_reissued_then_the_trial_fails(
 
 def test_one_worker_runs_the_same_trials_as_the_in_process_loop(tmp_path: Path) -> None:
     def service_params() -> list[dict[str, float]]:
-        out = run_graspbo("run", "--objective", "branin", "--workers", "1", "--seed", "3",
-                          "--max-trials", "8", "--stop-ei", "0", "--quiet", "--json",
-                          cwd=tmp_path, check=True)
+        out = run_graspbo(
+            "run",
+            "--objective",
+            "branin",
+            "--workers",
+            "1",
+            "--seed",
+            "3",
+            "--max-trials",
+            "8",
+            "--stop-ei",
+            "0",
+            "--quiet",
+            "--json",
+            cwd=tmp_path,
+            check=True,
+        )
         journal = Path(json.loads(out.stdout)["run_dir"], "trials.jsonl")
         records = [json.loads(x) for x in journal.read_text().splitlines()]
         return [r["params"] for r in records if r["event"] == "issued"]
 
     first = service_params()
     assert first == service_params()
-    local = run_graspbo("optimize", "--objective", "branin", "--seed", "3", "--trials", "8",
-                        "--stop-ei", "0", "--json", cwd=tmp_path, check=True)
+    local = run_graspbo(
+        "optimize",
+        "--objective",
+        "branin",
+        "--seed",
+        "3",
+        "--trials",
+        "8",
+        "--stop-ei",
+        "0",
+        "--json",
+        cwd=tmp_path,
+        check=True,
+    )
     assert first == [t["params"] for t in json.loads(local.stdout)["trials"]]
