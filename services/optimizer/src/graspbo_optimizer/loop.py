@@ -28,9 +28,7 @@ class RunResult:
             "strategy": optimizer.strategy,
             "seed": optimizer.seed,
             "stopped_by": self.stopped_by,
-            "best": None
-            if best is None
-            else {"params": best.params, "value": best.value, "trial": best.trial},
+            "best": None if best is None else best.as_best(),
             "known_optimum": objective.optimum,
             "n_trials": len(self.trials),
             "n_failed": sum(t.state == "failed" for t in self.trials),

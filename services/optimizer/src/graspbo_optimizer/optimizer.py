@@ -134,6 +134,10 @@ class TrialRecord:
     ask_seconds: float = 0.0
     proposal: Proposal | None = field(default=None, repr=False)
 
+    def as_best(self) -> dict[str, Any]:
+        """The ``best`` entry of run outputs: ``{params, value, trial}``."""
+        return {"params": self.params, "value": self.value, "trial": self.trial}
+
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
             "trial": self.trial,
@@ -397,25 +401,3 @@ class Optimizer:
             gp = GaussianProcess.fit(X, F, self.hyperparameters)
         self._gp = gp
         return gp
-
-    def summary(self) -> dict[str, Any]:
-        best = self.best
-        return {
-            "strategy": self.strategy,
-            "seed": self.seed,
-            "space": self.space.to_dict(),
-            "config": {k: v for k, v in vars(self.config).items() if k != "bounds"},
-            "hyperparameters": self.hyperparameters.to_dict(),
-            "best": None
-            if best is None
-            else {
-                "params": best.params,
-                "value": best.value,
-                "trial": best.trial,
-            },
-            "counts": {
-                "complete": self.n_complete,
-                "failed": sum(r.state == "failed" for r in self.trials),
-                "pending": len(self.pending),
-            },
-        }

@@ -538,13 +538,7 @@ class OptimizerService:
             "strategy": self.settings.strategy,
             "seed": self.settings.seed,
             "stopped_by": stopped_by,
-            "best": None
-            if best is None
-            else {
-                "params": best.params,
-                "value": best.value,
-                "trial": best.trial,
-            },
+            "best": None if best is None else best.as_best(),
             "counts": {
                 "trials": len(self.optimizer.trials),
                 "complete": self.counts["complete"],
