@@ -46,7 +46,8 @@ def test_one_row_cholesky_extension_equals_refactorising() -> None:
     for i in range(10, 20):
         grown = grown.with_observation(X[i], F[i])
     full = GaussianProcess.fit(X, F, hp())
-    assert np.allclose(grown.L, full.L, atol=1e-10)
+    assert np.allclose(grown.cholesky_factor(), full.cholesky_factor(), atol=1e-10)
+    assert np.allclose(grown.L_inv, full.L_inv, atol=1e-8)
     Xs = rng.uniform(size=(5, 3))
     assert np.allclose(grown.posterior(Xs)[0], full.posterior(Xs)[0], atol=1e-9)
 
@@ -77,3 +78,21 @@ def test_new_values_reuse_the_factor() -> None:
     gp = GaussianProcess.fit(X, rng.normal(size=10), hp())
     F2 = rng.normal(size=10)
     assert np.allclose(gp.with_values(F2).alpha, GaussianProcess.fit(X, F2, hp()).alpha)
+
+
+@pytest.mark.parametrize("noise", [1e-2, 1e-9])
+def test_hundreds_of_extensions_stay_as_accurate_as_a_fresh_fit(noise: float) -> None:
+    # The grown GP predicts through products with L^-1 only: the error must not accumulate.
+    rng = np.random.default_rng(4)
+    X = rng.uniform(size=(300, 2))
+    F = np.sin(5 * X[:, 0]) * np.cos(3 * X[:, 1])
+    h = hp(length=0.3, signal=1.0, noise=noise)
+    grown = GaussianProcess.fit(X[:20], F[:20], h)
+    for i in range(20, 300):
+        grown = grown.with_observation(X[i], F[i])
+    full = GaussianProcess.fit(X, F, h)
+    Xs = np.vstack([rng.uniform(size=(100, 2)), X[:20] + 1e-4])  # away from and near the data
+    (mg, vg), (mf, vf) = grown.posterior(Xs), full.posterior(Xs)
+    assert np.max(np.abs(mg - mf)) < 1e-9
+    assert np.max(np.abs(vg - vf)) < 1e-10
+    assert abs(grown.quadratic_form() - full.quadratic_form()) < 1e-6 * full.quadratic_form()

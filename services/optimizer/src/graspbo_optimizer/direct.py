@@ -71,14 +71,17 @@ def _finite(values: Array) -> Array:
 def _potentially_optimal(sizes: Array, f: Array, eps: float, locally_biased: bool) -> list[int]:
     order = np.lexsort((f, sizes))  # by size, then value
     sorted_sizes = sizes[order]
-    starts = np.flatnonzero(np.r_[True, sorted_sizes[1:] != sorted_sizes[:-1]])
+    change = np.empty(len(order), dtype=bool)
+    change[0] = True
+    np.not_equal(sorted_sizes[1:], sorted_sizes[:-1], out=change[1:])
+    starts = np.flatnonzero(change)
     # The best rectangle of each size heads its group (sizes are bit-identical per group).
-    s = sorted_sizes[starts]
-    g_min = f[order[starts]]
-    ends = np.r_[starts[1:], len(order)]
+    # The hull walk is scalar work over a few dozen groups: plain floats are faster there.
+    s = sorted_sizes[starts].tolist()
+    g_min = f[order[starts]].tolist()
     f_min = float(f.min())
     # Start the hull at the largest size holding the global minimum.
-    first = int(np.flatnonzero(g_min <= f_min)[-1])
+    first = max(k for k, g in enumerate(g_min) if g <= f_min)
     hull: list[int] = []
     for k in range(first, len(s)):
         while len(hull) >= 2:
@@ -92,6 +95,7 @@ def _potentially_optimal(sizes: Array, f: Array, eps: float, locally_biased: boo
         hull.append(k)
     threshold = f_min - eps * abs(f_min)
     chosen: list[int] = []
+    ends = [*starts[1:].tolist(), len(order)]
     for pos, k in enumerate(hull):
         if pos + 1 < len(hull):
             nxt = hull[pos + 1]
@@ -130,48 +134,48 @@ def direct_minimize(
     sizes = np.empty(cap)
     sizes[0] = size_of_total[0]
     while n < maxfun and nit < maxiter:
-        selected = _potentially_optimal(sizes[:n], values[:n], eps, locally_biased)
-        # Plan every new centre of this iteration, then evaluate them together.
-        plans: list[tuple[int, Array]] = []
-        new_points: list[Array] = []
-        budget = maxfun - n
-        for j in selected:
-            lmin = int(levels[j].min())
-            longest = np.flatnonzero(levels[j] == lmin)
-            if 2 * len(longest) > budget:
-                break
-            delta = third_powers[lmin + 1]
-            k = len(longest)
-            points = np.repeat(centres[j][None, :], 2 * k, axis=0)
-            points[np.arange(2 * k), np.repeat(longest, 2)] += np.tile([delta, -delta], k)
-            new_points.append(points)
-            plans.append((j, longest))
-            budget -= 2 * len(longest)
-        if not plans:
+        selected = np.array(_potentially_optimal(sizes[:n], values[:n], eps, locally_biased))
+        # Plan every new centre of this iteration as arrays (no per-rectangle Python loop),
+        # then evaluate them together. Rows: one per (rectangle, longest axis) pair.
+        parent_levels = levels[selected]
+        lmin = parent_levels.min(axis=1)
+        longest = parent_levels == lmin[:, None]
+        # Take rectangles in order while their 2 k new centres fit the remaining budget.
+        keep = int(np.searchsorted(np.cumsum(2 * longest.sum(axis=1)), maxfun - n, "right"))
+        if keep == 0:
             break
+        selected, parent_levels, lmin, longest = (
+            selected[:keep],
+            parent_levels[:keep],
+            lmin[:keep],
+            longest[:keep],
+        )
         nit += 1
-        batch = np.vstack(new_points)
-        batch_values = _finite(np.asarray(func(batch), dtype=float).reshape(-1))
-        row = 0
-        for j, longest in plans:
-            k = len(longest)
-            vals = batch_values[row : row + 2 * k].reshape(k, 2)
-            pts = batch[row : row + 2 * k].reshape(k, 2, dim)
-            row += 2 * k
-            order = np.argsort(np.minimum(vals[:, 0], vals[:, 1]), kind="stable")
-            parent_levels = levels[j].copy()
-            for rank, axis_pos in enumerate(order):
-                child_levels = parent_levels.copy()
-                child_levels[longest[order[: rank + 1]]] += 1
-                child_size = size_of_total[child_levels.sum()]
-                for side in range(2):
-                    centres[n] = pts[axis_pos, side]
-                    values[n] = vals[axis_pos, side]
-                    levels[n] = child_levels
-                    sizes[n] = child_size
-                    n += 1
-            levels[j, longest] += 1
-            sizes[j] = size_of_total[levels[j].sum()]
+        rect, axis = np.nonzero(longest)
+        pairs = len(rect)
+        delta = third_powers[lmin[rect] + 1]
+        batch = np.repeat(centres[selected[rect]], 2, axis=0)  # c + delta e_i, c - delta e_i
+        batch[0::2, :][np.arange(pairs), axis] += delta
+        batch[1::2, :][np.arange(pairs), axis] -= delta
+        vals = _finite(np.asarray(func(batch), dtype=float).reshape(-1)).reshape(pairs, 2)
+        # Within each rectangle rank its longest axes by w_i (eq. 21), stable on ties; the
+        # child along the axis of rank r is trisected along every axis of rank <= r.
+        order = np.lexsort((np.minimum(vals[:, 0], vals[:, 1]), rect))
+        counts = longest.sum(axis=1)
+        rank = np.arange(pairs) - np.repeat(np.cumsum(counts) - counts, counts)
+        rank_of_axis = np.full(longest.shape, dim, dtype=np.int64)
+        rank_of_axis[rect[order], axis[order]] = rank
+        r = rect[order]
+        child_levels = parent_levels[r] + (rank_of_axis[r] <= rank[:, None])
+        child_sizes = size_of_total[parent_levels[r].sum(axis=1) + rank + 1]
+        new = slice(n, n + 2 * pairs)
+        centres[new] = batch.reshape(pairs, 2, dim)[order].reshape(-1, dim)
+        values[new] = vals[order].reshape(-1)
+        levels[new] = np.repeat(child_levels, 2, axis=0)
+        sizes[new] = np.repeat(child_sizes, 2)
+        n += 2 * pairs
+        levels[selected] += longest
+        sizes[selected] = size_of_total[levels[selected].sum(axis=1)]
     best = int(np.argmin(values[:n]))
     return DirectResult(
         x=centres[best].copy(),

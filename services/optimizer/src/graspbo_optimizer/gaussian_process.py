@@ -10,13 +10,20 @@ Notation (shapes)::
 Posterior of the latent quality f at Xs (eqs. 10 and 11, diagonal only)::
 
     mu(Xs)     = Ks alpha
-    Sigma(Xs)  = sigma_f^2 - sum_j v_j^2,   v = L \\ Ks^T
+    Sigma(Xs)  = sigma_f^2 - sum_j v_j^2,   v = L \\ Ks^T = L^-1 Ks^T
 
 graspbo never forms ``Ky^-1``: a Cholesky factor costs n^3/3 once, every solve after it costs
 n^2, and it stays accurate where an explicit inverse of a near-singular Ky does not. A small
 jitter on the diagonal (grown until the factorisation succeeds) keeps repeated or
 near-identical points from breaking it. Adding one observation extends the factor by one row
 in O(n^2) (:meth:`GaussianProcess.with_observation`) instead of refactorising in O(n^3).
+
+The variance needs ``v`` for every candidate DIRECT proposes, a few dozen at a time, so the
+GP also keeps the inverse *factor* ``L^-1`` (triangular, from LAPACK ``trtri``, extended by
+one row per observation like ``L``): ``v = L^-1 Ks^T`` is then one BLAS ``trmm``, which does
+the same n^2 m flops as the triangular solve at about twice its speed for small m
+(``bench/bench_optimizer.py``). ``L^-1`` only ever multiplies, it is never inverted again, and
+``Sigma`` stays ``sigma_f^2 - |v|^2`` with the solve's accuracy (tested against it).
 
 The prior mean is zero, as in the paper; the optimiser feeds standardised observations
 (zero sample mean, unit sample variance) so that zero is a neutral prior.
@@ -28,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import LinAlgError, cholesky, solve_triangular
+from scipy.linalg import LinAlgError, blas, cholesky, lapack, solve_triangular
 
 from graspbo_optimizer.kernel import SQRT3, matern32
 
@@ -90,12 +97,17 @@ def _cholesky_with_jitter(Ky: Array, scale: float) -> tuple[Array, float]:
 
 @dataclass(frozen=True)
 class GaussianProcess:
-    """The posterior of a zero-mean GP given standardised observations ``F`` at ``X``."""
+    """The posterior of a zero-mean GP given standardised observations ``F`` at ``X``.
+
+    It keeps ``L^-1`` rather than ``L``: every later use (prediction, one more observation,
+    new values, eq. 19) is a product with the inverse factor, and a grown GP then copies one
+    n x n array instead of two.
+    """
 
     X: Array
     F: Array
     hyperparameters: Hyperparameters
-    L: Array = field(repr=False)
+    L_inv: Array = field(repr=False)
     alpha: Array = field(repr=False)
     jitter: float = 0.0
 
@@ -109,45 +121,57 @@ class GaussianProcess:
         K[np.diag_indices_from(K)] += hp.noise_variance
         L, jitter = _cholesky_with_jitter(K, hp.signal_variance)
         alpha = _solve_cholesky(L, F)
-        return cls(X=X, F=F, hyperparameters=hp, L=L, alpha=alpha, jitter=jitter)
+        return cls(
+            X=X, F=F, hyperparameters=hp, L_inv=_inverse_factor(L), alpha=alpha, jitter=jitter
+        )
 
     @property
     def n(self) -> int:
         return self.X.shape[0]
 
+    def cholesky_factor(self) -> Array:
+        """The Cholesky factor ``L`` of ``Ky``, recomputed from ``L^-1`` (for inspection)."""
+        return _inverse_factor(self.L_inv)
+
     def with_observation(self, x: Array, f: float) -> GaussianProcess:
-        """The posterior after one more observation, by extending ``L`` with one row: O(n^2).
+        """The posterior after one more observation, by extending the factor by one row: O(n^2).
 
         ``[[L, 0], [l^T, l_nn]]`` with ``l = L \\ k(X, x)`` and
-        ``l_nn = sqrt(k(x, x) + sigma_n^2 - l^T l)`` is the factor of the enlarged ``Ky``.
+        ``l_nn = sqrt(k(x, x) + sigma_n^2 - l^T l)`` is the factor of the enlarged ``Ky``; its
+        inverse is ``[[L^-1, 0], [-l^T L^-1 / l_nn, 1 / l_nn]]``.
         """
         hp = self.hyperparameters
         x = np.asarray(x, dtype=float).reshape(1, -1)
         k_vec = matern32(self.X, x, hp.per_axis(x.shape[1]), hp.signal_variance)[:, 0]
-        l_vec = solve_triangular(self.L, k_vec, lower=True, check_finite=False)
+        l_vec = self.L_inv @ k_vec
         c = hp.signal_variance + hp.noise_variance + self.jitter
         # A repeated point with tiny noise can round l_nn^2 to <= 0: floor it as jitter would.
         l_nn = float(np.sqrt(max(c - l_vec @ l_vec, _JITTER * hp.signal_variance)))
         n = self.n
-        L = np.zeros((n + 1, n + 1))
-        L[:n, :n] = self.L
-        L[n, :n] = l_vec
-        L[n, n] = l_nn
+        L_inv = np.empty((n + 1, n + 1), order="F")
+        L_inv[:n, :n] = self.L_inv
+        L_inv[:n, n] = 0.0
+        L_inv[n, :n] = -(l_vec @ self.L_inv) / l_nn
+        L_inv[n, n] = 1.0 / l_nn
         F = np.append(self.F, f)
-        X = np.vstack([self.X, x])
         return GaussianProcess(
-            X=X, F=F, hyperparameters=hp, L=L, alpha=_solve_cholesky(L, F), jitter=self.jitter
+            X=np.vstack([self.X, x]),
+            F=F,
+            hyperparameters=hp,
+            L_inv=L_inv,
+            alpha=_inverse_solve(L_inv, F),
+            jitter=self.jitter,
         )
 
     def with_values(self, F: Array) -> GaussianProcess:
-        """The same points with new standardised values: O(n^2), ``L`` is unchanged."""
+        """The same points with new standardised values: O(n^2), the factor is unchanged."""
         F = np.asarray(F, dtype=float).reshape(-1)
         return GaussianProcess(
             X=self.X,
             F=F,
             hyperparameters=self.hyperparameters,
-            L=self.L,
-            alpha=_solve_cholesky(self.L, F),
+            L_inv=self.L_inv,
+            alpha=_inverse_solve(self.L_inv, F),
             jitter=self.jitter,
         )
 
@@ -165,10 +189,19 @@ class GaussianProcess:
         """``k(Xs, X)``, shape (m, n), the same values as :func:`matern32`."""
         ls, scaled, sqnorm = self._scaled_data()
         A = Xs / ls
-        sq = np.sum(A * A, axis=1)[:, None] + sqnorm[None, :] - 2.0 * (A @ scaled.T)
+        # In place: DIRECT calls this ~50 times per proposal on (m, n) arrays.
+        sq = A @ scaled.T
+        sq *= -2.0
+        sq += np.sum(A * A, axis=1)[:, None]
+        sq += sqnorm[None, :]
         np.maximum(sq, 0.0, out=sq)
-        s = SQRT3 * np.sqrt(sq, out=sq)
-        return self.hyperparameters.signal_variance * (1.0 + s) * np.exp(-s)
+        s = np.sqrt(sq, out=sq)
+        s *= SQRT3
+        k = np.exp(-s)
+        s += 1.0
+        k *= s
+        k *= self.hyperparameters.signal_variance
+        return k
 
     def posterior(self, Xs: Array) -> tuple[Array, Array]:
         """Posterior mean and variance of the latent f at ``Xs`` (eqs. 10-11), shapes (m,)."""
@@ -176,7 +209,8 @@ class GaussianProcess:
         Xs = np.atleast_2d(np.asarray(Xs, dtype=float))
         Ks = self.cross_covariance(Xs)
         mean = Ks @ self.alpha
-        v = solve_triangular(self.L, Ks.T, lower=True, check_finite=False)
+        # Ks.T is Fortran-ordered already, so trmm works on it without a copy.
+        v = blas.dtrmm(1.0, self.L_inv, Ks.T, lower=1)
         var = hp.signal_variance - np.einsum("ij,ij->j", v, v)
         # Rounding can leave a tiny negative variance at an observed point.
         np.maximum(var, 1e-12 * hp.signal_variance, out=var)
@@ -184,8 +218,23 @@ class GaussianProcess:
 
     def quadratic_form(self) -> float:
         """``F^T Ky^-1 F``: the paper's estimate of the process variance, eq. (19)."""
-        z = solve_triangular(self.L, self.F, lower=True, check_finite=False)
+        z = self.L_inv @ self.F
         return float(z @ z)
+
+
+def _inverse_factor(L: Array) -> Array:
+    """The inverse of a lower-triangular matrix (LAPACK trtri), Fortran-ordered for BLAS."""
+    if L.shape[0] == 0:
+        return np.empty((0, 0), order="F")
+    inv, info = lapack.dtrtri(L, lower=1)
+    if info != 0:
+        raise LinAlgError(f"triangular inverse failed (info={info})")
+    return np.asfortranarray(np.tril(inv))
+
+
+def _inverse_solve(L_inv: Array, b: Array) -> Array:
+    """``Ky^-1 b = L^-T (L^-1 b)`` by two products with the inverse factor."""
+    return L_inv.T @ (L_inv @ b)
 
 
 def _solve_cholesky(L: Array, b: Array) -> Array:
