@@ -7,8 +7,17 @@ from support import run_graspbo
 
 def test_optimize_prints_the_json_contract() -> None:
     out = run_graspbo(
-        "optimize", "--objective", "branin", "--trials", "12", "--seed", "0",
-        "--strategy", "bo", "--json", check=True,
+        "optimize",
+        "--objective",
+        "branin",
+        "--trials",
+        "12",
+        "--seed",
+        "0",
+        "--strategy",
+        "bo",
+        "--json",
+        check=True,
     )
     data = json.loads(out.stdout)
     assert data["stopped_by"] in ("ei", "budget")
@@ -45,8 +54,14 @@ def write_user_objective(tmp_path: Path) -> None:
 def test_user_objective_with_space_next_to_it_and_nan_trials(tmp_path: Path) -> None:
     write_user_objective(tmp_path)
     out = run_graspbo(
-        "optimize", "--objective", "my_robot:quality", "--trials", "12", "--json",
-        cwd=tmp_path, check=True,
+        "optimize",
+        "--objective",
+        "my_robot:quality",
+        "--trials",
+        "12",
+        "--json",
+        cwd=tmp_path,
+        check=True,
     )
     data = json.loads(out.stdout)
     states = [t["state"] for t in data["trials"]]
@@ -61,8 +76,16 @@ def test_user_objective_with_space_from_toml(tmp_path: Path) -> None:
         "[parameters.a]\nlow = 0.2\nhigh = 0.4\n[parameters.b]\nlow = -1.5\nhigh = -0.5\n"
     )
     out = run_graspbo(
-        "optimize", "--objective", "my_robot:quality", "--space", "space.toml",
-        "--trials", "5", "--json", cwd=tmp_path, check=True,
+        "optimize",
+        "--objective",
+        "my_robot:quality",
+        "--space",
+        "space.toml",
+        "--trials",
+        "5",
+        "--json",
+        cwd=tmp_path,
+        check=True,
     )
     for t in json.loads(out.stdout)["trials"]:
         assert 0.2 <= t["params"]["a"] <= 0.4

@@ -45,6 +45,7 @@ XiMode = Literal["paper", "per_point", "fixed"]
 
 _LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
 _INV_SQRT_2PI = 1.0 / math.sqrt(2 * math.pi)
+_INV_SQRT_2 = 1.0 / math.sqrt(2.0)
 _ASYMPTOTIC_Z = -1e3
 
 
@@ -61,25 +62,38 @@ def expected_improvement(mean: Array, var: Array, f_max: float, xi: float = 0.0)
     return np.where(sd > 0, np.maximum(ei, 0.0), 0.0)
 
 
+def _log_h_upper(z: Array) -> Array:  # z > -1: no cancellation
+    return np.log(z * ndtr(z) + np.exp(-0.5 * z * z) * _INV_SQRT_2PI)
+
+
+def _log_h_mid(z: Array) -> Array:  # -1e3 <= z <= -1
+    # h(z) = exp(-z^2/2) [1/sqrt(2 pi) + z/2 erfcx(-z/sqrt 2)] for z < 0.
+    return -0.5 * z * z + np.log(_INV_SQRT_2PI + 0.5 * z * erfcx(z * -_INV_SQRT_2))
+
+
+def _log_h_low(z: Array) -> Array:  # z < -1e3
+    # h(z) ~ phi(z) / z^2 (1 - 3/z^2 + 15/z^4) as z -> -inf.
+    inv2 = 1.0 / (z * z)
+    return -0.5 * z * z - _LOG_SQRT_2PI + np.log(inv2) + np.log1p(-3.0 * inv2 + 15.0 * inv2 * inv2)
+
+
 def log_h(z: Array) -> Array:
     """``log(z Phi(z) + phi(z))`` without cancellation for negative z."""
     # Below -1e150, z^2 overflows; log EI is astronomically negative there anyway.
     z = np.maximum(np.asarray(z, dtype=float), -1e150)
-    out = np.empty_like(z)
     upper = z > -1.0
-    zu = z[upper]
-    out[upper] = np.log(zu * ndtr(zu) + np.exp(-0.5 * zu * zu) * _INV_SQRT_2PI)
-    mid = (~upper) & (z >= _ASYMPTOTIC_Z)
-    zm = z[mid]
-    # h(z) = exp(-z^2/2) [1/sqrt(2 pi) + z/2 erfcx(-z/sqrt 2)] for z < 0.
-    out[mid] = -0.5 * zm * zm + np.log(_INV_SQRT_2PI + 0.5 * zm * erfcx(-zm / math.sqrt(2.0)))
     low = z < _ASYMPTOTIC_Z
-    zl = z[low]
-    # h(z) ~ phi(z) / z^2 (1 - 3/z^2 + 15/z^4) as z -> -inf.
-    inv2 = 1.0 / (zl * zl)
-    out[low] = (
-        -0.5 * zl * zl - _LOG_SQRT_2PI + np.log(inv2) + np.log1p(-3.0 * inv2 + 15.0 * inv2 * inv2)
-    )
+    # DIRECT's batches usually fall in one branch: skip the masked copies then.
+    if not low.any():
+        if upper.all():
+            return _log_h_upper(z)
+        if not upper.any():
+            return _log_h_mid(z)
+    out = np.empty_like(z)
+    mid = ~(upper | low)
+    out[upper] = _log_h_upper(z[upper])
+    out[mid] = _log_h_mid(z[mid])
+    out[low] = _log_h_low(z[low])
     return out
 
 
@@ -88,6 +102,9 @@ def log_expected_improvement(mean: Array, var: Array, f_max: float, xi: float = 
     mean = np.asarray(mean, dtype=float)
     var = np.asarray(var, dtype=float)
     positive = var > 0
+    if positive.all():  # the posterior floors its variance above 0
+        sd = np.sqrt(var)
+        return np.log(sd) + log_h((mean - (f_max + xi)) / sd)
     sd = np.sqrt(np.where(positive, var, 1.0))
     z = (mean - (f_max + xi)) / sd
     return np.where(positive, np.log(sd) + log_h(z), -np.inf)

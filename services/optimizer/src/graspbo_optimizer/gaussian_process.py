@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import LinAlgError, blas, cholesky, lapack, solve_triangular
 
-from graspbo_optimizer.kernel import SQRT3, matern32
+from graspbo_optimizer.kernel import matern32, matern32_of_scaled
 
 __all__ = ["GaussianProcess", "Hyperparameters"]
 
@@ -175,33 +175,19 @@ class GaussianProcess:
             jitter=self.jitter,
         )
 
-    def _scaled_data(self) -> tuple[Array, Array, Array]:
-        # X / l and |X / l|^2 are the same for every prediction batch: compute them once.
+    def _scaled_data(self) -> tuple[Array, Array]:
+        # X / l is the same for every prediction batch: compute it once.
         cached = self.__dict__.get("_scaled")
         if cached is None:
             ls = self.hyperparameters.per_axis(self.X.shape[1])
-            scaled = self.X / ls
-            cached = (ls, scaled, np.sum(scaled * scaled, axis=1))
+            cached = (ls, self.X / ls)
             object.__setattr__(self, "_scaled", cached)
         return cached
 
     def cross_covariance(self, Xs: Array) -> Array:
         """``k(Xs, X)``, shape (m, n), the same values as :func:`matern32`."""
-        ls, scaled, sqnorm = self._scaled_data()
-        A = Xs / ls
-        # In place: DIRECT calls this ~50 times per proposal on (m, n) arrays.
-        sq = A @ scaled.T
-        sq *= -2.0
-        sq += np.sum(A * A, axis=1)[:, None]
-        sq += sqnorm[None, :]
-        np.maximum(sq, 0.0, out=sq)
-        s = np.sqrt(sq, out=sq)
-        s *= SQRT3
-        k = np.exp(-s)
-        s += 1.0
-        k *= s
-        k *= self.hyperparameters.signal_variance
-        return k
+        ls, scaled = self._scaled_data()
+        return matern32_of_scaled(Xs / ls, scaled, self.hyperparameters.signal_variance)
 
     def posterior(self, Xs: Array) -> tuple[Array, Array]:
         """Posterior mean and variance of the latent f at ``Xs`` (eqs. 10-11), shapes (m,)."""
@@ -209,8 +195,8 @@ class GaussianProcess:
         Xs = np.atleast_2d(np.asarray(Xs, dtype=float))
         Ks = self.cross_covariance(Xs)
         mean = Ks @ self.alpha
-        # Ks.T is Fortran-ordered already, so trmm works on it without a copy.
-        v = blas.dtrmm(1.0, self.L_inv, Ks.T, lower=1)
+        # Ks.T is Fortran-ordered already and used up: trmm overwrites it in place.
+        v = blas.dtrmm(1.0, self.L_inv, Ks.T, lower=1, overwrite_b=1)
         var = hp.signal_variance - np.einsum("ij,ij->j", v, v)
         # Rounding can leave a tiny negative variance at an observed point.
         np.maximum(var, 1e-12 * hp.signal_variance, out=var)

@@ -24,27 +24,31 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial.distance import cdist
 
-__all__ = ["matern32", "matern32_gradients", "scaled_distance"]
+__all__ = ["matern32", "matern32_gradients", "matern32_of_scaled"]
 
 Array = NDArray[np.float64]
 SQRT3 = float(np.sqrt(3.0))
 
 
-def scaled_distance(X1: Array, X2: Array, lengthscales: Array) -> Array:
-    """r = |x - x'| with each axis divided by its length scale, shape (n1, n2)."""
-    A = X1 / lengthscales
-    B = X2 / lengthscales
-    # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b as one matrix product; clip the rounding below 0.
-    sq = np.sum(A * A, axis=1)[:, None] + np.sum(B * B, axis=1)[None, :] - 2.0 * (A @ B.T)
-    np.maximum(sq, 0.0, out=sq)
-    return np.sqrt(sq, out=sq)
+def matern32_of_scaled(A: Array, B: Array, signal_variance: float) -> Array:
+    """Matérn-3/2 covariance of points already divided by their length scales."""
+    # In place on one (n1, n2) array and its exponential: prediction calls this ~50 times
+    # per proposal.
+    s = cdist(A, B)
+    s *= SQRT3
+    k = np.negative(s)
+    np.exp(k, out=k)
+    s += 1.0
+    k *= s
+    k *= signal_variance
+    return k
 
 
 def matern32(X1: Array, X2: Array, lengthscales: Array, signal_variance: float) -> Array:
     """Matérn-3/2 covariance matrix ``sigma_f^2 (1 + s) exp(-s)``, ``s = sqrt(3) r`` (eq. 4)."""
-    s = SQRT3 * scaled_distance(X1, X2, lengthscales)
-    return signal_variance * (1.0 + s) * np.exp(-s)
+    return matern32_of_scaled(X1 / lengthscales, X2 / lengthscales, signal_variance)
 
 
 def matern32_gradients(
