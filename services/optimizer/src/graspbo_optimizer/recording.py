@@ -40,15 +40,19 @@ it: the optimiser's hyperparameters, its pending trials as believers (see
 :mod:`graspbo_optimizer.model_maps`). They never refit, so recording does not change a run.
 When the run stops the scene shows the best grasp again.
 
-Cost: the hooks run on the service's thread and only copy what they need (a few arrays,
-the worker's reply) onto a queue; a feeder thread computes the model maps (SciPy is loaded
-here already) and pickles each entry down a pipe to a writer process
-(``python -m graspbo_optimizer.rerun_writer``), which imports Rerun, draws and writes. The
-optimiser never waits for the recording nor shares its interpreter lock with the drawing.
-The writer starts when the first worker joins, so its import (most of a second of CPU)
-does not slow the workers' start-up. ``close()`` waits until everything is written. If the
-writer fails it says why on stderr and the run goes on without it; if the optimiser dies,
-the writer sees the pipe close and finishes the file. Measured cost: ``bench/bench_recording.py``.
+Cost: the hooks run on the service's thread, after the trial's request has been sent, and
+copy what they need (a few arrays, the worker's reply) onto a queue; the model maps are
+computed there too, from a copy of the model (1-3 ms for a 31 x 31 map at 60 trials: the
+workers are busy meanwhile; on a second thread the same work held the interpreter lock
+when a reply came in and delayed the next trial's dispatch, which cost more). A feeder
+thread pickles each entry down a pipe to a writer process
+(``python -m graspbo_optimizer.rerun_writer``), which imports Rerun, draws and writes; it
+runs at a lower CPU priority (nice 10), so on a busy machine it takes the time the workers
+and the optimiser leave idle and catches up at the end. It starts when the first worker
+joins, so its import (most of a second of CPU) does not slow the workers' start-up.
+``close()`` waits until everything is written. If the writer fails it says why on stderr
+and the run goes on without it; if the optimiser dies, the writer sees the pipe close and
+finishes the file. Measured cost: ``bench/bench_recording.py``.
 """
 
 from __future__ import annotations
@@ -84,6 +88,7 @@ log = logging.getLogger("graspbo.recording")
 
 RECORDING_NAME = "recording.rrd"
 CLOSE_TIMEOUT_S = 60.0
+WRITER_NICENESS = 10
 
 
 def recording_path(run_dir: Path) -> Path:
@@ -218,7 +223,9 @@ class RerunRecorder(RunObserver):
             "acquisition", trial, proposal.max_ei, proposal.xi, proposal.hyperparameters or {}
         )
         if self._maps and trial % self.model_every == 0:
-            self._put("model", trial, self._snapshot(trial, proposal.xi, record.unit))
+            self._put(
+                "model", trial, self._drawing(self._snapshot(trial, proposal.xi, record.unit))
+            )
 
     def trial_completed(self, trial: int, result: TrialResult, optimizer: Optimizer) -> None:
         best = optimizer.best
@@ -234,7 +241,7 @@ class RerunRecorder(RunObserver):
             return
         n = len(self._optimizer.trials)
         if self._maps and self._optimizer.strategy == "bo" and self._optimizer.n_complete >= 1:
-            self._put("model", n, self._snapshot(n, None, None))
+            self._put("model", n, self._drawing(self._snapshot(n, None, None)))
         if self._best_grasp is not None:
             trial, grasp, force_closure = self._best_grasp
             self._put("grasp", n, grasp, force_closure)
@@ -304,15 +311,13 @@ class RerunRecorder(RunObserver):
             chosen=None if chosen is None else np.array(chosen, dtype=float),
         )
 
-    def _drawn(self, item: tuple[str, float, int | None, tuple[Any, ...]]) -> tuple[Any, ...]:
-        """The maps of a model snapshot, computed here (the optimiser process has SciPy
-        loaded already; the writer would spend most of a second importing it)."""
-        what, wall, trial, (snap,) = item
+    def _drawing(self, snap: ModelSnapshot) -> dict[str, Any]:
+        """The maps of a model snapshot, for the writer to draw."""
         config = self._config
         # One BLAS thread, as the optimiser: more only fight over the workers' cores.
         with threadpool_limits(limits=config.blas_threads):
             grid, maps = snapshot_map(snap, config.xi_mode, config.xi_fixed)
-        drawing = {
+        return {
             "n": round(len(grid) ** (1 / grid.shape[1])),
             "mean": maps.mean,
             "sd": maps.sd,
@@ -322,7 +327,6 @@ class RerunRecorder(RunObserver):
             "P": snap.P,
             "chosen": snap.chosen,
         }
-        return (what, wall, trial, (drawing,))
 
     def _feed(self) -> None:
         """The feeder thread: pickle each queued entry down the writer's stdin."""
@@ -332,12 +336,12 @@ class RerunRecorder(RunObserver):
             stdin=subprocess.PIPE,
             stdout=subprocess.DEVNULL,
         )
+        with contextlib.suppress(OSError):
+            os.setpriority(os.PRIO_PROCESS, self._writer.pid, WRITER_NICENESS)
         pipe = self._writer.stdin
         assert pipe is not None
         try:
             while (item := self._queue.get()) is not None:
-                if item[0] == "model":
-                    item = self._drawn(item)
                 pickle.dump(item, pipe, protocol=pickle.HIGHEST_PROTOCOL)
                 # Unflushed entries would reach a live viewer only at the end.
                 pipe.flush()

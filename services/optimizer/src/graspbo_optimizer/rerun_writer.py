@@ -571,10 +571,6 @@ def main() -> int:
     # Ctrl-C reaches the whole process group: the writer ends when the optimiser closes the
     # pipe, after the optimiser has written its last entries.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    import os
-
-    if os.environ.get("GRASPBO_RECORD_NICE"):
-        os.nice(int(os.environ["GRASPBO_RECORD_NICE"]))
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
     stream = sys.stdin.buffer
     writer: RerunWriter | None = None

@@ -252,12 +252,6 @@ class OptimizerService:
         timeout = self.settings.trial_timeout_s
         self._in_flight[trial] = _InFlight(attempt, worker, now, now + timeout)
         self._workers[worker] = (trial, attempt)
-        if reason is None:
-            self._log_event("issued", trial, attempt, worker, params=record.params)
-        else:
-            self.counts["reissued"] += 1
-            self._log_event("reissued", trial, attempt, worker, params=record.params, reason=reason)
-        self._notify("trial_issued", trial, attempt, worker, reason)
 
         def on_reply(reply: Any) -> None:
             ok = reply.ok
@@ -279,6 +273,14 @@ class OptimizerService:
             # the cause, a bare end of the query could not.
             timeout=timeout + max(1.0, 0.2 * timeout),
         )
+        # Bookkeeping after the request is on its way: the worker starts meanwhile. The
+        # reply is handled on this thread, so it always comes after these lines.
+        if reason is None:
+            self._log_event("issued", trial, attempt, worker, params=record.params)
+        else:
+            self.counts["reissued"] += 1
+            self._log_event("reissued", trial, attempt, worker, params=record.params, reason=reason)
+        self._notify("trial_issued", trial, attempt, worker, reason)
 
     # ------------------------------------------------------------ bookkeeping
     def _log_event(
