@@ -46,10 +46,10 @@ computed there too, from a copy of the model (1-3 ms for a 31 x 31 map at 60 tri
 workers are busy meanwhile; on a second thread the same work held the interpreter lock
 when a reply came in and delayed the next trial's dispatch, which cost more). A feeder
 thread pickles each entry down a pipe to a writer process
-(``python -m graspbo_optimizer.rerun_writer``), which imports Rerun, draws and writes; it
-runs at a lower CPU priority (nice 10), so on a busy machine it takes the time the workers
-and the optimiser leave idle and catches up at the end. It starts when the first worker
-joins, so its import (most of a second of CPU) does not slow the workers' start-up.
+(``python -m graspbo_optimizer.rerun_writer``), which imports Rerun, draws and writes. It
+keeps the normal CPU priority: niced, it cost less on an idle machine but starved behind
+other jobs on a busy one and the run then waited for it at the end. It starts when the
+first worker joins, so its import (most of a second of CPU) does not slow the workers' start-up.
 ``close()`` waits until everything is written. If the writer fails it says why on stderr
 and the run goes on without it; if the optimiser dies, the writer sees the pipe close and
 finishes the file. Measured cost: ``bench/bench_recording.py``.
@@ -88,7 +88,6 @@ log = logging.getLogger("graspbo.recording")
 
 RECORDING_NAME = "recording.rrd"
 CLOSE_TIMEOUT_S = 60.0
-WRITER_NICENESS = 10
 
 
 def recording_path(run_dir: Path) -> Path:
@@ -336,8 +335,6 @@ class RerunRecorder(RunObserver):
             stdin=subprocess.PIPE,
             stdout=subprocess.DEVNULL,
         )
-        with contextlib.suppress(OSError):
-            os.setpriority(os.PRIO_PROCESS, self._writer.pid, WRITER_NICENESS)
         pipe = self._writer.stdin
         assert pipe is not None
         try:
