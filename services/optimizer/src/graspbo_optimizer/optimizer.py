@@ -34,8 +34,8 @@ import numpy as np
 from graspbo_common.errors import GraspboError
 from graspbo_common.space import ParameterSpace
 from numpy.typing import NDArray
-from threadpoolctl import threadpool_limits
 
+from graspbo_optimizer.blas import blas_threads
 from graspbo_optimizer.direct import direct_minimize, scipy_direct_minimize
 from graspbo_optimizer.expected_improvement import (
     XiMode,
@@ -296,7 +296,7 @@ class Optimizer:
     def _propose(self) -> Proposal:
         # The matrices are small (n <= a few thousand): one BLAS thread is several times
         # faster than two fighting over a shared 2-core machine with the workers.
-        with threadpool_limits(limits=self.config.blas_threads):
+        with blas_threads(self.config.blas_threads):
             return self._propose_unlimited()
 
     def _propose_unlimited(self) -> Proposal:
@@ -385,7 +385,7 @@ class Optimizer:
             # Past a hundred trials the warm start is already near the optimum; random
             # restarts there would cost seconds for nothing.
             restarts = cfg.n_restarts if n <= cfg.restarts_until else 0
-            with threadpool_limits(limits=cfg.blas_threads):
+            with blas_threads(cfg.blas_threads):
                 self.hyperparameters = fit_hyperparameters(
                     X, F, self.hyperparameters, self._fit_rng, cfg.bounds, restarts
                 )

@@ -72,8 +72,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
+from graspbo_optimizer.blas import blas_threads
 from graspbo_optimizer.model_maps import GRID_2D, ModelSnapshot, snapshot_map
 from graspbo_optimizer.observer import RunObserver
 
@@ -314,7 +314,7 @@ class RerunRecorder(RunObserver):
         """The maps of a model snapshot, for the writer to draw."""
         config = self._config
         # One BLAS thread, as the optimiser: more only fight over the workers' cores.
-        with threadpool_limits(limits=config.blas_threads):
+        with blas_threads(config.blas_threads):
             grid, maps = snapshot_map(snap, config.xi_mode, config.xi_fixed)
         return {
             "n": round(len(grid) ** (1 / grid.shape[1])),

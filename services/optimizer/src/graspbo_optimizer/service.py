@@ -1,7 +1,11 @@
 """The optimiser service: holds the BO state and keeps every live worker busy over Zenoh.
 
-One thread owns the :class:`~graspbo_optimizer.optimizer.Optimizer`; Zenoh callbacks only put
-events on a queue. The loop:
+One thread owns the :class:`~graspbo_optimizer.optimizer.Optimizer`; everything else only
+puts events on a queue: the liveliness callback, and reply threads that drain the reply
+channel of each query in flight (one thread per query at a time, kept for the next). A
+Python callback per query would cost a thread start in zenoh-python (~0.25 ms); a FIFO
+channel read by a standing thread halves the round trip (``bench/bench_service.py``).
+The loop:
 
 1. workers are discovered through their liveliness tokens (``graspbo/v1/worker/*/alive``);
 2. each idle worker gets one trial on its own key (``graspbo/v1/worker/<id>/trial``): a trial
@@ -139,6 +143,62 @@ class Progress:
     max_trials: int
 
 
+class _ReplyThreads:
+    """Standing threads that turn each query's reply channel into events on the loop's queue.
+
+    Every query in flight has a thread of its own (a worker that froze and came back must
+    not hold up the next query behind its old one); a thread that is done waits for the next.
+    """
+
+    def __init__(self, events: queue.SimpleQueue[tuple[Any, ...]]) -> None:
+        self._events = events
+        self._inbox: queue.SimpleQueue[tuple[Any, int, int, str] | None] = queue.SimpleQueue()
+        self._lock = threading.Lock()
+        self._idle = 0
+        self._threads = 0
+
+    def follow(self, replies: Any, trial: int, attempt: int, worker: str) -> None:
+        """Forward the replies of one query, then a ``done`` event when it ends."""
+        with self._lock:
+            if self._idle:
+                self._idle -= 1  # a waiting thread will take it
+            else:
+                self._threads += 1
+                threading.Thread(
+                    target=self._run, name=f"replies-{self._threads}", daemon=True
+                ).start()
+        self._inbox.put((replies, trial, attempt, worker))
+
+    def close(self) -> None:
+        for _ in range(self._threads):
+            self._inbox.put(None)
+
+    def _run(self) -> None:
+        while (item := self._inbox.get()) is not None:
+            replies, trial, attempt, worker = item
+            try:
+                for reply in replies:
+                    ok = reply.ok
+                    if ok is not None:
+                        event = ("reply", trial, attempt, worker, True, ok.payload.to_bytes())
+                    else:
+                        event = (
+                            "reply",
+                            trial,
+                            attempt,
+                            worker,
+                            False,
+                            reply.err.payload.to_bytes(),
+                        )
+                    self._events.put(event)
+            except Exception as exc:  # the session closed under the query
+                log.debug("replies to trial %d from %s ended: %s", trial, worker, exc)
+            with self._lock:
+                # Idle before the loop hears of it: the worker's next query reuses this thread.
+                self._idle += 1
+            self._events.put(("done", trial, attempt, worker))
+
+
 class OptimizerService:
     """Runs one optimisation over the workers reachable through ``session``."""
 
@@ -160,7 +220,9 @@ class OptimizerService:
         )
         self.stop_requested = threading.Event()
         self.worker_failure = False
-        self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
+        # SimpleQueue (C) wakes the loop ~0.1 ms sooner than queue.Queue (Python condition).
+        self._events: queue.SimpleQueue[tuple[Any, ...]] = queue.SimpleQueue()
+        self._replies = _ReplyThreads(self._events)
         self._workers: dict[str, tuple[int, int] | None] = {}  # id -> (trial, attempt) or idle
         self._in_flight: dict[int, _InFlight] = {}
         self._attempts: dict[int, int] = {}
@@ -236,8 +298,6 @@ class OptimizerService:
             self._events.put(("joined" if joined else "left", worker))
 
     def _send(self, trial: int, worker: str, reason: str | None) -> None:
-        import zenoh
-
         record = self.optimizer.trials[trial]
         attempt = self._attempts.setdefault(trial, 0)
         request = TrialRequest(
@@ -253,26 +313,14 @@ class OptimizerService:
         self._in_flight[trial] = _InFlight(attempt, worker, now, now + timeout)
         self._workers[worker] = (trial, attempt)
 
-        def on_reply(reply: Any) -> None:
-            ok = reply.ok
-            if ok is not None:
-                self._events.put(("reply", trial, attempt, worker, True, ok.payload.to_bytes()))
-            else:
-                self._events.put(
-                    ("reply", trial, attempt, worker, False, reply.err.payload.to_bytes())
-                )
-
-        def on_done() -> None:
-            self._events.put(("done", trial, attempt, worker))
-
-        self.session.get(
+        replies = self.session.get(
             keys.worker_trial(worker),
-            zenoh.handlers.Callback(on_reply, on_done),
             payload=encode(request),
             # Zenoh's own timeout is a backstop after ours: the deadline check below names
             # the cause, a bare end of the query could not.
             timeout=timeout + max(1.0, 0.2 * timeout),
         )
+        self._replies.follow(replies, trial, attempt, worker)
         # Bookkeeping after the request is on its way: the worker starts meanwhile. The
         # reply is handled on this thread, so it always comes after these lines.
         if reason is None:
@@ -519,6 +567,7 @@ class OptimizerService:
         finally:
             subscriber.undeclare()
             token.undeclare()
+            self._replies.close()
             assert self._journal is not None
             if reason != "interrupted":
                 self._journal.append("stopped", reason=reason)

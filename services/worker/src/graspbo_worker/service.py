@@ -82,7 +82,7 @@ class WorkerService:
         self.config_extra = config_extra
         self.config_file = config_file
         self.stop = threading.Event()
-        self._queries: queue.Queue[Any] = queue.Queue()
+        self._queries: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self.served = 0
 
     def _on_query(self, query: Any) -> None:
