@@ -26,6 +26,11 @@ class JournalError(GraspboError, ValueError):
     """A journal that cannot be resumed from."""
 
 
+# fdatasync writes the data and the metadata needed to read it back (the new length), not
+# the timestamps: ~25 % cheaper per trial than fsync here. macOS has no fdatasync.
+_sync = getattr(os, "fdatasync", os.fsync)
+
+
 class Journal:
     """Append-only, line-buffered, fsynced JSONL writer."""
 
@@ -39,13 +44,13 @@ class Journal:
         self._file.write(json.dumps(record, separators=(",", ":")) + "\n")
         self._file.flush()
         if sync:
-            os.fsync(self._file.fileno())
+            _sync(self._file.fileno())
         return record
 
     def close(self) -> None:
         if not self._file.closed:
             self._file.flush()
-            os.fsync(self._file.fileno())
+            _sync(self._file.fileno())
             self._file.close()
 
 
