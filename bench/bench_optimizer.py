@@ -5,8 +5,9 @@
 
 For n = 50, 100, 200, 500 observations in d = 2 (Branin) and d = 6 (Hartmann-6) it prints:
 
-* graspbo ``ask()`` latency (median, p90) between refits: the GP grows by one row of its (inverse)
-  Cholesky factor per trial and DIRECT maximises log-EI with ``500 d`` evaluations, batched per iteration;
+* graspbo ``ask()`` latency (median, p90) between refits: the GP grows by one row of its
+  (inverse) Cholesky factor per trial and DIRECT maximises log-EI with ``500 d``
+  evaluations, batched per iteration;
 * the hyperparameter refit on its own (marginal likelihood, 3 starts);
 * the same ask with ``scipy.optimize.direct`` in place of the batched DIRECT, and the EI each
   found (equal optimum quality is the condition for preferring the faster one);

@@ -32,7 +32,8 @@ def worker_session() -> Iterator[Any]:
     router = zenoh.open(session_config("router", listen=[endpoint]))
     proc = subprocess.Popen(
         [GRASPBO, "worker", "--connect", endpoint, "--id", "w-test"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     try:
         alive = threading.Event()
@@ -59,8 +60,11 @@ def ask(session: Any, payload: bytes) -> list[tuple[bool, bytes]]:
 
 
 def request(objective: ObjectiveSpec, params: dict[str, float], trial: int = 0) -> bytes:
-    return encode(TrialRequest(run_id="r", trial=trial, attempt=0, objective=objective,
-                               params=params, noise_seed=trial))
+    return encode(
+        TrialRequest(
+            run_id="r", trial=trial, attempt=0, objective=objective, params=params, noise_seed=trial
+        )
+    )
 
 
 def one(session: Any, payload: bytes) -> TrialResult | TrialError:
@@ -70,8 +74,10 @@ def one(session: Any, payload: bytes) -> TrialResult | TrialError:
 
 
 def test_worker_evaluates_a_grasp_and_sends_what_a_viewer_needs(worker_session) -> None:
-    reply = one(worker_session, request(ObjectiveSpec("grasp", object="sphere"),
-                                        {"distance_m": 0.01, "offset_m": 0.0}))
+    reply = one(
+        worker_session,
+        request(ObjectiveSpec("grasp", object="sphere"), {"distance_m": 0.01, "offset_m": 0.0}),
+    )
     assert isinstance(reply, TrialResult), reply
     assert reply.worker_id == "w-test" and reply.trial == 0
     assert reply.grasp is not None and reply.grasp.link_poses
@@ -88,8 +94,11 @@ def test_worker_evaluates_a_synthetic_objective(worker_session) -> None:
     ("objective", "params", "message"),
     [
         (ObjectiveSpec("os:system"), {"a": 1.0}, "not served by this worker"),
-        (ObjectiveSpec("grasp", object="cup"), {"distance_m": 0.01},
-         "unknown object 'cup': expected one of"),
+        (
+            ObjectiveSpec("grasp", object="cup"),
+            {"distance_m": 0.01},
+            "unknown object 'cup': expected one of",
+        ),
         (ObjectiveSpec("grasp", object="mug"), {"distance_m": 5.0}, "outside its bounds"),
         (ObjectiveSpec("branin"), {"x1": 1.0}, "missing x2"),
     ],

@@ -336,7 +336,7 @@ class OptimizerService:
     ) -> None:
         assert self._journal is not None
         # A trial counts as done once its completed/failed line is on disk; issue lines are
-        # flushed and reach the disk with the next fsync (an fsync costs ~4 ms here, and a
+        # flushed and reach the disk with the next fsync (0.2-4 ms here, with the disk's load; a
         # lost issue line only means the trial is asked again on resume).
         sync = self.settings.journal_fsync and event in ("completed", "failed")
         self._journal.append(
