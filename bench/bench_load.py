@@ -5,8 +5,9 @@
 The deployment stack (``graspbo router``, ``graspbo worker`` x N, ``graspbo optimizer`` with
 deploy/etc/graspbo configs) on loopback, random search on Branin, ``--no-journal-fsync`` (an
 fsync costs 0.2-4 ms here, with the disk's load, and would measure the disk). Each repeat
-starts everything afresh and checks from the journal that no trial was lost or done twice. Prints trials/s from the first
-request to the last result (worker start-up excluded) and the round-trip median and p90.
+starts everything afresh and checks from the journal that no trial was lost or done twice.
+Prints trials/s from the first request to the last result (worker start-up excluded) and the
+round-trip median and p90.
 """
 
 from __future__ import annotations

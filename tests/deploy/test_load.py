@@ -4,7 +4,8 @@ The stack is the deployment one (``graspbo router``, ``graspbo worker``, ``grasp
 with the deploy/etc/graspbo configs) on loopback, with random search on Branin so that the
 service itself is what is measured. ``--no-journal-fsync``: the journal is flushed, not fsynced
 (an fsync costs 0.2-4 ms here, with the disk's load, and would measure the disk). Lost and
-duplicated trials are counted from the journal. ``bench/bench_load.py`` repeats this and prints medians.
+duplicated trials are counted from the journal. ``bench/bench_load.py`` repeats this and
+prints medians.
 """
 
 from __future__ import annotations
