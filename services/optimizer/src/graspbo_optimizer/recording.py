@@ -64,7 +64,6 @@ import pickle
 import queue
 import socket
 import subprocess
-import sys
 import threading
 import time
 import urllib.parse
@@ -76,6 +75,7 @@ import numpy as np
 from graspbo_optimizer.blas import blas_threads
 from graspbo_optimizer.model_maps import GRID_2D, ModelSnapshot, snapshot_map
 from graspbo_optimizer.observer import RunObserver
+from graspbo_optimizer.writer_process import start_writer
 
 if TYPE_CHECKING:
     from graspbo_common.protocol import GraspData, TrialResult
@@ -167,8 +167,9 @@ class RerunRecorder(RunObserver):
         self._writer: subprocess.Popen[bytes] | None = None
         self._config: Any = None
         self._maps = False
-        # The writer starts when the first worker has joined: its import of Rerun (most of
-        # a second of CPU) then never competes with the workers' own start-up.
+        # The writer starts when the first worker has joined: its import of Rerun (about
+        # half a second of CPU) then never competes with the workers' own start-up.
+        # (Started before the launcher's own imports instead, it measured no faster.)
         self._go = threading.Event()
         self._feeder = threading.Thread(target=self._feed, name="rerun-feeder", daemon=True)
         self._feeder.start()
@@ -330,11 +331,7 @@ class RerunRecorder(RunObserver):
     def _feed(self) -> None:
         """The feeder thread: pickle each queued entry down the writer's stdin."""
         self._go.wait()
-        self._writer = subprocess.Popen(
-            [sys.executable, "-m", "graspbo_optimizer.rerun_writer"],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.DEVNULL,
-        )
+        self._writer = start_writer()
         pipe = self._writer.stdin
         assert pipe is not None
         try:
