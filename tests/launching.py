@@ -117,15 +117,31 @@ def completed(records: list[dict]) -> list[dict]:
     return [r for r in records if r.get("event") == "completed"]
 
 
-def in_flight_on(records: list[dict], worker: str) -> int | None:
-    """The trial the journal shows as issued to ``worker`` and not yet back."""
+def in_flight_on(
+    records: list[dict], worker: str, issued_within_s: float | None = None
+) -> int | None:
+    """The trial the journal shows as issued to ``worker`` and not yet back; with
+    ``issued_within_s``, only one issued that recently (so that it is surely still running
+    when the test acts on it a moment later)."""
     current = None
     for r in records:
         if r.get("event") in ("issued", "reissued") and r.get("worker") == worker:
-            current = (r["trial"], r["attempt"])
-        elif r.get("event") in ("completed", "failed") and current == (r["trial"], r["attempt"]):
+            current = (r["trial"], r["attempt"], r["t"])
+        elif (
+            r.get("event") in ("completed", "failed")
+            and current
+            and current[:2]
+            == (
+                r["trial"],
+                r["attempt"],
+            )
+        ):
             current = None
-    return None if current is None else current[0]
+    if current is None:
+        return None
+    if issued_within_s is not None and time.time() - current[2] > issued_within_s:
+        return None
+    return current[0]
 
 
 def assert_each_trial_completed_once(records: list[dict], n: int) -> None:

@@ -186,10 +186,11 @@ def test_a_worker_whose_link_goes_down_mid_trial_has_its_trial_reissued_to_the_o
     optimizer = start_optimizer(hosts, services, trials=14)
     journal = services.cwd / "runs" / "netns" / "trials.jsonl"
     wait_for_journal(journal, lambda r: len(completed(r)) >= 3, "three trials", services=services)
+    # Issued within the last 0.1 s of its 0.3 s: still running when the link goes down.
     records = wait_for_journal(
         journal,
-        lambda r: in_flight_on(r, "host-b") is not None,
-        "a trial in flight on host-b",
+        lambda r: in_flight_on(r, "host-b", issued_within_s=0.1) is not None,
+        "a trial just issued to host-b",
         services=services,
     )
     trial = in_flight_on(records, "host-b")

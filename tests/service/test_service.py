@@ -35,8 +35,10 @@ def test_sigkill_of_a_worker_mid_trial_loses_and_duplicates_nothing(
     launches.append(launch)
     launch.wait_for(lambda r: len(completed(r)) >= 3, what="three trials")
     victim = launch.workers()[0]
+    # A trial issued within the last 0.15 s of its 0.4 s: still running when the signal lands.
     records = launch.wait_for(
-        lambda r: in_flight_on(r, victim["id"]) is not None, what="a trial in flight on the victim"
+        lambda r: in_flight_on(r, victim["id"], issued_within_s=0.15) is not None,
+        what="a trial just issued to the victim",
     )
     trial = in_flight_on(records, victim["id"])
     os.kill(victim["pid"], signal.SIGKILL)
@@ -55,8 +57,10 @@ def test_a_frozen_worker_is_noticed_and_its_trial_reissued_within_two_seconds(
     launches.append(launch)
     launch.wait_for(lambda r: len(completed(r)) >= 2, what="two trials")
     victim = launch.workers()[1]
+    # A trial issued within the last 0.15 s of its 0.4 s: still running when the signal lands.
     records = launch.wait_for(
-        lambda r: in_flight_on(r, victim["id"]) is not None, what="a trial in flight on the victim"
+        lambda r: in_flight_on(r, victim["id"], issued_within_s=0.15) is not None,
+        what="a trial just issued to the victim",
     )
     trial = in_flight_on(records, victim["id"])
     os.kill(victim["pid"], signal.SIGSTOP)
