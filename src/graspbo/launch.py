@@ -4,7 +4,8 @@
 multicast scouting off) and the optimiser, plus N worker processes started with
 ``subprocess`` (never ``fork``: a forked Zenoh session hangs). Workers die with it (the kernel
 signals them when their parent dies), and on completion, error or Ctrl-C it ends every
-process it started. ``runs/<run-id>/processes.json`` lists them with their PIDs.
+process it started. ``runs/<run-id>/processes.json`` lists them with their PIDs (the
+recording's writer too, added when it starts with the first worker).
 
 For several machines the same pieces run as separate long-lived services:
 ``graspbo router --listen tcp/0.0.0.0:7447``, ``graspbo worker --connect tcp/HOST:7447`` on
@@ -99,7 +100,33 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _recorders(args: argparse.Namespace, run_dir: Path) -> list[Any]:
+class ProcessList:
+    """``runs/<run-id>/processes.json``: every process this launch started, with its PID,
+    written anew whenever one is added (the recording's writer comes later, from a thread)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._entries: list[dict[str, Any]] = []
+        self._path: Path | None = None
+
+    def write_to(self, path: Path) -> None:
+        with self._lock:
+            self._path = path
+            self._write()
+
+    def add(self, **entry: Any) -> None:
+        with self._lock:
+            self._entries.append(entry)
+            self._write()
+
+    def _write(self) -> None:
+        if self._path is not None:
+            self._path.write_text(json.dumps(self._entries, indent=2) + "\n")
+
+
+def _recorders(
+    args: argparse.Namespace, run_dir: Path, processes: ProcessList | None = None
+) -> list[Any]:
     """The run's observers: the Rerun recording unless --no-record."""
     if args.no_record:
         if args.rerun_connect:
@@ -107,7 +134,18 @@ def _recorders(args: argparse.Namespace, run_dir: Path) -> list[Any]:
         return []
     from graspbo_optimizer.recording import RerunRecorder
 
-    return [RerunRecorder(run_dir, model_every=args.record_every, connect_url=args.rerun_connect)]
+    def writer_started(pid: int) -> None:
+        if processes is not None:
+            processes.add(role="recording-writer", pid=pid)
+
+    return [
+        RerunRecorder(
+            run_dir,
+            model_every=args.record_every,
+            connect_url=args.rerun_connect,
+            on_writer_started=writer_started,
+        )
+    ]
 
 
 def register(sub: Any) -> None:
@@ -346,15 +384,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     except Exception as exc:
         raise GraspboError(f"cannot start the Zenoh router on {endpoint}: {exc}") from None
     procs: list[tuple[str, subprocess.Popen[bytes]]] = []
+    processes = ProcessList()
+    processes.add(role="router+optimizer", pid=os.getpid(), endpoint=endpoint)
     try:
-        service = _open_service(session, args, progress)
+        service = _open_service(session, args, progress, processes)
         run_dir = service.run_dir
         objective = service.settings.objective.name
         allow = ["--allow", objective] if ":" in objective else []
         procs = start_workers(args.workers, endpoint, run_dir, service.settings.run_id, allow)
-        processes = [{"role": "router+optimizer", "pid": os.getpid(), "endpoint": endpoint}]
-        processes += [{"role": "worker", "id": wid, "pid": p.pid} for wid, p in procs]
-        (run_dir / "processes.json").write_text(json.dumps(processes, indent=2) + "\n")
+        for wid, p in procs:
+            processes.add(role="worker", id=wid, pid=p.pid)
+        processes.write_to(run_dir / "processes.json")
         # The watcher ends before the workers are stopped, so a normal finish is never
         # mistaken for dying workers, and no thread is left sleeping at interpreter exit.
         run_over = threading.Event()
@@ -375,7 +415,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         session.close()
 
 
-def _open_service(session: Any, args: argparse.Namespace, progress: ProgressLine) -> Any:
+def _open_service(
+    session: Any,
+    args: argparse.Namespace,
+    progress: ProgressLine,
+    processes: ProcessList | None = None,
+) -> Any:
     """The optimiser service of a new run, or of the run in ``--resume``'s journal."""
     from graspbo_optimizer.service import OptimizerService
 
@@ -385,12 +430,16 @@ def _open_service(session: Any, args: argparse.Namespace, progress: ProgressLine
             args.resume,
             max_trials=args.max_trials,
             on_progress=progress,
-            observers=_recorders(args, args.resume),
+            observers=_recorders(args, args.resume, processes),
         )
     settings = settings_from(args)
     run_dir = args.out / settings.run_id
     service = OptimizerService(
-        session, settings, run_dir, on_progress=progress, observers=_recorders(args, run_dir)
+        session,
+        settings,
+        run_dir,
+        on_progress=progress,
+        observers=_recorders(args, run_dir, processes),
     )
     service.start_new()
     return service

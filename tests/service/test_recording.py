@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import socket
 import subprocess
@@ -232,6 +233,17 @@ def test_no_record_writes_no_recording(out: Path) -> None:
     run = start(out, "silent", *SPHERE, "--dims", "1", "--max-trials", "2", "--no-record")
     assert run.summary["counts"]["complete"] == 2
     assert not list(run.run_dir.glob("*.rrd"))
+    roles = [p["role"] for p in json.loads((run.run_dir / "processes.json").read_text())]
+    assert "recording-writer" not in roles
+
+
+def test_the_writer_is_listed_with_the_processes_and_gone_at_the_end(run_1d: Run) -> None:
+    processes = json.loads((run_1d.run_dir / "processes.json").read_text())
+    writers = [p for p in processes if p["role"] == "recording-writer"]
+    assert len(writers) == 1
+    assert [p["role"] for p in processes].count("worker") == 2
+    with pytest.raises(ProcessLookupError):
+        os.kill(writers[0]["pid"], 0)
 
 
 def free_port() -> int:

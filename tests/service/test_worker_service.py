@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import signal
 import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -19,6 +23,7 @@ from graspbo_common.protocol import (
     encode,
 )
 from graspbo_common.zenoh_config import session_config
+from launching import SLOW_OBJECTIVE, pid_alive
 from support import GRASPBO
 
 from graspbo.launch import free_port
@@ -120,3 +125,49 @@ def test_malformed_payload_gets_an_error_reply_and_the_worker_keeps_serving(
     t = time.perf_counter()
     reply = one(worker_session, request(ObjectiveSpec("branin"), {"x1": 0.0, "x2": 0.0}))
     assert isinstance(reply, TrialResult) and time.perf_counter() - t < 5
+
+
+def test_a_worker_whose_parent_dies_mid_trial_does_not_outlive_it(tmp_path) -> None:
+    # SIGTERM (the parent-death signal) stops a worker only between two trials; one busy with
+    # a long trial when `graspbo run` dies must end all the same, not finish the trial first.
+    import zenoh
+
+    (tmp_path / "slow.py").write_text(SLOW_OBJECTIVE)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = zenoh.open(session_config("router", listen=[endpoint]))
+    parent_code = (
+        "import os, subprocess, time\n"
+        f"w = subprocess.Popen([{GRASPBO!r}, 'worker', '--connect', {endpoint!r}, '--id',"
+        " 'orphan', '--no-warmup', '--allow', 'slow:quality', '--parent-pid', str(os.getpid())])\n"
+        "print(w.pid, flush=True)\n"
+        "time.sleep(120)\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(tmp_path), "GRASPBO_TEST_SLEEP_S": "60"}
+    parent = subprocess.Popen(
+        [sys.executable, "-c", parent_code], stdout=subprocess.PIPE, text=True, env=env
+    )
+    assert parent.stdout is not None
+    worker_pid = int(parent.stdout.readline())
+    try:
+        alive = threading.Event()
+        sub = router.liveliness().declare_subscriber(
+            keys.worker_alive("orphan"), lambda _s: alive.set(), history=True
+        )
+        assert alive.wait(60), "the worker never announced itself"
+        sub.undeclare()
+        payload = request(ObjectiveSpec(name="slow:quality"), {"a": 0.5, "b": 0.5})
+        router.get(keys.worker_trial("orphan"), lambda _r: None, payload=payload, timeout=90.0)
+        time.sleep(1.0)  # the worker is inside its 60 s trial
+        parent.kill()
+        parent.wait()
+        deadline = time.monotonic() + 10
+        while pid_alive(worker_pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not pid_alive(worker_pid), "the orphaned worker kept running its trial"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(worker_pid, signal.SIGKILL)
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait()
+        router.close()

@@ -67,6 +67,7 @@ import subprocess
 import threading
 import time
 import urllib.parse
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -144,7 +145,10 @@ class RerunRecorder(RunObserver):
         model_every: int = 1,
         connect_url: str | None = None,
         assets: Path | None = None,
+        on_writer_started: Callable[[int], None] | None = None,
     ) -> None:
+        """``on_writer_started(pid)`` is called (from the feeder thread) once the writer
+        process runs, so that a launcher can list it with the processes it started."""
         if model_every < 1:
             from graspbo_common.errors import GraspboError
 
@@ -165,6 +169,7 @@ class RerunRecorder(RunObserver):
         self._failed = threading.Event()
         self._closed = False
         self._writer: subprocess.Popen[bytes] | None = None
+        self._on_writer_started = on_writer_started
         self._config: Any = None
         self._maps = False
         # The writer starts when the first worker has joined: its import of Rerun (about
@@ -332,6 +337,11 @@ class RerunRecorder(RunObserver):
         """The feeder thread: pickle each queued entry down the writer's stdin."""
         self._go.wait()
         self._writer = start_writer()
+        if self._on_writer_started is not None:
+            try:
+                self._on_writer_started(self._writer.pid)
+            except Exception:
+                log.exception("could not announce the Rerun writer's PID")
         pipe = self._writer.stdin
         assert pipe is not None
         try:

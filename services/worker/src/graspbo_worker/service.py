@@ -51,6 +51,9 @@ __all__ = ["WorkerService", "main"]
 log = logging.getLogger("graspbo.worker")
 
 
+PARENT_GONE_GRACE_S = 2.0
+
+
 def _die_with_parent(parent_pid: int) -> None:
     # Linux: the kernel sends SIGTERM when the parent dies, even on SIGKILL.
     with contextlib.suppress(Exception):
@@ -59,6 +62,20 @@ def _die_with_parent(parent_pid: int) -> None:
         libc.prctl(pr_set_pdeathsig, signal.SIGTERM)
     if os.getppid() != parent_pid:
         sys.exit(0)
+    # SIGTERM only stops the worker between two steps of Python: one blocked in Zenoh (still
+    # connecting to the router that died with its parent, say) would outlive the run. The
+    # watchdog ends it a little after the orderly exit had its chance.
+    threading.Thread(
+        target=_exit_when_orphaned, args=(parent_pid,), name="parent-watchdog", daemon=True
+    ).start()
+
+
+def _exit_when_orphaned(parent_pid: int) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(0.2)
+    time.sleep(PARENT_GONE_GRACE_S)
+    log.warning("parent %d is gone and this worker did not stop: exiting now", parent_pid)
+    os._exit(0)
 
 
 class WorkerService:
