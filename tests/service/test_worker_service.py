@@ -29,6 +29,15 @@ from support import GRASPBO
 from graspbo.launch import free_port
 
 
+def wait_for_worker(router: Any, worker_id: str) -> None:
+    alive = threading.Event()
+    sub = router.liveliness().declare_subscriber(
+        keys.worker_alive(worker_id), lambda _s: alive.set(), history=True
+    )
+    assert alive.wait(60), f"worker {worker_id} never announced itself"
+    sub.undeclare()
+
+
 @pytest.fixture(scope="module")
 def worker_session() -> Iterator[Any]:
     import zenoh
@@ -41,12 +50,7 @@ def worker_session() -> Iterator[Any]:
         stderr=subprocess.DEVNULL,
     )
     try:
-        alive = threading.Event()
-        sub = router.liveliness().declare_subscriber(
-            keys.worker_alive("w-test"), lambda _s: alive.set(), history=True
-        )
-        assert alive.wait(60), "the worker never announced itself"
-        sub.undeclare()
+        wait_for_worker(router, "w-test")
         yield router
     finally:
         proc.terminate()
@@ -149,12 +153,7 @@ def test_a_worker_whose_parent_dies_mid_trial_does_not_outlive_it(tmp_path) -> N
     assert parent.stdout is not None
     worker_pid = int(parent.stdout.readline())
     try:
-        alive = threading.Event()
-        sub = router.liveliness().declare_subscriber(
-            keys.worker_alive("orphan"), lambda _s: alive.set(), history=True
-        )
-        assert alive.wait(60), "the worker never announced itself"
-        sub.undeclare()
+        wait_for_worker(router, "orphan")
         payload = request(ObjectiveSpec(name="slow:quality"), {"a": 0.5, "b": 0.5})
         router.get(keys.worker_trial("orphan"), lambda _r: None, payload=payload, timeout=90.0)
         time.sleep(1.0)  # the worker is inside its 60 s trial
