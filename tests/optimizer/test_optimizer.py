@@ -145,3 +145,20 @@ def test_initial_design_options(design: str) -> None:
         assert np.allclose(first[0].unit, 0.5)
     units = np.array([t.unit for t in first])
     assert len({tuple(u) for u in units.round(6)}) == 4
+
+
+def test_best_is_the_highest_value_and_the_first_trial_on_ties_whatever_the_tell_order() -> None:
+    space = ParameterSpace([Parameter("x", 0.0, 1.0)])
+    opt = Optimizer(space, "random", 0)
+    trials = [opt.ask().trial for _ in range(4)]
+    assert opt.best is None
+    opt.tell(trials[2], 1.0)
+    opt.tell_failed(trials[3], "crashed")
+    assert opt.best is not None and opt.best.trial == trials[2]
+    opt.tell(trials[0], 1.0)  # the same value, told later, on an earlier trial
+    opt.tell(trials[1], 0.5)
+    assert opt.best.trial == trials[0]
+    assert opt.record(trials[3]).state == "failed"
+    with pytest.raises(OptimizerError, match="unknown trial 99"):
+        opt.record(99)
+    assert [r.trial for r in opt.trials] == trials

@@ -190,12 +190,21 @@ class Optimizer:
         self._fitted_at = 0
         self._gp: GaussianProcess | None = None
         self._proposal: Proposal | None = None
+        self._best: TrialRecord | None = None
         self.refit_seconds: list[float] = []
 
     # ----------------------------------------------------------------- state
     @property
     def trials(self) -> list[TrialRecord]:
-        return [self._records[k] for k in sorted(self._records)]
+        # Trial ids are handed out in insertion order, so the dict is in trial order.
+        return list(self._records.values())
+
+    def record(self, trial: int) -> TrialRecord:
+        """The record of one trial."""
+        record = self._records.get(trial)
+        if record is None:
+            raise OptimizerError(f"unknown trial {trial}: it was never asked")
+        return record
 
     @property
     def n_complete(self) -> int:
@@ -208,10 +217,7 @@ class Optimizer:
     @property
     def best(self) -> TrialRecord | None:
         """The complete trial with the highest observed value (first one on ties)."""
-        done = [r for r in self.trials if r.state == "complete"]
-        if not done:
-            return None
-        return max(done, key=lambda r: (r.value, -r.trial))
+        return self._best
 
     # --------------------------------------------------------------- ask/tell
     def ask(self) -> Trial:
@@ -240,6 +246,9 @@ class Optimizer:
             return self.tell_failed(trial, f"objective returned {value}, expected a finite float")
         record.state = "complete"
         record.value = value
+        best = self._best
+        if best is None or (value, -trial) > (best.value, -best.trial):
+            self._best = record
         self._X.append(record.unit)
         self._y.append(value)
         self._proposal = None

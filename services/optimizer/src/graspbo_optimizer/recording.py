@@ -220,7 +220,7 @@ class RerunRecorder(RunObserver):
             text = f"trial {trial} re-issued to {worker} (attempt {attempt}): {reissue_reason}"
             self._put("event", trial, "WARN", text)
             return
-        record = self._optimizer.trials[trial]
+        record = self._optimizer.record(trial)
         proposal = record.proposal
         if proposal is None or proposal.source != "ei":
             return

@@ -298,7 +298,7 @@ class OptimizerService:
             self._events.put(("joined" if joined else "left", worker))
 
     def _send(self, trial: int, worker: str, reason: str | None) -> None:
-        record = self.optimizer.trials[trial]
+        record = self.optimizer.record(trial)
         attempt = self._attempts.setdefault(trial, 0)
         request = TrialRequest(
             run_id=self.settings.run_id,
