@@ -135,15 +135,15 @@ def _recorders(
     from graspbo_optimizer.recording import RerunRecorder
 
     def writer_started(pid: int) -> None:
-        if processes is not None:
-            processes.add(role="recording-writer", pid=pid)
+        assert processes is not None
+        processes.add(role="recording-writer", pid=pid)
 
     return [
         RerunRecorder(
             run_dir,
             model_every=args.record_every,
             connect_url=args.rerun_connect,
-            on_writer_started=writer_started,
+            on_writer_started=None if processes is None else writer_started,
         )
     ]
 

@@ -140,15 +140,17 @@ def direct_minimize(
         parent_levels = levels[selected]
         lmin = parent_levels.min(axis=1)
         longest = parent_levels == lmin[:, None]
+        counts = longest.sum(axis=1)
         # Take rectangles in order while their 2 k new centres fit the remaining budget.
-        keep = int(np.searchsorted(np.cumsum(2 * longest.sum(axis=1)), maxfun - n, "right"))
+        keep = int(np.searchsorted(np.cumsum(2 * counts), maxfun - n, "right"))
         if keep == 0:
             break
-        selected, parent_levels, lmin, longest = (
+        selected, parent_levels, lmin, longest, counts = (
             selected[:keep],
             parent_levels[:keep],
             lmin[:keep],
             longest[:keep],
+            counts[:keep],
         )
         nit += 1
         rect, axis = np.nonzero(longest)
@@ -161,7 +163,6 @@ def direct_minimize(
         # Within each rectangle rank its longest axes by w_i (eq. 21), stable on ties; the
         # child along the axis of rank r is trisected along every axis of rank <= r.
         order = np.lexsort((np.minimum(vals[:, 0], vals[:, 1]), rect))
-        counts = longest.sum(axis=1)
         rank = np.arange(pairs) - np.repeat(np.cumsum(counts) - counts, counts)
         rank_of_axis = np.full(longest.shape, dim, dtype=np.int64)
         rank_of_axis[rect[order], axis[order]] = rank

@@ -19,8 +19,9 @@ near-identical points from breaking it. Adding one observation extends the facto
 in O(n^2) (:meth:`GaussianProcess.with_observation`) instead of refactorising in O(n^3).
 
 The variance needs ``v`` for every candidate DIRECT proposes, a few dozen at a time, so the
-GP also keeps the inverse *factor* ``L^-1`` (triangular, from LAPACK ``trtri``, extended by
-one row per observation like ``L``): ``v = L^-1 Ks^T`` is then one BLAS ``trmm``, which does
+GP keeps the inverse *factor* ``L^-1`` in place of ``L`` (triangular, from LAPACK ``trtri``
+after the factorisation, extended by one row per observation): ``v = L^-1 Ks^T`` is then one
+BLAS ``trmm``, which does
 the same n^2 m flops as the triangular solve at about twice its speed for small m
 (``bench/bench_optimizer.py``). ``L^-1`` only ever multiplies, it is never inverted again, and
 ``Sigma`` stays ``sigma_f^2 - |v|^2`` with the solve's accuracy (tested against it).
@@ -142,7 +143,7 @@ class GaussianProcess:
         """
         hp = self.hyperparameters
         x = np.asarray(x, dtype=float).reshape(1, -1)
-        k_vec = matern32(self.X, x, hp.per_axis(x.shape[1]), hp.signal_variance)[:, 0]
+        k_vec = self.cross_covariance(x)[0]
         l_vec = self.L_inv @ k_vec
         c = hp.signal_variance + hp.noise_variance + self.jitter
         # A repeated point with tiny noise can round l_nn^2 to <= 0: floor it as jitter would.

@@ -280,9 +280,7 @@ class Optimizer:
         return self._records[trial_id]
 
     def _pending_record(self, trial: int) -> TrialRecord:
-        record = self._records.get(trial)
-        if record is None:
-            raise OptimizerError(f"unknown trial {trial}: it was never asked")
+        record = self.record(trial)
         if record.state != "pending":
             raise OptimizerError(f"trial {trial} is already {record.state}; tell it only once")
         return record

@@ -49,7 +49,8 @@ thread pickles each entry down a pipe to a writer process
 (``python -m graspbo_optimizer.rerun_writer``), which imports Rerun, draws and writes. It
 keeps the normal CPU priority: niced, it cost less on an idle machine but starved behind
 other jobs on a busy one and the run then waited for it at the end. It starts when the
-first worker joins, so its import (most of a second of CPU) does not slow the workers' start-up.
+first worker joins, so its import (about half a second of CPU) does not slow the workers'
+start-up.
 ``close()`` waits until everything is written. If the writer fails it says why on stderr
 and the run goes on without it; if the optimiser dies, the writer sees the pipe close and
 finishes the file. Measured cost: ``bench/bench_recording.py``.

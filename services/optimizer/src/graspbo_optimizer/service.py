@@ -178,19 +178,9 @@ class _ReplyThreads:
             replies, trial, attempt, worker = item
             try:
                 for reply in replies:
-                    ok = reply.ok
-                    if ok is not None:
-                        event = ("reply", trial, attempt, worker, True, ok.payload.to_bytes())
-                    else:
-                        event = (
-                            "reply",
-                            trial,
-                            attempt,
-                            worker,
-                            False,
-                            reply.err.payload.to_bytes(),
-                        )
-                    self._events.put(event)
+                    ok = reply.ok is not None
+                    payload = (reply.ok if ok else reply.err).payload.to_bytes()
+                    self._events.put(("reply", trial, attempt, worker, ok, payload))
             except Exception as exc:  # the session closed under the query
                 log.debug("replies to trial %d from %s ended: %s", trial, worker, exc)
             with self._lock:

@@ -62,9 +62,9 @@ def _die_with_parent(parent_pid: int) -> None:
         libc.prctl(pr_set_pdeathsig, signal.SIGTERM)
     if os.getppid() != parent_pid:
         sys.exit(0)
-    # SIGTERM only stops the worker between two steps of Python: one blocked in Zenoh (still
-    # connecting to the router that died with its parent, say) would outlive the run. The
-    # watchdog ends it a little after the orderly exit had its chance.
+    # SIGTERM only stops the worker between two trials: one in the middle of a long trial (a
+    # robot's, or a slow objective) would finish it first and outlive the run. The watchdog
+    # ends it a little after the orderly exit had its chance.
     threading.Thread(
         target=_exit_when_orphaned, args=(parent_pid,), name="parent-watchdog", daemon=True
     ).start()
