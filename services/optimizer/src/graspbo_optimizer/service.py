@@ -4,7 +4,8 @@ One thread owns the :class:`~graspbo_optimizer.optimizer.Optimizer`; everything 
 puts events on a queue: the liveliness callback, and reply threads that drain the reply
 channel of each query in flight (one thread per query at a time, kept for the next). A
 Python callback per query would cost a thread start in zenoh-python (~0.25 ms); a FIFO
-channel read by a standing thread halves the round trip (``bench/bench_service.py``).
+channel read by a standing thread nearly halves the round trip
+(``bench/bench_zenoh_reply.py``).
 The loop:
 
 1. workers are discovered through their liveliness tokens (``graspbo/v1/worker/*/alive``);
