@@ -5,9 +5,10 @@ This module is the single source of truth for the objects' geometry: the asset s
 spaces from here without importing the simulator (NumPy only).
 
 Object frame: origin at the object's centre of mass, +z up (the objects stand on their
-base). Sizes are in metres and fit a BarrettHand-like hand: every width across the closing
-direction is below the 0.076 m gap between the open proximal links, and every depth along the
-approach is small enough that the object can sit inside the open fingers near the palm.
+base). Sizes are in metres and fit OpenRAVE's BarrettHand: every width across the closing
+direction is below the 0.076 m gap between the open (flat) proximal links, so an object in
+front of the palm does not start inside the hand, and every depth along the approach is
+within the closing fingers' reach.
 
 Grasp geometry (shared with ``graspbo_worker.simulator``)
 ---------------------------------------------------------
@@ -24,9 +25,18 @@ is horizontal at zero roll: F3 on one side, F1 and F2 above each other on the ot
 - ``roll_rad`` = rotation of the hand about the approach axis.
 - ``spread_rad`` = BarrettHand spread of F1 and F2 (0 = F1, F2 opposite F3).
 
-Bounds: ``distance_m`` in ``[0, REACH_M + 0.02]``, past the open fingertips' reach so the
-far end never touches the object; ``offset_m`` and ``lateral_m`` cover the object's extent
-plus ``HAND_HALF_WIDTH_M + 0.01`` on both sides, so both ends of the range are out of reach.
+Bounds (derived from the hand, ``graspbo_worker.hand``; tests check both numbers against
+its kinematics):
+
+- ``distance_m`` in ``[0, REACH_M + 0.005]``. ``REACH_M`` is the farthest any point of a
+  closing finger gets along the approach axis in front of the palm surface: 0.105 m, the
+  distal link's tip at JF = 58° (rigid coupling; breakaway reaches no farther). An object
+  whose foremost point is farther than that can never be touched, so the far end of the
+  range is just out of reach and the whole reachable band is inside it.
+- ``offset_m`` and ``lateral_m`` cover the object's extent plus ``HAND_HALF_WIDTH_M + 0.01``
+  on both sides: the hand's half-width across the closing plane at spread 0 is 0.038 m
+  (the palm box; F1/F2's links and knuckles reach 0.037), so at both ends of the range the
+  hand passes 1 cm beside the object.
 """
 
 from __future__ import annotations
@@ -62,9 +72,9 @@ __all__ = [
     "object_bounds",
 ]
 
-# The open hand's forward reach from the palm surface (the distal fingertips at proximal = 0,
-# see graspbo_worker.hand); a test checks it against the hand model.
-REACH_M = 0.12
+# How far in front of the palm surface a closing finger reaches (see the module docstring);
+# a test checks it against the hand model.
+REACH_M = 0.105
 # Half the hand's extent across the closing plane (palm box and F1/F2 finger capsules).
 HAND_HALF_WIDTH_M = 0.038
 
@@ -371,7 +381,7 @@ def _parameter(name: str, spec: ObjectSpec) -> Parameter:
     margin = HAND_HALF_WIDTH_M + 0.01
     if name == "distance_m":
         return Parameter(
-            name, 0.0, round(REACH_M + 0.02, 4), "m", "palm-to-object gap along the approach axis"
+            name, 0.0, round(REACH_M + 0.005, 4), "m", "palm-to-object gap along the approach axis"
         )
     if name == "offset_m":
         return Parameter(

@@ -50,13 +50,16 @@ class PoseNoiseSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 class ObjectiveSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """What to evaluate: ``name`` is ``grasp``, a synthetic name or ``package.module:function``.
 
-    ``object`` and ``noise`` apply to the grasp objective; ``space_file`` to a user function.
+    ``object``, ``noise``, ``closure`` and ``procedure`` apply to the grasp objective (the
+    choices are in :mod:`graspbo_common.grasping`); ``space_file`` to a user function.
     """
 
     name: str
     object: str | None = None
     noise: PoseNoiseSpec | None = None
     space_file: str | None = None
+    closure: str = "rigid"
+    procedure: str = "place"
 
 
 class TrialRequest(msgspec.Struct, frozen=True, tag="trial_request", forbid_unknown_fields=True):

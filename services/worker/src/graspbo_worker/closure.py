@@ -1,20 +1,21 @@
-"""Kinematic closure like OpenRAVE's grasper, with BarrettHand breakaway.
+"""Kinematic finger closure like OpenRAVE's grasper (plugins/grasper/grasperplanner.cpp).
 
-The palm stays at the commanded pose. Each finger, one after the other (fingers never meet
-the object through each other), closes its proximal joint ``q`` with the distal joint
-coupled at ``q / 3`` until one of its links touches the object; if the proximal link
-touched, the distal joint keeps closing alone (TorqueSwitch breakaway) until it touches or
-reaches its limit. A finger whose proximal joint reaches its limit untouched breaks away as
-well, so a finger that never touches closes fully.
+Each finger, one after the other, closes its proximal joint ``q`` with the distal joint
+rigidly coupled (``q / 3 + 0.8727``, :func:`graspbo_worker.hand.coupled_distal`) until any
+of its links touches the object or another link of the hand, or ``q`` reaches its limit
+(``rigid``, OpenRAVE's behaviour and the default). ``breakaway`` models the real BH8-280's
+TorqueSwitch instead: once the proximal link is stopped (or at its limit), the distal joint
+keeps closing alone until it touches or reaches its own limit.
 
-"Touches" means the link's closest distance to the object reaches ``TARGET_GAP_M`` (within
+"Touches" means the link's closest distance to the obstacle reaches ``TARGET_GAP_M`` (within
 ``GAP_TOLERANCE_M``), found by conservative advancement: no point of a link moves faster
 than ``v`` metres per radian of its joint (``v`` = its farthest point from the axis, summed
 over the joints that move it), so closing by ``s = (d - TARGET_GAP_M) / v`` cannot pass
-through the object. Secant steps (capped at ``SECANT_CAP`` CA steps) speed up the approach,
-and an overshoot is bracketed and solved by false position (Illinois). Hitting the target
-gap precisely, rather than stepping by a fixed angle, makes the contact set a continuous
-function of the grasp parameters, so the quality landscape has no stepping noise.
+through the object (nor the hand: its other links stand still while one finger closes).
+Secant steps (capped at ``SECANT_CAP`` CA steps) speed up the approach, and an overshoot
+is bracketed and solved by false position (Illinois). Hitting the target gap precisely,
+rather than stepping by a fixed angle, makes the contact set a continuous function of the
+grasp parameters, so the quality landscape has no stepping noise.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ __all__ = [
     "TARGET_GAP_M",
     "TOUCH_M",
     "FingerSpeeds",
+    "coupled_distal",
     "first_contact",
 ]
 
@@ -126,7 +128,7 @@ def _bracket(
 
 
 def coupled_distal(q: float) -> float:
-    return min(hand.DISTAL_COUPLING * q, hand.DISTAL_RANGE_RAD[1])
+    return min(hand.coupled_distal(q), hand.DISTAL_RANGE_RAD[1])
 
 
 PROXIMAL_MAX = hand.PROXIMAL_RANGE_RAD[1]

@@ -103,6 +103,11 @@ class ObjectModel:
     vertices: NDArray[np.float64]
     rho_m: float
     normals: SmoothNormals | None  # None: an exact primitive, whose normals are exact
+    # The mesh's convex hull as a second body at the same place: one closest point per query
+    # (GJK) instead of one per nearby triangle. Its distance bounds the mesh's from below,
+    # and equals it when the mesh is convex. None for an exact primitive.
+    hull_body: int | None = None
+    convex: bool = True
 
 
 @dataclass(frozen=True)
@@ -110,6 +115,16 @@ class HandModel:
     body: int
     link_index: dict[str, int]  # link name -> PyBullet link index (palm = -1)
     joint_index: dict[str, int]  # joint name -> PyBullet joint index
+
+
+def _is_convex(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> bool:
+    """A closed mesh is convex when it fills its convex hull (volumes within 1e-6)."""
+    from scipy.spatial import ConvexHull
+
+    tri = vertices[faces]
+    volume = abs(float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum())) / 6
+    hull = float(ConvexHull(vertices).volume)
+    return abs(hull - volume) <= 1e-6 * hull
 
 
 class World:
@@ -180,8 +195,27 @@ class World:
             baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=self.client
         )
         rho = float(np.linalg.norm(vertices, axis=1).max())
-        normals = None if isinstance(spec, Sphere) else SmoothNormals.from_mesh(vertices, faces)
-        model = ObjectModel(name, body, vertices, rho, normals)
+        if isinstance(spec, Sphere):
+            model = ObjectModel(name, body, vertices, rho, None)
+        else:
+            hull_shape = pb.createCollisionShape(
+                pb.GEOM_MESH, fileName=str(path), physicsClientId=self.client
+            )
+            hull = pb.createMultiBody(
+                baseMass=0.0, baseCollisionShapeIndex=hull_shape, physicsClientId=self.client
+            )
+            # Bullet pads a convex hull by a collision margin (1 mm here); the distances
+            # must be the mesh's own.
+            pb.changeDynamics(hull, -1, collisionMargin=0.0, physicsClientId=self.client)
+            model = ObjectModel(
+                name,
+                body,
+                vertices,
+                rho,
+                SmoothNormals.from_mesh(vertices, faces),
+                hull_body=hull,
+                convex=_is_convex(vertices, faces),
+            )
         self._objects[name] = model
         return model
 
