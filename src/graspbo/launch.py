@@ -30,6 +30,14 @@ from pathlib import Path
 from typing import Any
 
 from graspbo_common.errors import GraspboError
+from graspbo_common.grasping import (
+    CLOSURES,
+    DEFAULT_CLOSURE,
+    DEFAULT_PROCEDURE,
+    PROCEDURES,
+    check_closure,
+    check_procedure,
+)
 
 log = logging.getLogger("graspbo.run")
 
@@ -57,6 +65,16 @@ def _objective_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--noise-position-m", type=float, default=0.0, metavar="S")
     g.add_argument("--noise-rotation-rad", type=float, default=0.0, metavar="S")
     g.add_argument("--noise-output", type=float, default=0.0, metavar="S")
+    g.add_argument(
+        "--closure",
+        default=DEFAULT_CLOSURE,
+        help=f"{' | '.join(CLOSURES)} (default {DEFAULT_CLOSURE}: OpenRAVE's rigid coupling)",
+    )
+    g.add_argument(
+        "--procedure",
+        default=DEFAULT_PROCEDURE,
+        help=f"{' | '.join(PROCEDURES)} (default {DEFAULT_PROCEDURE}: the palm where commanded)",
+    )
 
 
 def _run_arguments(p: argparse.ArgumentParser) -> None:
@@ -216,7 +234,13 @@ def settings_from(args: argparse.Namespace) -> Any:
         for v in (args.noise_position_m, args.noise_rotation_rad, args.noise_output):
             if not v >= 0:
                 raise GraspboError(f"noise sigmas must be >= 0, got {v}")
-        objective = ObjectiveSpec("grasp", object=args.object, noise=noise if has_noise else None)
+        objective = ObjectiveSpec(
+            "grasp",
+            object=args.object,
+            noise=noise if has_noise else None,
+            closure=check_closure(args.closure),
+            procedure=check_procedure(args.procedure),
+        )
         label = args.object
     else:
         loaded = load_objective(args.objective, args.space)

@@ -141,7 +141,7 @@ def test_link_lengths_and_palm_match_the_facts(world: World) -> None:
         assert length == pytest.approx(0.07, abs=1e-6)
     assert 0.05 <= hand.DISTAL_LENGTH_M <= 0.055
     assert pytest.approx(0.05) == hand.KNUCKLE_OFFSET_M
-    assert hand.PALM_SIZE_M == pytest.approx((0.076, 0.046, 0.012))
+    assert pytest.approx((0.076, 0.046, 0.012)) == hand.PALM_SIZE_M
 
 
 def test_spread_turns_f1_and_f2_symmetrically_until_they_face_each_other(world: World) -> None:
@@ -200,7 +200,7 @@ def test_reach_bound_is_the_farthest_point_of_a_closing_finger() -> None:
     reach = 0.0
     for q in np.linspace(0.0, hand.PROXIMAL_RANGE_RAD[1], 1401):
         for qd in np.linspace(hand.coupled_distal(q), hand.DISTAL_RANGE_RAD[1], 8):
-            (_, b), (c, d) = hand.finger_segments("f3", 0.0, float(q), float(qd))
+            (_, b), (_c, d) = hand.finger_segments("f3", 0.0, float(q), float(qd))
             reach = max(reach, b[2] + hand.PROXIMAL_RADIUS_M, d[2] + hand.DISTAL_RADIUS_M)
     assert reach == pytest.approx(REACH_M, abs=5e-4)
     space = grasp_space("sphere", 1)

@@ -26,12 +26,14 @@ def sim() -> GraspSimulator:
     simulator.close()
 
 
-def test_centred_sphere_grasp_at_a_sensible_distance_is_force_closure(sim: GraspSimulator) -> None:
-    outcome = sim.evaluate("sphere", {"distance_m": 0.01, "offset_m": 0.0})
+def test_centred_sphere_fingertip_grasp_is_force_closure(sim: GraspSimulator) -> None:
+    # Sphere centre 0.09 m in front of the palm: the three distal links close on its far side.
+    outcome = sim.evaluate("sphere", {"distance_m": 0.06, "offset_m": 0.0})
     assert outcome.force_closure
     assert outcome.quality > 0
-    assert not outcome.collision
-    assert outcome.n_contacts >= 3
+    assert not outcome.collision and outcome.backoff_m == 0.0
+    assert {c.link for c in outcome.contacts} == {"f1_distal", "f2_distal", "f3_distal"}
+    assert outcome.finger_stops == {"f1": "object", "f2": "object", "f3": "object"}
     # Contacts lie on the sphere (object frame, origin at its centre) with inward normals.
     for contact in outcome.contacts:
         p, n = np.array(contact.point_m), np.array(contact.normal)
@@ -39,40 +41,64 @@ def test_centred_sphere_grasp_at_a_sensible_distance_is_force_closure(sim: Grasp
         assert n @ (-p / np.linalg.norm(p)) > 0.99
 
 
-def test_out_of_reach_gives_no_contacts_and_a_lower_quality(sim: GraspSimulator) -> None:
+def test_out_of_reach_gives_no_contacts_and_a_slope(sim: GraspSimulator) -> None:
     space = grasp_space("sphere", 1)
     far = sim.evaluate("sphere", {"distance_m": space["distance_m"].high})
-    farther = sim.evaluate("sphere", {"distance_m": space["distance_m"].high - 0.01})
-    near = sim.evaluate("sphere", {"distance_m": 0.01})
-    assert far.n_contacts == 0 and not far.collision
+    farther_in = sim.evaluate("sphere", {"distance_m": space["distance_m"].high - 0.01})
+    near = sim.evaluate("sphere", {"distance_m": 0.06})
+    assert far.n_contacts == 0 and farther_in.n_contacts == 0 and not far.collision
     assert far.quality < -TOUCH_BOUND < near.quality
-    assert far.gap_m > farther.gap_m > 0
-    assert far.quality < farther.quality  # worse with the gap: a slope, not a plateau
-    # Every finger closed fully.
-    assert far.joint_angles_rad["f3_proximal"] == pytest.approx(np.radians(140))
+    assert far.gap_m > farther_in.gap_m > 0
+    assert far.quality < farther_in.quality  # worse with the gap: a slope, not a plateau
+    # Every finger closed to its limit (or to the hand, which it meets only at the limit).
+    for f in ("f1", "f2", "f3"):
+        assert far.joint_angles_rad[f"{f}_proximal"] > np.radians(135)
+        assert far.finger_stops[f] in ("limit", "hand")
+
+
+def test_rigid_coupling_holds_in_every_outcome(sim: GraspSimulator) -> None:
+    rng = np.random.default_rng(5)
+    for name in ("mug", "cuboid", "star_prism"):
+        space = grasp_space(name, 2)
+        for u in rng.random((30, 2)):
+            joints = sim.evaluate(name, space.from_unit(u)).joint_angles_rad
+            for f in ("f1", "f2", "f3"):
+                q = joints[f"{f}_proximal"]
+                assert joints[f"{f}_distal"] == pytest.approx(q / 3 + 0.8727, abs=1e-4)
+
+
+def test_breakaway_closes_the_distal_past_the_coupling(sim: GraspSimulator) -> None:
+    params = {"distance_m": 0.0, "offset_m": 0.0}
+    rigid = sim.evaluate("cuboid", params)
+    broken = sim.evaluate("cuboid", params, closure="breakaway")
+    assert broken.closure == "breakaway" and rigid.closure == "rigid"
+    # The proximal links touch the cuboid's sides and stop; their distal links keep closing.
+    stopped = [f for f in ("f1", "f2", "f3") if "f" + f[1] + "_proximal" in
+               {c.link for c in rigid.contacts}]  # fmt: skip
+    assert stopped
+    for f in stopped:
+        q = broken.joint_angles_rad[f"{f}_proximal"]
+        assert q == pytest.approx(rigid.joint_angles_rad[f"{f}_proximal"], abs=1e-6)
+        assert broken.joint_angles_rad[f"{f}_distal"] > q / 3 + 0.8727 + 0.05
 
 
 def test_sphere_is_symmetric_in_plus_and_minus_offset(sim: GraspSimulator) -> None:
     mirror = np.array([1.0, 1.0, -1.0])
     swap = {"f1": "f2", "f2": "f1", "f3": "f3", "pa": "pa"}
-    for distance, offset in ((0.005, 0.01), (0.015, 0.02), (0.01, 0.035), (0.03, 0.05)):
+    for distance, offset in ((0.0, 0.01), (0.05, 0.02), (0.06, 0.005), (0.03, 0.05)):
         up = sim.evaluate("sphere", {"distance_m": distance, "offset_m": offset})
         down = sim.evaluate("sphere", {"distance_m": distance, "offset_m": -offset})
         # The closure is exactly mirror-symmetric: F1 and F2 swap, z flips.
         assert up.n_contacts == down.n_contacts
-        mirrored = {
-            swap[c.link[:2]] + c.link[2:]: (
-                np.array(c.point_m) * mirror,
-                np.array(c.normal) * mirror,
-            )
+        mirrored = sorted(
+            (swap[c.link[:2]] + c.link[2:], *np.round(np.array(c.point_m) * mirror, 5))
             for c in up.contacts
-        }
-        for c in down.contacts:
-            point, normal = mirrored[c.link]
-            assert np.array(c.point_m) == pytest.approx(point, abs=2e-6)
-            assert np.array(c.normal) == pytest.approx(normal, abs=1e-4)
+        )
+        assert mirrored == sorted(
+            (c.link, *np.round(np.array(c.point_m), 5)) for c in down.contacts
+        )
         # The cone edges mirror with the contacts (horizontal first tangent), so the quality
-        # agrees as closely as PyBullet's contacts do (~4e-7 here; 9 % before that basis).
+        # agrees as closely as PyBullet's contacts do.
         assert up.quality == pytest.approx(down.quality, rel=0.0, abs=2e-6)
         assert up.force_closure == down.force_closure
 
@@ -84,15 +110,41 @@ def test_cuboid_and_rotated_cuboid_differ(sim: GraspSimulator) -> None:
     assert abs(straight.quality - rotated.quality) > 1e-3
 
 
-def test_start_pose_in_collision_is_flagged_and_worst(sim: GraspSimulator) -> None:
-    colliding = sim.evaluate("sphere", {"distance_m": 0.07, "offset_m": 0.0})
-    far = sim.evaluate("sphere", {"distance_m": 0.14, "offset_m": 0.0})
-    assert colliding.collision
-    assert colliding.n_contacts == 0
-    assert colliding.gap_m < 0  # minus the penetration depth
-    assert colliding.quality < far.quality
-    # Never "grasped through": the fingers stay open.
-    assert all(v == 0 for k, v in colliding.joint_angles_rad.items() if "spread" not in k)
+def test_start_pose_in_collision_is_backed_off_along_the_approach(sim: GraspSimulator) -> None:
+    # Shifted sideways, the flat open fingers (one link radius proud of the palm beyond its
+    # edge) start inside the cylinder.
+    params = {"distance_m": 0.0, "offset_m": 0.0, "lateral_m": 0.04}
+    outcome = sim.evaluate("cylinder", params, closure="rigid", procedure="place")
+    assert outcome.collision
+    assert 0.005 < outcome.backoff_m < 0.02
+    commanded = np.array(outcome.commanded_pose["position"])
+    executed = np.array(outcome.executed_pose["position"])
+    # Moved straight back along -approach (+x is the approach at zero azimuth).
+    assert executed - commanded == pytest.approx([-outcome.backoff_m, 0, 0], abs=1e-9)
+    # A real grasp is then made from the freed pose, and the hand never ends inside it.
+    assert outcome.n_contacts > 0
+    assert all(c.gap_m > -1e-4 for c in outcome.contacts)
+    assert sim.evaluate("cylinder", params).backoff_m == outcome.backoff_m
+
+
+def test_a_start_pose_that_cannot_be_freed_is_a_failed_evaluation(
+    sim: GraspSimulator, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from graspbo_worker import simulator
+
+    monkeypatch.setattr(simulator, "_DISTANCE_LIMIT_M", 0.002)
+    params = {"distance_m": 0.0, "offset_m": 0.0, "lateral_m": 0.04}
+    with pytest.raises(EvaluationError, match="cannot be completed: the start pose overlaps"):
+        sim.evaluate("cylinder", params)
+    monkeypatch.undo()
+    assert sim.evaluate("cylinder", params).n_contacts > 0  # the simulator keeps serving
+
+
+def test_unknown_closure_or_procedure_is_a_one_line_error(sim: GraspSimulator) -> None:
+    with pytest.raises(GraspboError, match="unknown closure 'soft': expected one of rigid, "):
+        sim.evaluate("mug", {"distance_m": 0.01}, closure="soft")
+    with pytest.raises(GraspboError, match="unknown procedure 'fly': expected one of place, "):
+        sim.evaluate("mug", {"distance_m": 0.01}, procedure="fly")
 
 
 def test_same_seed_gives_the_same_noisy_value_and_keeps_the_noise_free_one(
@@ -118,7 +170,8 @@ def test_outcome_is_plain_json(sim: GraspSimulator) -> None:
     assert data["quality"] == outcome.quality
     assert len(data["contacts"]) == outcome.n_contacts
     assert set(data["link_poses"]) == set(data["link_geometry"])
-    assert not data["link_geometry"]["f1_knuckle"]["collision"]
+    assert data["link_geometry"]["f1_knuckle"]["shape"] == "box"
+    assert data["procedure"] == "place" and data["closure"] == "rigid"
     assert data["link_geometry"]["f1_proximal"]["shape"] == "capsule"
     assert len(data["executed_pose"]["quaternion_xyzw"]) == 4
 
@@ -150,7 +203,7 @@ def test_broken_mesh_file_names_the_file_and_what_is_expected(tmp_path: Path) ->
         with pytest.raises(AssetError, match=r"mug\.obj, line 2: .* expected a triangle mesh"):
             simulator.evaluate("mug", {"distance_m": 0.01})
         # The other objects still work.
-        assert simulator.evaluate("sphere", {"distance_m": 0.01}).force_closure
+        assert simulator.evaluate("sphere", {"distance_m": 0.06}).force_closure
     broken.write_text((default_assets_dir() / "objects" / "mug.obj").read_text() + "v 1 2 3\n")
     with (
         GraspSimulator(assets) as simulator,

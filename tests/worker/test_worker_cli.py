@@ -45,7 +45,7 @@ def test_evaluate_prints_one_json_object() -> None:
     )
     assert run.returncode == 0, run.stderr
     data = json.loads(run.stdout)  # nothing else on stdout (no PyBullet banner)
-    for key in ("quality", "force_closure", "contacts", "collision", "seconds"):
+    for key in ("quality", "force_closure", "contacts", "collision", "backoff_m", "seconds"):
         assert key in data
     assert isinstance(data["contacts"], int)
 
@@ -103,5 +103,26 @@ def test_scan_writes_the_grid_and_a_heat_map(tmp_path: Path) -> None:
     data = np.load(out)
     assert data["quality"].shape == (6, 6)
     assert data["axis_distance_m"][0] == 0.0
-    assert data["collision"].any() and data["force_closure"].any()
+    assert not data["collision"].any() and data["force_closure"].any()
+    assert str(data["procedure"]) == "place" and str(data["closure"]) == "rigid"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # Approach mode: the hand never starts in collision either.
+    run = _graspbo(
+        "scan", "--object", "star_prism", "--grid", "4", "--workers", "1", "--out", str(out),
+        "--procedure", "approach", "--closure", "breakaway",
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert str(np.load(out)["procedure"]) == "approach"
+
+
+def test_unknown_closure_or_procedure_is_a_one_line_error() -> None:
+    for flag, value, choices in (
+        ("--closure", "soft", "rigid, breakaway"),
+        ("--procedure", "fly", "place, approach"),
+    ):
+        run = _graspbo("evaluate", "--object", "mug", "--set", "distance_m=0.01", flag, value)
+        assert run.returncode == 2
+        kind = flag.lstrip("-")
+        assert run.stderr.strip().splitlines() == [
+            f"graspbo evaluate: error: unknown {kind} {value!r}: expected one of {choices}"
+        ]

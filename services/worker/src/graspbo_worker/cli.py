@@ -29,6 +29,7 @@ def register(sub: Any) -> None:
     evaluate.add_argument("--noise-rotation-rad", type=float, default=0.0, metavar="S")
     evaluate.add_argument("--noise-output", type=float, default=0.0, metavar="S")
     evaluate.add_argument("--seed", type=int, default=None)
+    _grasping_arguments(evaluate)
     evaluate.add_argument("--assets", type=Path, default=None, help="assets directory")
     evaluate.add_argument("--full", action="store_true", help="include contacts and link poses")
     evaluate.add_argument("--json", action="store_true", help="print JSON")
@@ -42,11 +43,32 @@ def register(sub: Any) -> None:
     scan.add_argument("--png", type=Path, default=None, help="heat map (2-D) or curve (1-D)")
     scan.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     scan.add_argument("--assets", type=Path, default=None)
+    _grasping_arguments(scan)
     scan.set_defaults(handler=_scan)
 
     assets = sub.add_parser("assets", help="regenerate the hand URDF and the object meshes")
     assets.add_argument("--out", type=Path, default=None, help="assets directory")
     assets.set_defaults(handler=_assets)
+
+
+def _grasping_arguments(p: argparse.ArgumentParser) -> None:
+    from graspbo_common.grasping import (
+        CLOSURES,
+        DEFAULT_CLOSURE,
+        DEFAULT_PROCEDURE,
+        PROCEDURES,
+    )
+
+    p.add_argument(
+        "--closure",
+        default=DEFAULT_CLOSURE,
+        help=f"{' | '.join(CLOSURES)} (default {DEFAULT_CLOSURE}: OpenRAVE's rigid coupling)",
+    )
+    p.add_argument(
+        "--procedure",
+        default=DEFAULT_PROCEDURE,
+        help=f"{' | '.join(PROCEDURES)} (default {DEFAULT_PROCEDURE}: the palm where commanded)",
+    )
 
 
 def _objects(args: argparse.Namespace) -> int:
@@ -89,16 +111,26 @@ def _parse_sets(items: list[str]) -> dict[str, float]:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    from graspbo_common.grasping import check_closure, check_procedure
     from graspbo_common.objects import get_object
 
     from graspbo_worker.pose import PoseNoise
     from graspbo_worker.simulator import GraspSimulator
 
     get_object(args.object)
+    check_closure(args.closure)
+    check_procedure(args.procedure)
     params = _parse_sets(args.set)
     noise = PoseNoise(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
     with GraspSimulator(args.assets) as sim:
-        outcome = sim.evaluate(args.object, params, noise=noise, seed=args.seed)
+        outcome = sim.evaluate(
+            args.object,
+            params,
+            noise=noise,
+            seed=args.seed,
+            closure=args.closure,
+            procedure=args.procedure,
+        )
     data = outcome.to_dict()
     summary = {
         "object": data["object"],
@@ -107,6 +139,10 @@ def _evaluate(args: argparse.Namespace) -> int:
         "quality_noise_free": data["quality_noise_free"],
         "force_closure": data["force_closure"],
         "collision": data["collision"],
+        "backoff_m": data["backoff_m"],
+        "closure": data["closure"],
+        "procedure": data["procedure"],
+        "finger_stops": data["finger_stops"],
         "contacts": data["n_contacts"],
         "contact_links": [c["link"] for c in data["contacts"]],
         "epsilon": data["epsilon"],
@@ -125,14 +161,25 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _scan(args: argparse.Namespace) -> int:
+    from graspbo_common.grasping import check_closure, check_procedure
     from graspbo_common.objects import get_object
 
     from graspbo_worker.scan import plot_scan, scan
 
     get_object(args.object)
+    check_closure(args.closure)
+    check_procedure(args.procedure)
     if args.grid < 2:
         raise ParameterError(f"--grid {args.grid}: expected at least 2 points per axis")
-    result = scan(args.object, args.grid, args.dims, args.workers, args.assets)
+    result = scan(
+        args.object,
+        args.grid,
+        args.dims,
+        args.workers,
+        args.assets,
+        closure=args.closure,
+        procedure=args.procedure,
+    )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     result.save(args.out)
     if args.png is not None:

@@ -99,10 +99,17 @@ class TrialEvaluator:
     def evaluate_grasp(
         self, spec: ObjectiveSpec, params: dict[str, float], noise_seed: int | None
     ) -> Evaluation:
+        from graspbo_common.grasping import GraspModeError, check_closure, check_procedure
+
         from graspbo_worker.pose import PoseNoise
 
         if spec.object is None:
             raise RequestError("the grasp objective needs an object: set objective.object")
+        try:
+            check_closure(spec.closure)
+            check_procedure(spec.procedure)
+        except GraspModeError as exc:
+            raise RequestError(str(exc)) from None
         noise = None
         if spec.noise is not None:
             noise = PoseNoise(
@@ -111,7 +118,14 @@ class TrialEvaluator:
                 output_sigma=spec.noise.output_sigma,
             )
         sim = self.simulator()
-        outcome = sim.evaluate(spec.object, params, noise=noise, seed=noise_seed)
+        outcome = sim.evaluate(
+            spec.object,
+            params,
+            noise=noise,
+            seed=noise_seed,
+            closure=spec.closure,
+            procedure=spec.procedure,
+        )
         contacts = outcome.contacts
         grasp = GraspData(
             contact_points=[list(c.point_m) for c in contacts],
@@ -126,6 +140,8 @@ class TrialEvaluator:
         diagnostics = {
             "force_closure": outcome.force_closure,
             "collision": outcome.collision,
+            "backoff_m": outcome.backoff_m,
+            "finger_stops": dict(outcome.finger_stops),
             "n_contacts": outcome.n_contacts,
             "epsilon": outcome.epsilon,
             "distance": outcome.distance,

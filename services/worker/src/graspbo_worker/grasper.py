@@ -308,8 +308,26 @@ class Grasper:
             stopped_by = _obstacle(stop)
         return FingerClosure(q_p, q_d, stopped_by)
 
-    def hand_gap(self) -> float:
-        """Smallest hand-object distance now.
+    def closing_gap(self, spread: float) -> float:
+        """How near a closing hand comes to the object: the smallest hand-object distance over
+        the fingers closed together to ``CLOSING_GAP_ANGLES`` (rigid coupling).
+
+        A fixed set of angles makes it a continuous function of the pose (a minimum of
+        continuous functions), where the closest approach seen by the closing steps would
+        depend on where the steps fell; and it keeps a slope where the open hand is already
+        farther than ρ from the object, which would saturate ``no_contact_quality``.
+        """
+        self.open_hand(spread)
+        best = _FAR_M
+        for q in CLOSING_GAP_ANGLES:
+            for f in hand.FINGERS:
+                self.set_joint(f"{f}_proximal", q)
+                self.set_joint(f"{f}_distal", closure.coupled_distal(q))
+            best = min(best, self.hand_gap(best))
+        return best
+
+    def hand_gap(self, known: float = math.inf) -> float:
+        """Smallest hand-object distance now (or ``known`` if nothing is nearer).
 
         A mesh answers a query with every triangle within its radius, and a whole-hand query
         far out answers with thousands; so the links are asked one by one, in the order of
@@ -324,7 +342,7 @@ class Grasper:
         for f in hand.FINGERS:
             candidates.append((self._box_gap(f, distal=False), self.link_index[f"{f}_proximal"]))
             candidates.append((self._box_gap(f, distal=True), self.link_index[f"{f}_distal"]))
-        best = _FAR_M
+        best = min(_FAR_M, known)
         for bound, link in sorted(candidates):
             if bound >= best:
                 break
@@ -353,6 +371,7 @@ _PALM_REGION_CORNERS = [
     for sy in (-1.0, 1.0)
     for z in (-2 * hand.PROXIMAL_RADIUS_M, 0.0)
 ]
+CLOSING_GAP_ANGLES = tuple(math.radians(a) for a in range(0, 141, 10))
 _FAR_M = 0.5  # a hand this far away is as far as it matters (no_contact_quality saturates)
 
 

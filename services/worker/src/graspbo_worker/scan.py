@@ -35,6 +35,8 @@ class ScanResult:
     n_contacts: NDArray[np.int64]
     seconds: float
     workers: int
+    closure: str = "rigid"
+    procedure: str = "place"
 
     def save(self, path: Path) -> None:
         arrays: dict[str, Any] = {
@@ -46,6 +48,8 @@ class ScanResult:
             "n_contacts": self.n_contacts,
             "seconds": np.array(self.seconds),
             "workers": np.array(self.workers),
+            "closure": np.array(self.closure),
+            "procedure": np.array(self.procedure),
         }
         for name, axis in zip(self.names, self.axes, strict=True):
             arrays[f"axis_{name}"] = axis
@@ -63,12 +67,12 @@ def _init_worker(assets_dir: str | None) -> None:
 
 
 def _evaluate_chunk(
-    task: tuple[str, list[dict[str, float]]],
+    task: tuple[str, list[dict[str, float]], str, str],
 ) -> list[tuple[float, bool, bool, int]]:
-    object_name, points = task
+    object_name, points, closure, procedure = task
     out = []
     for params in points:
-        o = _SIMULATOR.evaluate(object_name, params)
+        o = _SIMULATOR.evaluate(object_name, params, closure=closure, procedure=procedure)
         out.append((o.quality, o.force_closure, o.collision, o.n_contacts))
     return out
 
@@ -79,6 +83,8 @@ def scan(
     dims: int = 2,
     workers: int | None = None,
     assets_dir: Path | None = None,
+    closure: str = "rigid",
+    procedure: str = "place",
 ) -> ScanResult:
     """Evaluate ``grid`` (per axis) points spanning the bounds of ``grasp_space(obj, dims)``."""
     space = grasp_space(object_name, dims)
@@ -90,7 +96,9 @@ def scan(
     ]
     workers = max(1, workers or os.cpu_count() or 1)
     chunk = max(1, min(grid, len(flat) // (8 * workers) or 1))
-    tasks = [(object_name, flat[i : i + chunk]) for i in range(0, len(flat), chunk)]
+    tasks = [
+        (object_name, flat[i : i + chunk], closure, procedure) for i in range(0, len(flat), chunk)
+    ]
     start = time.perf_counter()
     if workers == 1:
         _init_worker(str(assets_dir) if assets_dir else None)
@@ -114,6 +122,8 @@ def scan(
         n_contacts=np.array([r[3] for r in rows], dtype=np.int64).reshape(shape),
         seconds=seconds,
         workers=workers,
+        closure=closure,
+        procedure=procedure,
     )
 
 
@@ -147,22 +157,13 @@ def plot_scan(result: ScanResult, path: Path) -> None:
         extent = (x[0], x[-1], y[0], y[-1])
         q = result.quality.T
         touching = q >= -TOUCH_BOUND
-        collision = result.collision.T
-        missing = ~touching & ~collision
+        missing = ~touching
         style = {"origin": "lower", "extent": extent, "aspect": "auto", "interpolation": "nearest"}
-        # Three layers: touching grasps on a colour scale, grasps that touch nothing in greys
-        # (darker = farther), start poses in collision in dark red.
+        # Touching grasps on a colour scale, grasps that touch nothing in greys (darker =
+        # farther); start poses that had to be backed off are outlined in red.
         if missing.any():
             ax.imshow(
                 np.ma.masked_where(~missing, q), cmap="Greys_r", vmin=-2.6, vmax=-1.2, **style
-            )
-        if collision.any():
-            ax.imshow(
-                np.ma.masked_where(~collision, np.ones_like(q)),
-                cmap="Reds",
-                vmin=0,
-                vmax=1.6,
-                **style,
             )
         if touching.any():
             from matplotlib.colors import TwoSlopeNorm
@@ -174,6 +175,10 @@ def plot_scan(result: ScanResult, path: Path) -> None:
             norm = TwoSlopeNorm(vcenter=0.0, vmin=min(low, -1e-3), vmax=high)
             image = ax.imshow(np.ma.masked_where(~touching, q), cmap="viridis", norm=norm, **style)
             fig.colorbar(image, ax=ax, label="quality (+ε force closure, −distance otherwise)")
+        if result.collision.any():
+            ax.contour(
+                x, y, result.collision.T.astype(float), levels=[0.5], colors="red", linewidths=0.8
+            )
         if result.force_closure.any():
             ax.contour(
                 x,
@@ -188,7 +193,7 @@ def plot_scan(result: ScanResult, path: Path) -> None:
         ax.text(
             0.99,
             0.01,
-            "grey: no contact   red: start pose in collision   white: force-closure edge",
+            "grey: no contact   red: start pose backed off   white: force-closure edge",
             transform=ax.transAxes,
             ha="right",
             va="bottom",
@@ -196,7 +201,9 @@ def plot_scan(result: ScanResult, path: Path) -> None:
             color="black",
             bbox={"facecolor": "white", "alpha": 0.7, "lw": 0},
         )
-    ax.set_title(f"{result.object_name}: {result.quality.size} grasps")
+    ax.set_title(
+        f"{result.object_name}: {result.quality.size} grasps ({result.procedure}, {result.closure})"
+    )
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

@@ -321,11 +321,7 @@ class GraspSimulator:
 
         contacts = self._contacts(world, model)
         if not contacts:
-            # The nearer of the closed and the open hand: a function of the pose alone (the
-            # closest approach during closing would depend on where the steps fell).
-            gap = grasper.hand_gap()
-            grasper.open_hand(spread)
-            gap = min(gap, grasper.hand_gap())
+            gap = grasper.closing_gap(spread)
             for name, value in joints.items():
                 grasper.set_joint(name, value)
             return _Trial(
