@@ -32,8 +32,8 @@ def test_unknown_object_lists_the_expected_names() -> None:
     with pytest.raises(UnknownObjectError) as info:
         grasp_space("cup")
     assert str(info.value) == (
-        "unknown object 'cup': expected one of sphere, wine_glass, cylinder, mug, cuboid, "
-        "rotated_cuboid, star_prism"
+        "unknown object 'cup': expected one of sphere, wine_glass, cylinder, mug, mug_side, "
+        "cuboid, rotated_cuboid, star_prism"
     )
 
 
@@ -67,3 +67,13 @@ def test_catalogue_imports_without_the_simulator() -> None:
         "sys.exit(1 if bad else 0)"
     )
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
+
+
+def test_mug_side_is_the_mug_with_its_handle_turned_beside_the_closing_plane() -> None:
+    from graspbo_common.objects import OBJECT_NAMES, OBJECTS, Mug
+
+    mug, side = OBJECTS["mug"], OBJECTS["mug_side"]
+    assert isinstance(mug, Mug) and isinstance(side, Mug)
+    assert mug.handle_direction() == pytest.approx([-1.0, 0.0, 0.0])  # towards the hand
+    assert side.handle_direction() == pytest.approx([0.0, 1.0, 0.0])
+    assert "mug_side" not in OBJECT_NAMES  # not one of the paper's seven

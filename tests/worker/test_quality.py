@@ -18,7 +18,6 @@ from graspbo_worker.quality import (
     TOUCH_BOUND,
     GraspQuality,
     QualityInputError,
-    collision_quality,
     grasp_quality,
     hull_distance,
     no_contact_quality,
@@ -502,7 +501,7 @@ def test_touching_grasps_never_rank_below_the_touch_bound() -> None:
     assert -TOUCH_BOUND <= worst < -1.0
 
 
-# --- no contact and collision ---------------------------------------------------------------
+# --- no contact ---------------------------------------------------------------------------
 
 
 def test_no_contact_values_are_below_every_touching_grasp_and_fall_with_the_gap() -> None:
@@ -516,17 +515,6 @@ def test_no_contact_values_are_below_every_touching_grasp_and_fall_with_the_gap(
     assert np.all(values[~within] == pytest.approx(-(TOUCH_BOUND + 1.0)))
     # Scale-free: the same gap relative to the object gives the same value.
     assert no_contact_quality(0.01, 0.05) == pytest.approx(no_contact_quality(0.02, 0.1))
-
-
-def test_collision_values_are_below_every_no_contact_value() -> None:
-    rho = 0.06
-    worst_no_contact = no_contact_quality(10.0, rho)
-    depths_m = np.linspace(0.0, 2.0 * rho, 41)
-    values = np.array([collision_quality(depth_m, rho) for depth_m in depths_m])
-    assert np.all(values <= worst_no_contact)
-    assert np.all(values[1:] < worst_no_contact)
-    assert np.all(np.diff(values[depths_m <= rho]) < 0.0)
-    assert values[-1] == pytest.approx(-(TOUCH_BOUND + 2.0))
 
 
 # --- building blocks ------------------------------------------------------------------------
@@ -634,15 +622,13 @@ def test_bad_input_raises_quality_input_error_with_a_helpful_message(
     assert isinstance(caught.value, ValueError)
 
 
-def test_bad_gap_depth_and_wrenches_raise_quality_input_error() -> None:
+def test_bad_gap_and_wrenches_raise_quality_input_error() -> None:
     with pytest.raises(QualityInputError, match=r"gap_m .* must be >= 0"):
         no_contact_quality(-0.01, 0.05)
     with pytest.raises(QualityInputError, match="rho must be a positive length"):
         no_contact_quality(0.01, -0.05)
-    with pytest.raises(QualityInputError, match=r"depth_m .* must be >= 0"):
-        collision_quality(-1e-3, 0.05)
-    with pytest.raises(QualityInputError, match="depth_m must be a finite number"):
-        collision_quality(float("nan"), 0.05)
+    with pytest.raises(QualityInputError, match="gap_m must be a finite number"):
+        no_contact_quality(float("nan"), 0.05)
     with pytest.raises(QualityInputError, match=r"wrenches must be an \(N, 6\) array"):
         hull_distance(np.zeros((4, 3)))
     with pytest.raises(QualityInputError, match="wrenches must be finite"):

@@ -24,7 +24,7 @@ def test_objects_json_lists_sizes_and_bounds() -> None:
     run = _graspbo("objects", "--json")
     assert run.returncode == 0, run.stderr
     objects = {o["name"]: o for o in json.loads(run.stdout)["objects"]}
-    assert len(objects) == 7
+    assert len(objects) == 8  # the paper's seven and mug_side, the handle's alternative
     mug = objects["mug"]
     assert mug["kind"] == "mug"
     names = [p["name"] for p in mug["grasp_space"]["2d"]["parameters"]]
@@ -77,7 +77,7 @@ def test_evaluate_bad_input_is_a_one_line_error() -> None:
     assert run.returncode == 2
     assert run.stderr.strip().splitlines() == [
         "graspbo evaluate: error: unknown object 'cup': expected one of sphere, wine_glass, "
-        "cylinder, mug, cuboid, rotated_cuboid, star_prism"
+        "cylinder, mug, mug_side, cuboid, rotated_cuboid, star_prism"
     ]
     run = _graspbo("evaluate", "--object", "mug", "--set", "distance_m=1")
     assert run.returncode == 2

@@ -121,7 +121,7 @@ def _maximum_notes(truth: dict[str, Any] | None) -> list[str]:
         "column is a knife edge "
         "(the palm counts as touching within 0.3 mm): with 2 mm of pose noise a grasp "
         "commanded there is executed on it only by luck, and its noisy observation is mostly "
-        "a grasp without the palm or a start pose in collision. So 5-20 % of Q* is a much "
+        "a grasp without the palm (or one backed off the object). So 5-20 % of Q* is a much "
         "harder target here than in the paper. The tables therefore also give the trials to "
         "within p % of the best grasp with the palm clear of the object (the scan's maximum "
         "over `distance_m > 0`), a target that noise does not wipe out. The scan meets "
@@ -134,20 +134,18 @@ def _section_differences(budget: int, truth: dict[str, Any] | None) -> list[str]
     return [
         "## How this set-up differs from the paper's, and what that does to the numbers",
         "",
-        "* **Simulator.** PyBullet in DIRECT mode, kinematic closing (each link closes until "
-        "it touches, with the BarrettHand breakaway), not OpenRAVE's grasper with a manipulator "
-        "arm. There are no dynamics: a grasp is scored where the fingers stop.",
-        "* **Hand.** A Barrett-like hand built from primitives (box palm, capsule links, "
-        "`services/worker/README.md`), not the BH8-280 meshes. Open, its fingertips are bent "
-        "in towards the approach axis, so every map has a wide band of start poses in "
-        'collision between "object inside the open hand" and "object beyond the '
-        'fingertips" (somewhere between 25 and 115 mm of `distance_m`, depending on the '
-        "object: red in the maps of section 1). Those get the collision quality, the worst "
-        "value there is; the paper describes no such region. Our "
-        "landscapes are plateaus separated by cliffs.",
+        "* **Simulator.** PyBullet in DIRECT mode with OpenRAVE's grasper re-implemented "
+        "(`services/worker/README.md`): the palm where commanded (the hand on an arm; a start "
+        "pose in collision is backed off along the approach), then each finger closes in turn, "
+        "its distal rigidly coupled (JF/3 + 0.8727 rad), until any of its links touches the "
+        "object or the hand. There are no dynamics: a grasp is scored where the fingers stop.",
+        "* **Hand.** OpenRAVE's BarrettHand kinematics built from primitives (box palm and "
+        "knuckles, capsule links), not the BH8-280 meshes: open, it is flat and wide "
+        "(fingertips 0.15 m from the palm axis), so no start pose of the 2-D maps collides "
+        "with an object.",
         "* **Metric.** +ε (Ferrari-Canny, L1) under force closure, minus the distance from the "
-        "origin to the wrench hull otherwise, and penalties below every touching grasp for "
-        "no contact and for collision. The paper uses a metric after Roa and Suárez whose "
+        "origin to the wrench hull otherwise, and a penalty below every touching grasp for "
+        "no contact that grows with the gap. The paper uses a metric after Roa and Suárez whose "
         "exact form it does not give. Values, and so the absolute size of a 5 % gap, are not "
         "comparable; only trial counts are.",
         *_maximum_notes(truth),
@@ -242,9 +240,38 @@ def _section_truth(truth: dict[str, Any] | None, link: Callable[[str], str]) -> 
         )
     lines += [
         "",
+        "Shares of each map (`place`, the default procedure; `approach`, OpenRAVE's "
+        "free-flying hand, on the same grid):",
+        "",
+        *_header(
+            "object",
+            "force closure",
+            "no contact",
+            "start in collision",
+            "within 5 % of Q*",
+            "within 20 % of Q*",
+            "approach: collision",
+            "approach: force closure",
+            "approach: Q*",
+        ),
+    ]
+    for o in OBJECT_NAMES:
+        t = truth["objects"].get(o)
+        if t is None or "approach" not in t:
+            continue
+        a = t["approach"]
+        lines.append(
+            f"| {o} | {100 * t['force_closure_fraction']:.1f} % | "
+            f"{100 * t['no_contact_fraction']:.1f} % | {100 * t['collision_fraction']:.2f} % | "
+            f"{100 * t['within_5_fraction']:.2f} % | {100 * t['within_20_fraction']:.2f} % | "
+            f"{100 * a['collision_fraction']:.2f} % | {100 * a['force_closure_fraction']:.1f} % | "
+            f"{a['max']:.4f} |"
+        )
+    lines += [
+        "",
         "Force closure = share of the grid with Q > 0. Colours in the maps: touching grasps on "
         "viridis (force closure in the upper half, white outline), no contact in greys, start "
-        "poses in collision in red.",
+        "poses backed off the object outlined in red.",
         "",
     ]
     return lines
@@ -435,7 +462,7 @@ def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -
         "",
         "Trials to within 5 % of the best grasp with the palm clear and of Q*, and the share of "
         "the first 20 trials on a face of the box (a unit coordinate within 0.01 of 0 or 1: "
-        "the faces are out of the hand's reach, or the palm starts on the object):",
+        "the far faces are out of the hand's reach, or the palm starts on the object):",
         "",
         *_header(
             "object",

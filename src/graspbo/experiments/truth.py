@@ -9,7 +9,11 @@ other experiments measure against:
   where the palm touches the object at the start pose and adds a contact);
 * ``max_palm_clear``: the maximum over ``distance_m > 0``, the best grasp whose palm starts
   clear of the object (reported beside Q* because the palm-touching column is 0.3 mm wide
-  and no grasp commanded with 2 mm of pose noise lands on it reliably).
+  and no grasp commanded with 2 mm of pose noise lands on it reliably);
+* the shares of the grid that are force closure, touch nothing, started in collision (and
+  were backed off), and lie within 5 % and 20 % of Q*;
+* ``approach``: the same shares for the ``approach`` procedure's scan of the same grid
+  (OpenRAVE's free-flying hand; not saved as a map).
 """
 
 from __future__ import annotations
@@ -40,6 +44,18 @@ def scan_command(object_name: str, grid: int, out: Path) -> str:
     )
 
 
+def shares(quality: np.ndarray, collision: np.ndarray, n_contacts: np.ndarray) -> dict[str, float]:
+    """Shares of a quality map: force closure, no contact, start collision, near Q*."""
+    best = float(quality.max())
+    return {
+        "force_closure_fraction": float(np.mean(quality > 0)),
+        "no_contact_fraction": float(np.mean(n_contacts == 0)),
+        "collision_fraction": float(np.mean(collision)),
+        "within_5_fraction": float(np.mean(quality >= best - 0.05 * abs(best))),
+        "within_20_fraction": float(np.mean(quality >= best - 0.20 * abs(best))),
+    }
+
+
 def summarise_scan(distance_m: np.ndarray, offset_m: np.ndarray, quality: np.ndarray) -> dict:
     """Maxima, their grasps and the minimum of one 2-D quality map ``quality[i, j]``."""
 
@@ -56,7 +72,6 @@ def summarise_scan(distance_m: np.ndarray, offset_m: np.ndarray, quality: np.nda
         "min": float(quality.min()),
         "max_palm_clear": float(clear.max()),
         "argmax_palm_clear": at((best_clear[0] + shift, best_clear[1])),
-        "force_closure_fraction": float(np.mean(quality > 0)),
     }
 
 
@@ -86,8 +101,18 @@ def run_truth(out: Path, plan: Plan, command: str) -> dict[str, Any]:
         )
         plot_scan(result, folder / f"{name}.png")
         summary = summarise_scan(result.axes[0], result.axes[1], result.quality)
+        approach = scan(
+            name, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid),
+            procedure="approach",
+        )  # fmt: skip
         objects[name] = {
             **summary,
+            **shares(result.quality, result.collision, result.n_contacts),
+            "approach": {
+                "max": float(approach.quality.max()),
+                **shares(approach.quality, approach.collision, approach.n_contacts),
+                "seconds": approach.seconds,
+            },
             "seconds": result.seconds,
             "workers": result.workers,
             "npz": f"{TRUTH_DIR}/{name}.npz",

@@ -29,11 +29,11 @@ Lower bound of touching grasps: the centroid of contact i's cone edges is n_i, s
     distance <= sqrt(1 + |p_i x n_i|^2 / rho^2) <= sqrt(2) = TOUCH_BOUND,
 
 hence Q >= -TOUCH_BOUND for every grasp with at least one contact. Grasps that do not touch
-are ranked below that, and start poses in collision below those, each with a slope so that
-the GP sees which way to go instead of a plateau:
+are ranked below that, with a slope so that the GP sees which way to go instead of a
+plateau (a start pose in collision is backed off before closing, see
+graspbo_worker.grasper, so it has no value of its own):
 
     no contact:       Q = -(TOUCH_BOUND + min(gap_m / rho, 1))         in [-2.414, -1.414]
-    start collision:  Q = -(TOUCH_BOUND + 1 + min(depth_m / rho, 1))   in [-3.414, -2.414]
 
 Algorithms, chosen for N <= ~100 wrenches in about a millisecond:
 
@@ -91,7 +91,6 @@ __all__ = [
     "TOUCH_BOUND",
     "GraspQuality",
     "QualityInputError",
-    "collision_quality",
     "grasp_quality",
     "hull_distance",
     "no_contact_quality",
@@ -188,16 +187,6 @@ def no_contact_quality(gap_m: float, rho: float) -> float:
     gap_m = _validated_length("gap_m", gap_m, "the hand-object gap after closing")
     rho = _validated_rho(rho)
     return -(TOUCH_BOUND + min(gap_m / rho, 1.0))
-
-
-def collision_quality(depth_m: float, rho: float) -> float:
-    """Return -(TOUCH_BOUND + 1 + min(depth_m / rho, 1)): below every no-contact value.
-
-    depth_m is how deep the hand penetrates the object at the start pose, metres.
-    """
-    depth_m = _validated_length("depth_m", depth_m, "the start-pose penetration depth")
-    rho = _validated_rho(rho)
-    return -(TOUCH_BOUND + 1.0 + min(depth_m / rho, 1.0))
 
 
 # --- distance: min-norm point by NNLS -------------------------------------------------------
