@@ -42,7 +42,7 @@ TOUCH_M = 3e-4  # a link at most this far from the object at the end is a contac
 PENETRATION_M = 1e-4  # a start pose overlapping more than this is a collision
 QUERY_RADIUS_M = 0.016  # closest-point queries look at most this far
 MIN_QUERY_RADIUS_M = 0.001
-RADIUS_GROWTH = 1.4  # an empty query costs little; a thick shell of answers costs much
+RADIUS_GROWTH = 3.0  # an empty query costs little; a thick shell of answers costs much
 SECANT_CAP = 3.0
 MAX_STEPS = 60
 

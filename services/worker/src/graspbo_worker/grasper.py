@@ -94,6 +94,8 @@ class Grasper:
         self._box = (tuple(float(x) for x in lo), tuple(float(x) for x in hi))
         self._centre: Vector = np.zeros(3)
         self._rotation: NDArray[np.float64] = np.eye(3)
+        self._c: list[float] = [0.0, 0.0, 0.0]
+        self._r: list[list[float]] = np.eye(3).tolist()
         self._joints: dict[str, float] = {}
 
     # -- pose and joints ---------------------------------------------------------------------
@@ -102,6 +104,8 @@ class Grasper:
         import pybullet as pb
 
         self._centre, self._rotation = centre, rotation
+        # Plain floats: the bounds below run in Python at every step.
+        self._c, self._r = centre.tolist(), rotation.tolist()
         pb.resetBasePositionAndOrientation(
             self.body, centre.tolist(), matrix_to_quaternion(rotation), physicsClientId=self.client
         )
@@ -128,12 +132,11 @@ class Grasper:
     def _points_gap(self, points: Sequence[Sequence[float]]) -> float:
         """Gap between the bounding box of hand-frame ``points`` (placed at the palm pose)
         and the object's bounding box."""
-        r, c = self._rotation, self._centre
         lo, hi = self._box
         total = 0.0
-        for i in range(3):
-            xs = [c[i] + r[i, 0] * p[0] + r[i, 1] * p[1] + r[i, 2] * p[2] for p in points]
-            gap = max(lo[i] - max(xs), min(xs) - hi[i], 0.0)
+        for c, (r0, r1, r2), low, high in zip(self._c, self._r, lo, hi, strict=True):
+            xs = [c + r0 * p[0] + r1 * p[1] + r2 * p[2] for p in points]
+            gap = max(low - max(xs), min(xs) - high, 0.0)
             total += gap * gap
         return math.sqrt(total)
 
@@ -213,8 +216,9 @@ class Grasper:
 
     # -- closing ------------------------------------------------------------------------------
 
-    def _self_probe(self, finger: str, link: str) -> Probe | None:
-        """Link ``link`` of ``finger`` against the links of the hand it could meet, or None.
+    def _self_probes(self, finger: str) -> tuple[Probe | None, Probe | None]:
+        """The finger's proximal and distal links, each against the links of the hand it
+        could meet (or None when there are none).
 
         Left out: the links joined to it (:data:`hand.ADJACENT_LINKS`); those that the open
         finger already overlaps (primitive knuckles can meet F3's base near spread 150°,
@@ -225,35 +229,51 @@ class Grasper:
         """
         import pybullet as pb
 
-        index = self.link_index[link]
-        skip = {index}
-        for pair in hand.ADJACENT_LINKS:
-            if link in pair:
-                skip |= {self.link_index[other] for other in pair if other != link}
-        for p in pb.getClosestPoints(
-            self.body, self.body, 0.0, linkIndexA=index, physicsClientId=self.client
-        ):
-            if p[8] < -closure.PENETRATION_M:
-                skip.add(p[4])
         spread = self._joints["f1_spread"]
-        origin, normal = hand.finger_plane(finger, spread)
-        own_radius = hand.LINK_GEOMETRY[link].radius_m
-        targets = []
+        (ox, oy, _), (nx, ny, _) = hand.finger_plane(finger, spread)  # the normal is level
+        clearance: dict[int, float] = {}  # other link -> its gap to the plane, less its radius
         for other, other_index in self.link_index.items():
-            if other_index in skip:
+            if other.startswith(finger):
                 continue
             points, radius = hand.link_hull_points(other, spread, self._joints)
-            sides = [
-                sum(n * (x - o) for n, x, o in zip(normal, p, origin, strict=True)) for p in points
+            sides = [nx * (p[0] - ox) + ny * (p[1] - oy) for p in points]
+            low, high = min(sides), max(sides)
+            gap = 0.0 if low < 0 < high else min(abs(low), abs(high))
+            clearance[other_index] = gap - radius
+        own_knuckle = self.link_index[f"{finger}_knuckle"]
+        clearance[own_knuckle] = 0.0
+        probes: list[Probe | None] = []
+        for part in ("proximal", "distal"):
+            link = f"{finger}_{part}"
+            index = self.link_index[link]
+            skip = {index}
+            for pair in hand.ADJACENT_LINKS:
+                if link in pair:
+                    skip |= {self.link_index[other] for other in pair if other != link}
+            for p in pb.getClosestPoints(
+                self.body, self.body, 0.0, linkIndexA=index, physicsClientId=self.client
+            ):
+                if p[8] < -closure.PENETRATION_M:
+                    skip.add(p[4])
+            reach = hand.LINK_GEOMETRY[link].radius_m + closure.TARGET_GAP_M
+            targets = [
+                other
+                for other, gap in clearance.items()
+                if other not in skip and gap - reach <= closure.GAP_TOLERANCE_M
             ]
-            clearance = 0.0 if min(sides) < 0 < max(sides) else min(abs(v) for v in sides)
-            if clearance - radius - own_radius <= closure.TARGET_GAP_M + closure.GAP_TOLERANCE_M:
-                targets.append(other_index)
-        if not targets:
-            return None
-        return Probe(
-            self.client, self.body, index, self.body, targets, max_radius_m=FAR_QUERY_RADIUS_M
-        )
+            probes.append(
+                Probe(
+                    self.client,
+                    self.body,
+                    index,
+                    self.body,
+                    targets,
+                    max_radius_m=FAR_QUERY_RADIUS_M,
+                )
+                if targets
+                else None
+            )
+        return probes[0], probes[1]
 
     def close_finger(self, finger: str, breakaway: bool) -> FingerClosure:
         target = closure.TARGET_GAP_M
@@ -262,14 +282,15 @@ class Grasper:
         radius = FAR_QUERY_RADIUS_M if self.hull is None else closure.QUERY_RADIUS_M
         prox_obj = Probe(
             self.client, self.body, self.link_index[prox_name], self.obstacle,
-            bound=lambda: self._box_gap(finger, distal=False), hull=self.hull, max_radius_m=radius,
+            bound=lambda: self._box_gap(finger, distal=False), hull=self.hull,
+            max_radius_m=radius,
         )  # fmt: skip
         dist_obj = Probe(
             self.client, self.body, self.link_index[dist_name], self.obstacle,
-            bound=lambda: self._box_gap(finger, distal=True), hull=self.hull, max_radius_m=radius,
+            bound=lambda: self._box_gap(finger, distal=True), hull=self.hull,
+            max_radius_m=radius,
         )  # fmt: skip
-        prox_self = self._self_probe(finger, prox_name)
-        dist_self = self._self_probe(finger, dist_name)
+        prox_self, dist_self = self._self_probes(finger)
         prox_tracks = [
             Track(probe, _SPEEDS.proximal_coupled) for probe in (prox_obj, prox_self) if probe
         ]
@@ -317,12 +338,32 @@ class Grasper:
         depend on where the steps fell; and it keeps a slope where the open hand is already
         farther than ρ from the object, which would saturate ``no_contact_quality``.
         """
+        import pybullet as pb
+
         self.open_hand(spread)
-        best = _FAR_M
-        for q in CLOSING_GAP_ANGLES:
+
+        def close_to(q: float) -> None:
             for f in hand.FINGERS:
                 self.set_joint(f"{f}_proximal", q)
                 self.set_joint(f"{f}_distal", closure.coupled_distal(q))
+
+        best = _FAR_M
+        if self.hull is None:
+            for q in CLOSING_GAP_ANGLES:
+                close_to(q)
+                best = min(best, self.hand_gap(best))
+            return best
+        # A concave mesh: the hull's distance at each angle (one query each) bounds the mesh's
+        # from below; the mesh is measured nearest-first, only where it could still win.
+        lower = []
+        for q in CLOSING_GAP_ANGLES:
+            close_to(q)
+            points = pb.getClosestPoints(self.body, self.hull, _FAR_M, physicsClientId=self.client)
+            lower.append((min((p[8] for p in points), default=_FAR_M), q))
+        for bound, q in sorted(lower):
+            if bound >= best:
+                break
+            close_to(q)
             best = min(best, self.hand_gap(best))
         return best
 
@@ -331,8 +372,9 @@ class Grasper:
 
         A mesh answers a query with every triangle within its radius, and a whole-hand query
         far out answers with thousands; so the links are asked one by one, in the order of
-        their bounding-box lower bounds, each with a radius grown from that bound by
-        ``RADIUS_GROWTH`` only up to the best distance found so far (empty queries are cheap).
+        their bounding-box lower bounds, each with a radius grown from that bound (or from the
+        convex hull's distance, a tighter one) by ``RADIUS_GROWTH`` only up to the best
+        distance found so far.
         """
         import pybullet as pb
 
@@ -343,10 +385,19 @@ class Grasper:
             candidates.append((self._box_gap(f, distal=False), self.link_index[f"{f}_proximal"]))
             candidates.append((self._box_gap(f, distal=True), self.link_index[f"{f}_distal"]))
         best = min(_FAR_M, known)
-        for bound, link in sorted(candidates):
-            if bound >= best:
+        for box_bound, link in sorted(candidates):
+            if box_bound >= best:
                 break
-            radius = max(bound, closure.MIN_QUERY_RADIUS_M)
+            bound = box_bound
+            if self.hull is not None:
+                # The hull's distance (one point) bounds the mesh's from below.
+                hull = pb.getClosestPoints(
+                    self.body, self.hull, best, linkIndexA=link, physicsClientId=self.client
+                )
+                if not hull:
+                    continue
+                bound = max(bound, min(p[8] for p in hull))
+            radius = max(bound * 1.02 + 1e-4, closure.MIN_QUERY_RADIUS_M)
             while radius < best * closure.RADIUS_GROWTH:
                 points = pb.getClosestPoints(
                     self.body,
@@ -371,7 +422,7 @@ _PALM_REGION_CORNERS = [
     for sy in (-1.0, 1.0)
     for z in (-2 * hand.PROXIMAL_RADIUS_M, 0.0)
 ]
-CLOSING_GAP_ANGLES = tuple(math.radians(a) for a in range(0, 141, 10))
+CLOSING_GAP_ANGLES = tuple(math.radians(a) for a in range(0, 141, 20))
 _FAR_M = 0.5  # a hand this far away is as far as it matters (no_contact_quality saturates)
 
 

@@ -57,9 +57,14 @@ class Probe:
         self.max_radius_m = max_radius_m
         self.hull = hull
 
-    def distance(self, guess: float) -> tuple[float, bool]:
+    def distance(self, guess: float, upper: float = math.inf) -> tuple[float, bool]:
         """``(d, exact)``; ``exact`` is False when ``d`` is only a lower bound (nothing
-        answered within the largest radius, or the free bound was enough)."""
+        answered within the largest radius, or the free bound was enough).
+
+        ``guess`` sets the first query radius; ``upper``, a distance known not to be
+        exceeded, the second: an empty query costs as much as a short answer on a fine mesh,
+        so after one miss the radius goes straight to where an answer is certain.
+        """
         import pybullet as pb
 
         top = self.max_radius_m
@@ -79,15 +84,18 @@ class Probe:
             if lower >= top:
                 return lower, False
         if self.hull is not None:
-            # One GJK point against the hull: while it is clear of the link by HULL_NEAR_M,
-            # that distance is the bound and the mesh (one point per triangle) is not asked.
-            hull_points = pb.getClosestPoints(
-                self.hand, self.hull, FAR_QUERY_RADIUS_M, physicsClientId=self.client, **kwargs
-            )
-            lower = min((p[8] for p in hull_points), default=FAR_QUERY_RADIUS_M)
+            # One GJK point against the convex hull: while it is clear of the link by
+            # HULL_NEAR_M, that distance is the bound and the mesh (one point per triangle)
+            # is not asked.
+            lower = FAR_QUERY_RADIUS_M
+            for p in pb.getClosestPoints(
+                self.hand, self.hull, lower, physicsClientId=self.client, **kwargs
+            ):
+                lower = min(lower, p[8])
             if lower >= HULL_NEAR_M:
                 return lower, False
         radius = min(max(1.15 * guess + 2e-4, closure.MIN_QUERY_RADIUS_M), top)
+        missed = False
         while True:
             points = pb.getClosestPoints(
                 self.hand, self.obstacle, radius, physicsClientId=self.client, **kwargs
@@ -97,7 +105,11 @@ class Probe:
                 return d, True
             if radius >= top:
                 return top, False
-            radius = min(closure.RADIUS_GROWTH * radius, top)
+            grown = closure.RADIUS_GROWTH * radius
+            if not missed and upper < top:
+                grown = max(grown, 1.02 * upper + 1e-4)
+            missed = True
+            radius = min(grown, top)
 
 
 class Track:
@@ -112,7 +124,8 @@ class Track:
         self._previous: tuple[float, float] | None = None
 
     def measure(self, q: float) -> None:
-        d, exact = self.probe.distance(self._guess(q))
+        upper = self.d + self.speed * abs(q - self.q) if self.exact else math.inf
+        d, exact = self.probe.distance(self._guess(q), upper)
         if self.exact and exact:
             self._previous = (self.q, self.d)
         elif not exact:

@@ -104,8 +104,10 @@ class ObjectModel:
     rho_m: float
     normals: SmoothNormals | None  # None: an exact primitive, whose normals are exact
     # The mesh's convex hull as a second body at the same place: one closest point per query
-    # (GJK) instead of one per nearby triangle. Its distance bounds the mesh's from below,
-    # and equals it when the mesh is convex. None for an exact primitive.
+    # (GJK) instead of one per nearby triangle. Its distance equals the mesh's when the mesh
+    # is convex and bounds it from below when not. None for an exact primitive. (Hulls of
+    # horizontal slabs of a concave mesh bound it more tightly, but measured slower: more
+    # queries than the mesh queries they save.)
     hull_body: int | None = None
     convex: bool = True
 
@@ -198,15 +200,8 @@ class World:
         if isinstance(spec, Sphere):
             model = ObjectModel(name, body, vertices, rho, None)
         else:
-            hull_shape = pb.createCollisionShape(
-                pb.GEOM_MESH, fileName=str(path), physicsClientId=self.client
-            )
-            hull = pb.createMultiBody(
-                baseMass=0.0, baseCollisionShapeIndex=hull_shape, physicsClientId=self.client
-            )
-            # Bullet pads a convex hull by a collision margin (1 mm here); the distances
-            # must be the mesh's own.
-            pb.changeDynamics(hull, -1, collisionMargin=0.0, physicsClientId=self.client)
+            hull = self._hull_body(vertices)
+            convex = _is_convex(vertices, faces)
             model = ObjectModel(
                 name,
                 body,
@@ -214,10 +209,24 @@ class World:
                 rho,
                 SmoothNormals.from_mesh(vertices, faces),
                 hull_body=hull,
-                convex=_is_convex(vertices, faces),
+                convex=convex,
             )
         self._objects[name] = model
         return model
+
+    def _hull_body(self, vertices: NDArray[np.float64]) -> int:
+        import pybullet as pb
+
+        shape = pb.createCollisionShape(
+            pb.GEOM_MESH, vertices=vertices.tolist(), physicsClientId=self.client
+        )
+        body = pb.createMultiBody(
+            baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=self.client
+        )
+        # Bullet pads a convex hull by a collision margin (1 mm here); the distances must be
+        # the mesh's own.
+        pb.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=self.client)
+        return body
 
     def is_connected(self) -> bool:
         import pybullet as pb
