@@ -91,6 +91,12 @@ def test_worker_evaluates_a_grasp_and_sends_what_a_viewer_needs(worker_session) 
     assert reply.worker_id == "w-test" and reply.trial == 0
     assert reply.grasp is not None and reply.grasp.link_poses
     assert reply.diagnostics["n_contacts"] == len(reply.grasp.contact_points)
+    assert "backoff_m" in reply.diagnostics and "finger_stops" in reply.diagnostics
+    # The request chooses how the hand grasps: OpenRAVE's free-flying approach, breakaway.
+    spec = ObjectiveSpec("grasp", object="sphere", procedure="approach", closure="breakaway")
+    approach = one(worker_session, request(spec, {"distance_m": 0.0, "offset_m": 0.0}))
+    assert isinstance(approach, TrialResult), approach
+    assert "palm" in approach.grasp.contact_links
 
 
 def test_worker_evaluates_a_synthetic_objective(worker_session) -> None:
@@ -109,6 +115,16 @@ def test_worker_evaluates_a_synthetic_objective(worker_session) -> None:
             "unknown object 'cup': expected one of",
         ),
         (ObjectiveSpec("grasp", object="mug"), {"distance_m": 5.0}, "outside its bounds"),
+        (
+            ObjectiveSpec("grasp", object="mug", closure="soft"),
+            {"distance_m": 0.01},
+            "unknown closure 'soft': expected one of rigid, breakaway",
+        ),
+        (
+            ObjectiveSpec("grasp", object="mug", procedure="fly"),
+            {"distance_m": 0.01},
+            "unknown procedure 'fly': expected one of place, approach",
+        ),
         (ObjectiveSpec("branin"), {"x1": 1.0}, "missing x2"),
     ],
 )
