@@ -70,6 +70,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--width", type=int, default=1600)
     parser.add_argument("--height", type=int, default=1000)
     parser.add_argument("--wait", type=float, default=35.0, help="seconds to let it load")
+    parser.add_argument(
+        "--screenshot-timeout",
+        type=float,
+        default=180.0,
+        help="seconds the screenshot may take (the software renderer is slow under load)",
+    )
     parser.add_argument("--chromium", default=shutil.which("chromium") or "/usr/bin/chromium")
     args = parser.parse_args(argv)
 
@@ -104,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
             page.goto(url)
             page.wait_for_timeout(args.wait * 1000)
             args.out.parent.mkdir(parents=True, exist_ok=True)
-            page.screenshot(path=str(args.out))
+            page.screenshot(path=str(args.out), timeout=args.screenshot_timeout * 1000)
             browser.close()
     finally:
         # The server's own process group: the `rerun` script leaves its binary running.

@@ -115,7 +115,7 @@ class RerunWriter:
             closure = "force closure" if d.get("force_closure") else "no force closure"
             detail = f", {d.get('n_contacts', 0)} contacts, {closure}"
             if d.get("collision"):
-                detail += ", collision at the start pose"
+                detail += f", start pose backed off {1000 * float(d.get('backoff_m', 0.0)):.1f} mm"
         self.event(
             "DEBUG",
             f"trial {trial} on {result.worker_id}: quality {result.value:.5g}{detail} "
