@@ -34,9 +34,11 @@ from graspbo_common.grasping import (
     CLOSURES,
     DEFAULT_CLOSURE,
     DEFAULT_PROCEDURE,
+    DEFAULT_TOUCH_M,
     PROCEDURES,
     check_closure,
     check_procedure,
+    check_touch,
 )
 
 log = logging.getLogger("graspbo.run")
@@ -74,6 +76,13 @@ def _objective_arguments(p: argparse.ArgumentParser) -> None:
         "--procedure",
         default=DEFAULT_PROCEDURE,
         help=f"{' | '.join(PROCEDURES)} (default {DEFAULT_PROCEDURE}: the palm where commanded)",
+    )
+    g.add_argument(
+        "--touch-tolerance-m",
+        type=float,
+        default=DEFAULT_TOUCH_M,
+        metavar="M",
+        help=f"a hand link this near the object is a contact (default {DEFAULT_TOUCH_M:g})",
     )
 
 
@@ -240,6 +249,7 @@ def settings_from(args: argparse.Namespace) -> Any:
             noise=noise if has_noise else None,
             closure=check_closure(args.closure),
             procedure=check_procedure(args.procedure),
+            touch_m=check_touch(args.touch_tolerance_m),
         )
         label = args.object
     else:

@@ -179,3 +179,19 @@ def test_select_contacts_merges_duplicates_and_keeps_the_extent() -> None:
     assert np.all(np.ptp(chosen, axis=0) > 0.8 * span)
     # Few points: all kept, duplicates merged.
     assert len(select_contacts(points[[0, 40, 1]], gaps[[0, 40, 1]])) == 2
+
+
+def test_touch_tolerance_is_selectable_and_checked(sim: GraspSimulator) -> None:
+    from graspbo_common.errors import GraspboError
+    from graspbo_common.grasping import MIN_TOUCH_M
+    from graspbo_worker import closure
+
+    # A closing finger's own contact must count at any allowed tolerance.
+    assert closure.TARGET_GAP_M + closure.GAP_TOLERANCE_M < MIN_TOUCH_M
+    # 1 mm in front of the palm: not touching at the default 0.3 mm, touching at 2 mm.
+    params = {"distance_m": 0.001, "offset_m": 0.0}
+    assert "palm" not in _links(sim.evaluate("cuboid", params))
+    assert "palm" in _links(sim.evaluate("cuboid", params, touch_m=0.002))
+    for bad in (1e-5, 0.05, float("nan")):
+        with pytest.raises(GraspboError, match="touch tolerance .* expected 0.00015 to 0.005 m"):
+            sim.evaluate("cuboid", params, touch_m=bad)

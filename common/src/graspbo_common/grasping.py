@@ -9,6 +9,9 @@
   approach axis until it is free; ``approach`` (OpenRAVE's grasper for a free-flying hand)
   moves the open hand along the approach axis from outside until a link touches, then backs
   off by ``distance_m`` (the standoff). Both then close the fingers one after the other.
+- ``touch_m``: how near a hand link must be to the object to count as a contact, the same for
+  every link. The paper does not say; 0.3 mm is the default (the worker README says why) and
+  any value in ``[MIN_TOUCH_M, MAX_TOUCH_M]`` can be chosen.
 """
 
 from __future__ import annotations
@@ -19,16 +22,25 @@ __all__ = [
     "CLOSURES",
     "DEFAULT_CLOSURE",
     "DEFAULT_PROCEDURE",
+    "DEFAULT_TOUCH_M",
+    "MAX_TOUCH_M",
+    "MIN_TOUCH_M",
     "PROCEDURES",
     "GraspModeError",
     "check_closure",
     "check_procedure",
+    "check_touch",
 ]
 
 CLOSURES = ("rigid", "breakaway")
 PROCEDURES = ("place", "approach")
 DEFAULT_CLOSURE = "rigid"
 DEFAULT_PROCEDURE = "place"
+DEFAULT_TOUCH_M = 3e-4
+# A closing finger stops 0.1 mm (+-0.02) from the object: a smaller tolerance would drop the
+# finger's own contact. Past 5 mm a link visibly apart from the object would count.
+MIN_TOUCH_M = 1.5e-4
+MAX_TOUCH_M = 5e-3
 
 
 class GraspModeError(GraspboError, ValueError):
@@ -45,3 +57,12 @@ def check_procedure(name: str) -> str:
     if name not in PROCEDURES:
         raise GraspModeError(f"unknown procedure {name!r}: expected one of {', '.join(PROCEDURES)}")
     return name
+
+
+def check_touch(value: float) -> float:
+    if not MIN_TOUCH_M <= value <= MAX_TOUCH_M:  # also rejects NaN
+        raise GraspModeError(
+            f"touch tolerance {value!r} m: expected {MIN_TOUCH_M:g} to {MAX_TOUCH_M:g} m "
+            "(a closing finger stops 0.1 mm from the object)"
+        )
+    return float(value)

@@ -60,6 +60,7 @@ class ObjectiveSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     space_file: str | None = None
     closure: str = "rigid"
     procedure: str = "place"
+    touch_m: float = 3e-4
 
 
 class TrialRequest(msgspec.Struct, frozen=True, tag="trial_request", forbid_unknown_fields=True):

@@ -56,6 +56,7 @@ def _grasping_arguments(p: argparse.ArgumentParser) -> None:
         CLOSURES,
         DEFAULT_CLOSURE,
         DEFAULT_PROCEDURE,
+        DEFAULT_TOUCH_M,
         PROCEDURES,
     )
 
@@ -68,6 +69,13 @@ def _grasping_arguments(p: argparse.ArgumentParser) -> None:
         "--procedure",
         default=DEFAULT_PROCEDURE,
         help=f"{' | '.join(PROCEDURES)} (default {DEFAULT_PROCEDURE}: the palm where commanded)",
+    )
+    p.add_argument(
+        "--touch-tolerance-m",
+        type=float,
+        default=DEFAULT_TOUCH_M,
+        metavar="M",
+        help=f"a link this near the object is a contact (default {DEFAULT_TOUCH_M:g})",
     )
 
 
@@ -111,7 +119,7 @@ def _parse_sets(items: list[str]) -> dict[str, float]:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from graspbo_common.grasping import check_closure, check_procedure
+    from graspbo_common.grasping import check_closure, check_procedure, check_touch
     from graspbo_common.objects import get_object
 
     from graspbo_worker.pose import PoseNoise
@@ -120,6 +128,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     get_object(args.object)
     check_closure(args.closure)
     check_procedure(args.procedure)
+    check_touch(args.touch_tolerance_m)
     params = _parse_sets(args.set)
     noise = PoseNoise(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
     with GraspSimulator(args.assets) as sim:
@@ -130,6 +139,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             seed=args.seed,
             closure=args.closure,
             procedure=args.procedure,
+            touch_m=args.touch_tolerance_m,
         )
     data = outcome.to_dict()
     summary = {
@@ -161,7 +171,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _scan(args: argparse.Namespace) -> int:
-    from graspbo_common.grasping import check_closure, check_procedure
+    from graspbo_common.grasping import check_closure, check_procedure, check_touch
     from graspbo_common.objects import get_object
 
     from graspbo_worker.scan import plot_scan, scan
@@ -169,6 +179,7 @@ def _scan(args: argparse.Namespace) -> int:
     get_object(args.object)
     check_closure(args.closure)
     check_procedure(args.procedure)
+    check_touch(args.touch_tolerance_m)
     if args.grid < 2:
         raise ParameterError(f"--grid {args.grid}: expected at least 2 points per axis")
     result = scan(
@@ -179,6 +190,7 @@ def _scan(args: argparse.Namespace) -> int:
         args.assets,
         closure=args.closure,
         procedure=args.procedure,
+        touch_m=args.touch_tolerance_m,
     )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     result.save(args.out)

@@ -23,6 +23,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from graspbo_common.grasping import DEFAULT_TOUCH_M
+
 from graspbo_worker import hand
 
 __all__ = [
@@ -38,7 +40,7 @@ __all__ = [
 
 TARGET_GAP_M = 1e-4
 GAP_TOLERANCE_M = 2e-5
-TOUCH_M = 3e-4  # a link at most this far from the object at the end is a contact
+TOUCH_M = DEFAULT_TOUCH_M  # a link at most this far from the object at the end is a contact
 PENETRATION_M = 1e-4  # a start pose overlapping more than this is a collision
 QUERY_RADIUS_M = 0.016  # closest-point queries look at most this far
 MIN_QUERY_RADIUS_M = 0.001

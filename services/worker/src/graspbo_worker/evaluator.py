@@ -99,7 +99,12 @@ class TrialEvaluator:
     def evaluate_grasp(
         self, spec: ObjectiveSpec, params: dict[str, float], noise_seed: int | None
     ) -> Evaluation:
-        from graspbo_common.grasping import GraspModeError, check_closure, check_procedure
+        from graspbo_common.grasping import (
+            GraspModeError,
+            check_closure,
+            check_procedure,
+            check_touch,
+        )
 
         from graspbo_worker.pose import PoseNoise
 
@@ -108,6 +113,7 @@ class TrialEvaluator:
         try:
             check_closure(spec.closure)
             check_procedure(spec.procedure)
+            check_touch(spec.touch_m)
         except GraspModeError as exc:
             raise RequestError(str(exc)) from None
         noise = None
@@ -125,6 +131,7 @@ class TrialEvaluator:
             seed=noise_seed,
             closure=spec.closure,
             procedure=spec.procedure,
+            touch_m=spec.touch_m,
         )
         contacts = outcome.contacts
         grasp = GraspData(

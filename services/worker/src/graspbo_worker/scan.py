@@ -37,6 +37,7 @@ class ScanResult:
     workers: int
     closure: str = "rigid"
     procedure: str = "place"
+    touch_m: float = 3e-4
 
     def save(self, path: Path) -> None:
         arrays: dict[str, Any] = {
@@ -50,6 +51,7 @@ class ScanResult:
             "workers": np.array(self.workers),
             "closure": np.array(self.closure),
             "procedure": np.array(self.procedure),
+            "touch_m": np.array(self.touch_m),
         }
         for name, axis in zip(self.names, self.axes, strict=True):
             arrays[f"axis_{name}"] = axis
@@ -67,12 +69,14 @@ def _init_worker(assets_dir: str | None) -> None:
 
 
 def _evaluate_chunk(
-    task: tuple[str, list[dict[str, float]], str, str],
+    task: tuple[str, list[dict[str, float]], str, str, float],
 ) -> list[tuple[float, bool, bool, int]]:
-    object_name, points, closure, procedure = task
+    object_name, points, closure, procedure, touch_m = task
     out = []
     for params in points:
-        o = _SIMULATOR.evaluate(object_name, params, closure=closure, procedure=procedure)
+        o = _SIMULATOR.evaluate(
+            object_name, params, closure=closure, procedure=procedure, touch_m=touch_m
+        )
         out.append((o.quality, o.force_closure, o.collision, o.n_contacts))
     return out
 
@@ -85,6 +89,7 @@ def scan(
     assets_dir: Path | None = None,
     closure: str = "rigid",
     procedure: str = "place",
+    touch_m: float = 3e-4,
 ) -> ScanResult:
     """Evaluate ``grid`` (per axis) points spanning the bounds of ``grasp_space(obj, dims)``."""
     space = grasp_space(object_name, dims)
@@ -97,7 +102,8 @@ def scan(
     workers = max(1, workers or os.cpu_count() or 1)
     chunk = max(1, min(grid, len(flat) // (8 * workers) or 1))
     tasks = [
-        (object_name, flat[i : i + chunk], closure, procedure) for i in range(0, len(flat), chunk)
+        (object_name, flat[i : i + chunk], closure, procedure, touch_m)
+        for i in range(0, len(flat), chunk)
     ]
     start = time.perf_counter()
     if workers == 1:
@@ -124,6 +130,7 @@ def scan(
         workers=workers,
         closure=closure,
         procedure=procedure,
+        touch_m=touch_m,
     )
 
 

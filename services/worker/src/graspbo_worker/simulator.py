@@ -9,7 +9,7 @@ with the wrench-space quality (:mod:`graspbo_worker.quality`):
     no contact after closing     -> no_contact_quality(gap, rho)    gap = closest approach
     k >= 1 contacts              -> grasp_quality(points, normals, rho, mu)
 
-Contacts: every point of every hand link (palm and knuckles included) within ``TOUCH_M`` of
+Contacts: every point of every hand link (palm and knuckles included) within ``touch_m`` of
 the object, its point on the object (``positionOnB``) and inward normal
 (``-contactNormalOnB``, smoothed on curved surfaces), merged and subsampled to at most 16
 (:mod:`graspbo_worker.contacts`). All poses and contacts are in the object frame (= world
@@ -32,13 +32,15 @@ from graspbo_common.errors import GraspboError
 from graspbo_common.grasping import (
     DEFAULT_CLOSURE,
     DEFAULT_PROCEDURE,
+    DEFAULT_TOUCH_M,
     check_closure,
     check_procedure,
+    check_touch,
 )
 from graspbo_common.objects import PARAMETER_NAMES, grasp_space
 from numpy.typing import NDArray
 
-from graspbo_worker import closure, hand
+from graspbo_worker import hand
 from graspbo_worker.assets_build import default_assets_dir
 from graspbo_worker.contacts import select_contacts
 from graspbo_worker.grasper import APPROACH_START_M, Grasper, GraspFailedError, HandPlacement
@@ -174,6 +176,7 @@ class GraspSimulator:
         seed: int | None = None,
         closure: str = DEFAULT_CLOSURE,
         procedure: str = DEFAULT_PROCEDURE,
+        touch_m: float = DEFAULT_TOUCH_M,
     ) -> GraspOutcome:
         """Run one grasp trial; ``params`` is any subset of
         :data:`graspbo_common.objects.PARAMETER_NAMES` (the rest default to 0)."""
@@ -182,6 +185,7 @@ class GraspSimulator:
         start = time.perf_counter()
         check_closure(closure)
         check_procedure(procedure)
+        check_touch(touch_m)
         names = [n for n in PARAMETER_NAMES if n in params]
         space = grasp_space(object_name, names + sorted(set(params) - set(names)))
         values = space.validate(params)
@@ -191,7 +195,7 @@ class GraspSimulator:
             centre, rotation = palm_pose(values, obj.vertices)
             spread = values.get("spread_rad", DEFAULTS["spread_rad"])
             standoff = values.get("distance_m", DEFAULTS["distance_m"])
-            mode = (closure == "breakaway", procedure, standoff)
+            mode = (closure == "breakaway", procedure, standoff, touch_m)
             if noise is not None and not noise.is_zero:
                 rng = np.random.default_rng(seed)
                 exec_centre, exec_rotation, output_noise = apply_noise(centre, rotation, noise, rng)
@@ -276,6 +280,7 @@ class GraspSimulator:
         breakaway: bool,
         procedure: str,
         standoff_m: float,
+        touch_m: float,
     ) -> _Trial:
         grasper = Grasper(
             world.client,
@@ -319,7 +324,7 @@ class GraspSimulator:
             joints[f"{f}_distal"] = finger.distal_rad
             stops[f] = finger.stopped_by
 
-        contacts = self._contacts(world, model)
+        contacts = self._contacts(world, model, touch_m)
         if not contacts:
             gap = grasper.closing_gap(spread)
             for name, value in joints.items():
@@ -337,13 +342,13 @@ class GraspSimulator:
         )  # fmt: skip
 
     @staticmethod
-    def _contacts(world: World, model: ObjectModel) -> tuple[Contact, ...]:
-        """Every hand point within TOUCH_M of the object, merged and subsampled, with the
+    def _contacts(world: World, model: ObjectModel, touch_m: float) -> tuple[Contact, ...]:
+        """Every hand point within ``touch_m`` of the object, merged and subsampled, with the
         inward normal of the smooth surface there (of the contact itself on a crease)."""
         import pybullet as pb
 
         raw = pb.getClosestPoints(
-            world.hand.body, model.body, closure.TOUCH_M, physicsClientId=world.client
+            world.hand.body, model.body, touch_m, physicsClientId=world.client
         )
         # (link index, point on the object, normal object -> hand, distance) of each answer
         found = [
