@@ -161,7 +161,10 @@ def _section_differences(budget: int, truth: dict[str, Any] | None) -> list[str]
         f"and the measured quality gets N(0, {NOISE.output:g}) added. The scans and every "
         "incumbent quality are noise-free.",
         "* **Objects.** Sizes chosen to fit the hand (`graspbo objects`); the paper does not "
-        "give its sizes.",
+        "give its sizes, nor where the mug's handle points: here it faces the hand "
+        "(`--object mug_side` turns it beside the closing plane).",
+        "* **Touching.** A hand link within 0.3 mm of the object is a contact, the same for "
+        "every link (the paper gives no tolerance; `--touch-tolerance-m` chooses another).",
         "* **Parallel trials.** Table I runs use 2 workers, so the optimiser proposes a trial "
         "while another is in flight (Kriging believer). The paper is sequential. BO vs random "
         "and the peers are sequential and in-process.",
