@@ -193,5 +193,5 @@ def test_touch_tolerance_is_selectable_and_checked(sim: GraspSimulator) -> None:
     assert "palm" not in _links(sim.evaluate("cuboid", params))
     assert "palm" in _links(sim.evaluate("cuboid", params, touch_m=0.002))
     for bad in (1e-5, 0.05, float("nan")):
-        with pytest.raises(GraspboError, match="touch tolerance .* expected 0.00015 to 0.005 m"):
+        with pytest.raises(GraspboError, match=r"touch tolerance .* expected 0\.00015 to 0\.005 m"):
             sim.evaluate("cuboid", params, touch_m=bad)
