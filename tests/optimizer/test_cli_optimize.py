@@ -99,6 +99,10 @@ def test_bad_input_gives_one_line_errors(tmp_path: Path) -> None:
         (["--objective", "broken:f"], "objective module 'broken' does not import"),
         (["--objective", "branin", "--space", "bad.toml"], "low must be < high"),
         (["--objective", "branin", "--trials", "0"], "--trials must be >= 1"),
+        (
+            ["--objective", "branin", "--stop-rule", "robust", "--stop-patience", "0"],
+            "stop_patience must be >= 1",
+        ),
     ]
     for args, message in cases:
         out = run_graspbo("optimize", *args, cwd=tmp_path)

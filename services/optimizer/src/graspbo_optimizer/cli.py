@@ -36,6 +36,20 @@ def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
         "--stop-ei", type=float, default=None, help="stop when max EI < this x signal sd"
     )
     g.add_argument("--direct", choices=["batch", "scipy"], default=None)
+    g.add_argument(
+        "--stop-rule",
+        choices=["paper", "robust"],
+        default=None,
+        help="paper: stop when EI is spent; robust: spent on --stop-patience asks in a row, "
+        "after 5 x d trials, never on a degenerate fit",
+    )
+    g.add_argument("--stop-patience", type=int, default=None, metavar="K")
+    g.add_argument(
+        "--hyperprior",
+        choices=["none", "botorch", "noise"],
+        default=None,
+        help="priors on the GP hyperparameters (MAP); none = maximum likelihood",
+    )
 
 
 def bo_config_from(args: argparse.Namespace) -> Any:
@@ -61,6 +75,9 @@ def bo_config_from(args: argparse.Namespace) -> Any:
         ("refit_every", "refit_every"),
         ("stop_ei", "stop_ei"),
         ("direct", "direct"),
+        ("stop_rule", "stop_rule"),
+        ("stop_patience", "stop_patience"),
+        ("hyperprior", "hyperprior"),
     ]:
         if getattr(args, arg) is not None:
             changes[key] = getattr(args, arg)

@@ -28,6 +28,8 @@ class RunResult:
             "strategy": optimizer.strategy,
             "seed": optimizer.seed,
             "stopped_by": self.stopped_by,
+            "stop_detail": optimizer.stop_detail,
+            "degenerate_fits": optimizer.degenerate_fits,
             "best": None if best is None else best.as_best(),
             "known_optimum": objective.optimum,
             "n_trials": len(self.trials),

@@ -10,6 +10,9 @@ with ``dKy/dlog sigma_f^2 = K`` and ``dKy/dlog sigma_n^2 = sigma_n^2 I``. Optimi
 in log space (positive by construction, well-scaled), inside bounds, from several starts:
 the previous fit (warm start) first, then random points of the box. If every start fails,
 the previous hyperparameters are kept and a warning is logged; a study never crashes here.
+
+With a prior (:mod:`graspbo_optimizer.hyperprior`) the fit maximises
+``log p(F | X, theta) + log p(theta)`` instead: the maximum a posteriori hyperparameters.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from scipy.linalg import LinAlgError, cho_solve, cholesky
 from scipy.optimize import minimize
 
 from graspbo_optimizer.gaussian_process import Hyperparameters
+from graspbo_optimizer.hyperprior import Hyperprior
 from graspbo_optimizer.kernel import matern32_gradients
 
 __all__ = ["HyperparameterBounds", "fit_hyperparameters", "log_marginal_likelihood"]
@@ -70,8 +74,10 @@ def fit_hyperparameters(
     rng: np.random.Generator,
     bounds: HyperparameterBounds | None = None,
     n_restarts: int = 2,
+    prior: Hyperprior | None = None,
 ) -> Hyperparameters:
-    """Maximise the log marginal likelihood; warm-started from ``previous``."""
+    """Maximise the log marginal likelihood (plus the log prior when given); warm-started
+    from ``previous``."""
     bounds = bounds or HyperparameterBounds()
     ard = previous.ard
     q = previous.lengthscales.shape[0]
@@ -86,6 +92,9 @@ def fit_hyperparameters(
             return 1e25, np.zeros_like(theta)
         if not np.isfinite(value) or not np.all(np.isfinite(grad)):
             return 1e25, np.zeros_like(theta)
+        if prior is not None:
+            prior_value, prior_grad = prior.log_density(theta)
+            value, grad = value + prior_value, grad + prior_grad
         return -value, -grad
 
     starts = [np.clip(previous.to_log(), lo, hi)]

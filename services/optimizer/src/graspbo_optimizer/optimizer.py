@@ -18,13 +18,17 @@ but collapses the variance there, so EI sends the next worker elsewhere. Failed 
 objective raised, or returned NaN or inf) are recorded and never shown to the GP; proposals
 avoid their points and the pending ones.
 
-Stop rule: once at least ``min_trials`` trials are complete, the optimiser stops when the
-best EI it can find is below ``stop_ei`` times the GP's signal standard deviation (both in
-standardised units), or when ``max_trials`` trials have been issued.
+Stop rule (``stop_rule``): ``paper`` (the default) stops once at least ``min_trials`` trials
+are complete and the best EI it can find is below ``stop_ei`` times the GP's signal
+standard deviation (both in standardised units). ``robust`` asks for more: EI below that on
+``stop_patience`` consecutive asks, at least ``min_trials_per_dim`` x d trials, and a fit
+that is not degenerate (:func:`graspbo_optimizer.hyperprior.degeneracy`). Either way the run
+also ends when ``max_trials`` trials have been issued; ``stop_detail`` says why it stopped.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -44,12 +48,14 @@ from graspbo_optimizer.expected_improvement import (
     log_expected_improvement,
 )
 from graspbo_optimizer.gaussian_process import GaussianProcess, Hyperparameters
+from graspbo_optimizer.hyperprior import HYPERPRIORS, HyperpriorName, degeneracy, hyperprior
 from graspbo_optimizer.initial_design import InitialDesign, initial_points
 from graspbo_optimizer.marginal_likelihood import HyperparameterBounds, fit_hyperparameters
 
 __all__ = ["BOConfig", "Optimizer", "OptimizerError", "Proposal", "Trial", "TrialRecord"]
 
 Array = NDArray[np.float64]
+log = logging.getLogger(__name__)
 Strategy = Literal["bo", "random"]
 TrialState = Literal["pending", "complete", "failed"]
 StopReason = Literal["ei", "budget"]
@@ -82,6 +88,10 @@ class BOConfig:
     direct_maxfun_per_dim: int = 500
     stop_ei: float = 1e-4
     min_trials: int = 5
+    stop_rule: Literal["paper", "robust"] = "paper"
+    stop_patience: int = 3
+    min_trials_per_dim: int = 5
+    hyperprior: HyperpriorName = "none"
     min_distance: float = 1e-3
     blas_threads: int | None = 1
 
@@ -100,6 +110,19 @@ class BOConfig:
             )
         if self.direct not in ("batch", "scipy"):
             raise OptimizerError(f"unknown DIRECT {self.direct!r}: expected batch or scipy")
+        if self.stop_rule not in ("paper", "robust"):
+            raise OptimizerError(f"unknown stop rule {self.stop_rule!r}: expected paper or robust")
+        if self.stop_patience < 1:
+            raise OptimizerError(
+                f"stop_patience must be >= 1 (asks in a row with EI spent), got "
+                f"{self.stop_patience}"
+            )
+        if self.min_trials_per_dim < 0:
+            raise OptimizerError(f"min_trials_per_dim must be >= 0, got {self.min_trials_per_dim}")
+        if self.hyperprior not in HYPERPRIORS:
+            raise OptimizerError(
+                f"unknown hyperprior {self.hyperprior!r}: expected one of {', '.join(HYPERPRIORS)}"
+            )
 
 
 @dataclass(frozen=True)
@@ -192,6 +215,12 @@ class Optimizer:
         self._proposal: Proposal | None = None
         self._best: TrialRecord | None = None
         self.refit_seconds: list[float] = []
+        self._prior = hyperprior(self.config.hyperprior, space.dim)
+        self.degenerate_fits = 0  # fits that landed on a bound or explained all as noise
+        self.degenerate: str | None = None  # why the current fit is degenerate
+        self._spent_asks = 0  # consecutive proposals with EI below the stop threshold
+        self._counted: Proposal | None = None
+        self.stop_detail: str | None = None
 
     # ----------------------------------------------------------------- state
     @property
@@ -287,17 +316,42 @@ class Optimizer:
 
     # ------------------------------------------------------------------ stop
     def stop_reason(self, max_trials: int | None = None) -> StopReason | None:
-        """``'budget'`` once ``max_trials`` trials were issued; ``'ei'`` when EI is spent."""
+        """``'budget'`` once ``max_trials`` trials were issued; ``'ei'`` when EI is spent
+        (by ``config.stop_rule``); ``stop_detail`` then says why."""
         if max_trials is not None and len(self._records) >= max_trials:
+            self.stop_detail = f"{max_trials} trials issued"
             return "budget"
-        if self.strategy != "bo" or self.n_complete < max(self.config.min_trials, 2):
+        cfg = self.config
+        minimum = max(cfg.min_trials, 2)
+        if cfg.stop_rule == "robust":
+            minimum = max(minimum, cfg.min_trials_per_dim * self.space.dim)
+        if self.strategy != "bo" or self.n_complete < max(cfg.min_trials, 2):
             return None
         if self._proposal is None:
             self._proposal = self._propose()
-        if self._proposal.source != "ei":
+        proposal = self._proposal
+        if proposal.source != "ei":
             return None
-        scale = math.sqrt(self.hyperparameters.signal_variance)
-        return "ei" if self._proposal.max_ei < self.config.stop_ei * scale else None
+        threshold = cfg.stop_ei * math.sqrt(self.hyperparameters.signal_variance)
+        spent = proposal.max_ei < threshold
+        if proposal is not self._counted:  # one count per proposal, however often asked
+            self._counted = proposal
+            self._spent_asks = self._spent_asks + 1 if spent else 0
+        if not spent:
+            return None
+        detail = f"max EI {proposal.max_ei:.3g} < {cfg.stop_ei:g} sigma_f"
+        if cfg.stop_rule == "paper":
+            self.stop_detail = f"{detail} (the paper's rule)"
+            return "ei"
+        if self.n_complete < minimum or self._spent_asks < cfg.stop_patience:
+            return None
+        if self.degenerate is not None:
+            return None  # a collapsed model's EI says nothing
+        self.stop_detail = (
+            f"{detail} on {self._spent_asks} asks in a row after {self.n_complete} trials "
+            "(robust rule, fit not degenerate)"
+        )
+        return "ei"
 
     # ----------------------------------------------------------------- model
     def _propose(self) -> Proposal:
@@ -394,9 +448,14 @@ class Optimizer:
             restarts = cfg.n_restarts if n <= cfg.restarts_until else 0
             with blas_threads(cfg.blas_threads):
                 self.hyperparameters = fit_hyperparameters(
-                    X, F, self.hyperparameters, self._fit_rng, cfg.bounds, restarts
+                    X, F, self.hyperparameters, self._fit_rng, cfg.bounds, restarts, self._prior
                 )
             self.refit_seconds.append(time.perf_counter() - t)
+            q = self.hyperparameters.lengthscales.shape[0]
+            self.degenerate = degeneracy(self.hyperparameters.to_log(), cfg.bounds.log_box(q))
+            if self.degenerate is not None:
+                self.degenerate_fits += 1
+                log.info("degenerate GP fit at %d trials: %s", n, self.degenerate)
             self._fitted_at = n
             self._gp = None
         gp = self._gp

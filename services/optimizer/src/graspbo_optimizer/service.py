@@ -580,6 +580,8 @@ class OptimizerService:
             "strategy": self.settings.strategy,
             "seed": self.settings.seed,
             "stopped_by": stopped_by,
+            "stop_detail": self.optimizer.stop_detail,
+            "degenerate_fits": self.optimizer.degenerate_fits,
             "best": None if best is None else best.as_best(),
             "counts": {
                 "trials": len(self.optimizer.trials),

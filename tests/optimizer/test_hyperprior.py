@@ -1,0 +1,106 @@
+"""Priors on the hyperparameters (MAP), degenerate fits, and the robust stop rule."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from graspbo_common.synthetic import SYNTHETIC
+from graspbo_optimizer.gaussian_process import Hyperparameters
+from graspbo_optimizer.hyperprior import degeneracy, hyperprior
+from graspbo_optimizer.loop import run_sequential
+from graspbo_optimizer.marginal_likelihood import HyperparameterBounds, fit_hyperparameters
+from graspbo_optimizer.optimizer import BOConfig, Optimizer, OptimizerError
+
+
+def test_prior_log_density_gradient_matches_finite_differences() -> None:
+    prior = hyperprior("botorch", 3)
+    assert prior is not None
+    theta = np.array([-1.0, 0.5, 0.2, -3.0])  # two length scales (ARD, d = 2) + sf2 + sn2
+    value, grad = prior.log_density(theta)
+    h = 1e-6
+    for j in range(theta.size):
+        step = np.zeros_like(theta)
+        step[j] = h
+        numeric = (prior.log_density(theta + step)[0] - prior.log_density(theta - step)[0]) / 2 / h
+        assert grad[j] == pytest.approx(numeric, abs=1e-6)
+    assert grad[2] == 0.0  # the signal variance is flat
+    assert value < 0
+
+
+def test_named_priors_follow_botorch_and_none_is_flat() -> None:
+    prior = hyperprior("botorch", 2)
+    assert prior is not None and prior.log_lengthscale is not None
+    assert prior.log_lengthscale == pytest.approx((math.sqrt(2) + 0.5 * math.log(2), math.sqrt(3)))
+    assert prior.log_noise_variance == (-4.0, 1.0)
+    assert hyperprior("none", 2) is None
+    with pytest.raises(ValueError, match="unknown hyperprior 'big'"):
+        hyperprior("big", 2)
+    with pytest.raises(OptimizerError, match="unknown hyperprior 'big': expected one of none"):
+        BOConfig(hyperprior="big")  # type: ignore[arg-type]
+
+
+def test_degenerate_fits_are_named() -> None:
+    box = HyperparameterBounds().log_box(1)
+
+    def why(lengthscale: float, signal: float, noise: float) -> str | None:
+        theta = np.log([lengthscale, signal, noise])
+        return degeneracy(np.clip(theta, [b[0] for b in box], [b[1] for b in box]), box)
+
+    assert why(0.2, 1.0, 1e-4) is None
+    assert why(0.2, 1.0, 1e-9) is None  # noise on its lower bound: a noise-free fit
+    assert "length scale 0.01 on its lower bound" in str(why(1e-3, 1.0, 1e-4))
+    assert "noise variance 1 on its upper bound" in str(why(0.2, 1.0, 5.0))
+    assert "noise explains 95 %" in str(why(0.2, 0.05, 0.95))
+
+
+def test_priors_keep_a_few_noisy_points_from_a_collapsed_fit() -> None:
+    # Eight noisy points of a smooth function: maximum likelihood calls them all noise.
+    rng = np.random.default_rng(0)
+    X = rng.random((8, 2))
+    y = np.sin(3 * X[:, 0]) + 0.5 * rng.normal(size=8)
+    F = (y - y.mean()) / y.std()
+    start = Hyperparameters(np.array([0.25]), 1.0, 1e-4)
+    box = HyperparameterBounds().log_box(1)
+    ml = fit_hyperparameters(X, F, start, np.random.default_rng(0))
+    assert "noise explains" in str(degeneracy(ml.to_log(), box)) or ml.noise_variance > 0.9
+    noise_only = fit_hyperparameters(
+        X, F, start, np.random.default_rng(0), prior=hyperprior("noise", 2)
+    )
+    assert noise_only.noise_variance < 0.1  # the noise prior alone: small noise...
+    assert "length scale" in str(degeneracy(noise_only.to_log(), box))  # ...white signal
+    both = fit_hyperparameters(
+        X, F, start, np.random.default_rng(0), prior=hyperprior("botorch", 2)
+    )
+    assert degeneracy(both.to_log(), box) is None
+
+
+def _branin_run(rule: str, prior: str = "none") -> tuple[Optimizer, str]:
+    objective = SYNTHETIC["branin"]
+    config = BOConfig(stop_rule=rule, hyperprior=prior)  # type: ignore[arg-type]
+    optimizer = Optimizer(objective.space, "bo", seed=4, config=config)
+    result = run_sequential(objective, optimizer, max_trials=40)
+    return optimizer, result.stopped_by
+
+
+def test_robust_stop_rule_waits_where_the_papers_stops_early() -> None:
+    # Branin seed 4: the paper's rule stops as soon as EI dips once.
+    paper, paper_reason = _branin_run("paper")
+    robust, _ = _branin_run("robust")
+    assert paper_reason == "ei" and paper.stop_detail is not None
+    assert "paper's rule" in paper.stop_detail
+    assert len(robust.trials) > len(paper.trials)
+    assert len(robust.trials) >= 5 * 2  # at least 5 trials per dimension
+    assert robust.best is not None and paper.best is not None
+    assert robust.best.value >= paper.best.value
+
+
+def test_robust_stop_names_its_reason() -> None:
+    optimizer, reason = _branin_run("robust", "botorch")
+    assert optimizer.stop_detail is not None
+    if reason == "ei":
+        assert "asks in a row" in optimizer.stop_detail
+        assert optimizer.degenerate is None
+    else:
+        assert "40 trials issued" in optimizer.stop_detail
