@@ -1,16 +1,31 @@
-"""Simple regret of BO configurations side by side on the synthetic objectives.
+"""BO configurations side by side: simple regret on the synthetic objectives, and the
+incumbent on the grasp objects.
 
 Used to pick the defaults of BOConfig by measurement (docs/optimizer.md says which).
 
     uv run python bench/compare_configs.py --seeds 10 --trials 40
+    uv run python bench/compare_configs.py --configs "bo,bo prior=botorch"
+    uv run python bench/compare_configs.py --grasp --seeds 20 --trials 60 [--noisy]
+
+Synthetic: median simple regret over seeds (configs named "... stop=..." keep their EI
+stop rule on, the others run the whole budget). Grasp (``--grasp``): the 2-D grasp space of
+each object, ``--trials`` trials per seed, noise-free unless ``--noisy`` (the experiments'
+pose and output noise); per configuration the mean over seeds of the area under the
+incumbent curve (the mean noise-free quality of the best observed trial so far, over the
+trials) and of the final incumbent, and a two-sided Mann-Whitney test of the areas against
+``random`` (better / worse at p < 0.05, else ``~``). Runs go to ``--processes`` spawned
+processes.
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing as mp
 import statistics
 import time
+from typing import Any
 
+import numpy as np
 from graspbo_common.synthetic import SYNTHETIC
 from graspbo_optimizer.loop import run_sequential
 from graspbo_optimizer.optimizer import BOConfig, Optimizer
@@ -24,7 +39,102 @@ CONFIGS: dict[str, tuple[str, BOConfig]] = {
         "bo",
         BOConfig(xi_mode="per_point", stop_ei=0.0, n_initial=5, initial_design="sobol"),
     ),
+    "bo": ("bo", BOConfig(stop_ei=0.0)),
+    "bo prior=noise": ("bo", BOConfig(stop_ei=0.0, hyperprior="noise")),
+    "bo prior=botorch": ("bo", BOConfig(stop_ei=0.0, hyperprior="botorch")),
+    "bo prior=botorch sobol5": (
+        "bo",
+        BOConfig(stop_ei=0.0, hyperprior="botorch", n_initial=5, initial_design="sobol"),
+    ),
+    "bo stop=paper": ("bo", BOConfig()),
+    "bo stop=robust": ("bo", BOConfig(stop_rule="robust")),
+    "bo stop=paper prior=botorch": ("bo", BOConfig(hyperprior="botorch")),
+    "bo stop=robust prior=botorch": ("bo", BOConfig(stop_rule="robust", hyperprior="botorch")),
+    "bo stop=paper prior=botorch sobol5": (
+        "bo",
+        BOConfig(hyperprior="botorch", n_initial=5, initial_design="sobol"),
+    ),
+    "bo stop=robust prior=botorch sobol5": (
+        "bo",
+        BOConfig(stop_rule="robust", hyperprior="botorch", n_initial=5, initial_design="sobol"),
+    ),
 }
+GRASP_CONFIGS = "random,bo,bo prior=noise,bo prior=botorch,bo prior=botorch sobol5"
+
+_SIMULATOR: Any = None
+
+
+def _init_grasp() -> None:
+    global _SIMULATOR
+    from graspbo_worker.simulator import GraspSimulator
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+    _SIMULATOR = GraspSimulator()
+
+
+def _grasp_run(task: tuple[str, str, int, int, bool]) -> tuple[str, str, np.ndarray]:
+    """Noise-free incumbent quality after each trial of one (config, object, seed) run."""
+    from graspbo_common.objects import grasp_space
+    from graspbo_worker.simulator import PoseNoise
+
+    name, object_name, seed, trials, noisy = task
+    strategy, config = CONFIGS[name]
+    space = grasp_space(object_name, 2)
+    noise = PoseNoise(0.002, 0.02, 0.01) if noisy else None
+    opt = Optimizer(space, strategy, seed, config)  # type: ignore[arg-type]
+    best_observed, incumbent, curve = -np.inf, -np.inf, []
+    for k in range(trials):
+        trial = opt.ask()
+        outcome = _SIMULATOR.evaluate(
+            object_name, trial.params, noise=noise, seed=seed * 1_000_003 + k
+        )
+        clean = (
+            outcome.quality if outcome.quality_noise_free is None else outcome.quality_noise_free
+        )
+        opt.tell(trial.trial, outcome.quality)
+        if outcome.quality > best_observed:
+            best_observed, incumbent = outcome.quality, clean
+        curve.append(incumbent)
+    return name, object_name, np.array(curve)
+
+
+def grasp_table(names: list[str], seeds: int, trials: int, noisy: bool, processes: int) -> None:
+    from graspbo_common.objects import OBJECT_NAMES
+    from scipy.stats import mannwhitneyu
+
+    tasks = [(n, o, s, trials, noisy) for o in OBJECT_NAMES for n in names for s in range(seeds)]
+    started = time.perf_counter()
+    with mp.get_context("spawn").Pool(processes, initializer=_init_grasp) as pool:
+        results = pool.map(_grasp_run, tasks, chunksize=1)
+    curves: dict[tuple[str, str], list[np.ndarray]] = {}
+    for name, object_name, curve in results:
+        curves.setdefault((name, object_name), []).append(curve)
+    kind = "noisy (2 mm, 0.02 rad, 0.01)" if noisy else "noise-free"
+    print(
+        f"grasp objects, 2-D, {kind}, {trials} trials, {seeds} seeds "
+        f"({time.perf_counter() - started:.0f} s on {processes} processes): "
+        "mean area under the incumbent curve / final incumbent, vs random by area"
+    )
+    print(f"{'object':15s}" + "".join(f"{n:>30s}" for n in names))
+    better = dict.fromkeys(names, 0)
+    for object_name in OBJECT_NAMES:
+        cells = []
+        reference = np.array([c.mean() for c in curves[("random", object_name)]])
+        for name in names:
+            c = np.array(curves[(name, object_name)])
+            area = c.mean(axis=1)
+            verdict = ""
+            if name != "random":
+                p = mannwhitneyu(area, reference, alternative="two-sided").pvalue
+                if p < 0.05:
+                    verdict = " +" if area.mean() > reference.mean() else " -"
+                    better[name] += verdict == " +"
+                else:
+                    verdict = " ~"
+            cells.append(f"{area.mean():.3f} / {c[:, -1].mean():.3f}{verdict}")
+        print(f"{object_name:15s}" + "".join(f"{x:>30s}" for x in cells), flush=True)
+    print(f"{'better (area)':15s}" + "".join(f"{better[n]:>30d}" for n in names))
 
 
 def main() -> None:
@@ -32,26 +142,43 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--trials", type=int, default=40)
     parser.add_argument("--objectives", default="branin,six_hump_camel,hartmann3,hartmann6")
-    parser.add_argument("--configs", default=",".join(CONFIGS))
+    parser.add_argument("--configs", default=None, help="comma list of names in CONFIGS")
+    parser.add_argument("--grasp", action="store_true", help="the grasp objects instead")
+    parser.add_argument("--noisy", action="store_true", help="grasp: the experiments' noise")
+    parser.add_argument("--processes", type=int, default=2)
     args = parser.parse_args()
-    names = args.configs.split(",")
+    if args.grasp:
+        grasp_table(
+            (args.configs or GRASP_CONFIGS).split(","),
+            args.seeds,
+            args.trials,
+            args.noisy,
+            args.processes,
+        )
+        return
+    names = (args.configs or ",".join(CONFIGS)).split(",")
     print(f"median simple regret after {args.trials} trials over {args.seeds} seeds")
-    print(f"{'objective':16s}" + "".join(f"{n:>24s}" for n in names))
+    width = max(30, *(len(n) + 2 for n in names))
+    print(f"{'objective':16s}" + "".join(f"{n:>{width}s}" for n in names))
     for obj_name in args.objectives.split(","):
         objective = SYNTHETIC[obj_name]
         row = []
         for name in names:
             strategy, config = CONFIGS[name]
-            regrets = []
-            t = time.perf_counter()
+            regrets, stopped = [], []
             for seed in range(args.seeds):
                 opt = Optimizer(objective.space, strategy, seed, config)  # type: ignore[arg-type]
                 result = run_sequential(objective, opt, args.trials)
                 assert result.best is not None and result.best.value is not None
                 assert objective.optimum is not None
                 regrets.append(objective.optimum - result.best.value)
-            row.append(f"{statistics.median(regrets):.2e} ({time.perf_counter() - t:.0f}s)")
-        print(f"{obj_name:16s}" + "".join(f"{c:>24s}" for c in row), flush=True)
+                if result.stopped_by == "ei":
+                    stopped.append(regrets[-1])
+            cell = f"{statistics.median(regrets):.2e}"
+            if "stop=" in name:  # how many seeds EI stopped, and the worst of them
+                cell += f" ({len(stopped)} ei" + (f", <={max(stopped):.2g})" if stopped else ")")
+            row.append(cell)
+        print(f"{obj_name:16s}" + "".join(f"{c:>{width}s}" for c in row), flush=True)
 
 
 if __name__ == "__main__":

@@ -78,7 +78,13 @@ def test_priors_keep_a_few_noisy_points_from_a_collapsed_fit() -> None:
 
 def _branin_run(rule: str, prior: str = "none") -> tuple[Optimizer, str]:
     objective = SYNTHETIC["branin"]
-    config = BOConfig(stop_rule=rule, hyperprior=prior)  # type: ignore[arg-type]
+    # The paper's start (one random point) and fit unless a prior is named.
+    config = BOConfig(
+        stop_rule=rule,  # type: ignore[arg-type]
+        hyperprior=prior,  # type: ignore[arg-type]
+        n_initial=1,
+        initial_design="random",
+    )
     optimizer = Optimizer(objective.space, "bo", seed=4, config=config)
     result = run_sequential(objective, optimizer, max_trials=40)
     return optimizer, result.stopped_by
@@ -94,6 +100,12 @@ def test_robust_stop_rule_waits_where_the_papers_stops_early() -> None:
     assert len(robust.trials) >= 5 * 2  # at least 5 trials per dimension
     assert robust.best is not None and paper.best is not None
     assert robust.best.value >= paper.best.value
+
+
+def test_defaults_are_the_measured_ones() -> None:
+    config = BOConfig()
+    assert (config.stop_rule, config.hyperprior) == ("robust", "botorch")
+    assert (config.n_initial, config.initial_design) == (5, "sobol")
 
 
 def test_robust_stop_names_its_reason() -> None:

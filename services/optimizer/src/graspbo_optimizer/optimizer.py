@@ -10,7 +10,9 @@ run trials at once::
         opt.tell(trial.trial, objective(trial.params))
 
 Strategy ``bo`` (the paper's): zero-mean GP with Matérn-3/2 kernel on standardised
-observations, EI with margin xi, maximised by DIRECT. Strategy ``random``: uniform trials.
+observations, EI with margin xi, maximised by DIRECT; hyperparameters by MAP under BoTorch's
+priors after a 5-point Sobol start (both measured better than the paper's bare ML-II after
+one random point; selectable). Strategy ``random``: uniform trials.
 
 Pending trials (asked, not yet told) are handled by the Kriging believer: the GP is
 conditioned on its own posterior mean at each pending point, which leaves the mean unchanged
@@ -18,9 +20,9 @@ but collapses the variance there, so EI sends the next worker elsewhere. Failed 
 objective raised, or returned NaN or inf) are recorded and never shown to the GP; proposals
 avoid their points and the pending ones.
 
-Stop rule (``stop_rule``): ``paper`` (the default) stops once at least ``min_trials`` trials
-are complete and the best EI it can find is below ``stop_ei`` times the GP's signal
-standard deviation (both in standardised units). ``robust`` asks for more: EI below that on
+Stop rule (``stop_rule``): ``paper`` stops once at least ``min_trials`` trials are complete
+and the best EI it can find is below ``stop_ei`` times the GP's signal standard deviation
+(both in standardised units). ``robust`` (the default) asks for more: EI below that on
 ``stop_patience`` consecutive asks, at least ``min_trials_per_dim`` x d trials, and a fit
 that is not degenerate (:func:`graspbo_optimizer.hyperprior.degeneracy`). Either way the run
 also ends when ``max_trials`` trials have been issued; ``stop_detail`` says why it stopped.
@@ -70,8 +72,10 @@ class BOConfig:
     """Settings of the ``bo`` strategy. Defaults follow the paper unless measured otherwise
     (see docs and ``bench/``)."""
 
-    n_initial: int = 1
-    initial_design: InitialDesign = "random"
+    # Measured defaults (docs/optimizer.md, bench/compare_configs.py); the paper's single
+    # random x0, bare ML-II and its stop rule stay selectable.
+    n_initial: int = 5
+    initial_design: InitialDesign = "sobol"
     ard: bool = False
     fit_hyperparameters: bool = True
     lengthscale: float = 0.25
@@ -88,10 +92,10 @@ class BOConfig:
     direct_maxfun_per_dim: int = 500
     stop_ei: float = 1e-4
     min_trials: int = 5
-    stop_rule: Literal["paper", "robust"] = "paper"
+    stop_rule: Literal["paper", "robust"] = "robust"
     stop_patience: int = 3
     min_trials_per_dim: int = 5
-    hyperprior: HyperpriorName = "none"
+    hyperprior: HyperpriorName = "botorch"
     min_distance: float = 1e-3
     blas_threads: int | None = 1
 
