@@ -30,34 +30,35 @@ from graspbo_common.synthetic import SYNTHETIC
 from graspbo_optimizer.loop import run_sequential
 from graspbo_optimizer.optimizer import BOConfig, Optimizer
 
+# Every configuration is the paper's set-up (one random x0, bare ML-II, the paper's stop
+# rule) changed only where its name says, so that a name measures the same thing whatever
+# BOConfig's defaults are. "stop=..." keeps the EI stop rule on; the others run the budget.
+PAPER = {"n_initial": 1, "initial_design": "random", "hyperprior": "none", "stop_rule": "paper"}
+SOBOL5 = {"n_initial": 5, "initial_design": "sobol"}
+NO_STOP = {"stop_ei": 0.0}
+
+
+def _bo(**changes: Any) -> tuple[str, BOConfig]:
+    return "bo", BOConfig(**{**PAPER, **changes})
+
+
 CONFIGS: dict[str, tuple[str, BOConfig]] = {
     "random": ("random", BOConfig()),
-    "bo xi=paper": ("bo", BOConfig(xi_mode="paper", stop_ei=0.0)),
-    "bo xi=per_point": ("bo", BOConfig(xi_mode="per_point", stop_ei=0.0)),
-    "bo xi=0.01": ("bo", BOConfig(xi_mode="fixed", xi_fixed=0.01, stop_ei=0.0)),
-    "bo xi=per_point sobol5": (
-        "bo",
-        BOConfig(xi_mode="per_point", stop_ei=0.0, n_initial=5, initial_design="sobol"),
-    ),
-    "bo": ("bo", BOConfig(stop_ei=0.0)),
-    "bo prior=noise": ("bo", BOConfig(stop_ei=0.0, hyperprior="noise")),
-    "bo prior=botorch": ("bo", BOConfig(stop_ei=0.0, hyperprior="botorch")),
-    "bo prior=botorch sobol5": (
-        "bo",
-        BOConfig(stop_ei=0.0, hyperprior="botorch", n_initial=5, initial_design="sobol"),
-    ),
-    "bo stop=paper": ("bo", BOConfig()),
-    "bo stop=robust": ("bo", BOConfig(stop_rule="robust")),
-    "bo stop=paper prior=botorch": ("bo", BOConfig(hyperprior="botorch")),
-    "bo stop=robust prior=botorch": ("bo", BOConfig(stop_rule="robust", hyperprior="botorch")),
-    "bo stop=paper prior=botorch sobol5": (
-        "bo",
-        BOConfig(hyperprior="botorch", n_initial=5, initial_design="sobol"),
-    ),
-    "bo stop=robust prior=botorch sobol5": (
-        "bo",
-        BOConfig(stop_rule="robust", hyperprior="botorch", n_initial=5, initial_design="sobol"),
-    ),
+    "bo xi=paper": _bo(xi_mode="paper", **NO_STOP),
+    "bo xi=per_point": _bo(xi_mode="per_point", **NO_STOP),
+    "bo xi=0.01": _bo(xi_mode="fixed", xi_fixed=0.01, **NO_STOP),
+    "bo xi=per_point sobol5": _bo(xi_mode="per_point", **SOBOL5, **NO_STOP),
+    "bo": _bo(**NO_STOP),
+    "bo prior=noise": _bo(hyperprior="noise", **NO_STOP),
+    "bo prior=botorch": _bo(hyperprior="botorch", **NO_STOP),
+    "bo prior=botorch sobol5": _bo(hyperprior="botorch", **SOBOL5, **NO_STOP),
+    "bo stop=paper": _bo(),
+    "bo stop=robust": _bo(stop_rule="robust"),
+    "bo stop=paper prior=botorch": _bo(hyperprior="botorch"),
+    "bo stop=robust prior=botorch": _bo(stop_rule="robust", hyperprior="botorch"),
+    "bo stop=paper prior=botorch sobol5": _bo(hyperprior="botorch", **SOBOL5),
+    "bo stop=robust prior=botorch sobol5": _bo(stop_rule="robust", hyperprior="botorch", **SOBOL5),
+    "bo defaults": ("bo", BOConfig()),
 }
 GRASP_CONFIGS = "random,bo,bo prior=noise,bo prior=botorch,bo prior=botorch sobol5"
 
