@@ -31,11 +31,7 @@ from typing import Any
 
 from graspbo_common.errors import GraspboError
 from graspbo_common.grasping import (
-    CLOSURES,
-    DEFAULT_CLOSURE,
-    DEFAULT_PROCEDURE,
-    DEFAULT_TOUCH_M,
-    PROCEDURES,
+    add_grasping_arguments,
     check_closure,
     check_procedure,
     check_touch,
@@ -67,23 +63,7 @@ def _objective_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--noise-position-m", type=float, default=0.0, metavar="S")
     g.add_argument("--noise-rotation-rad", type=float, default=0.0, metavar="S")
     g.add_argument("--noise-output", type=float, default=0.0, metavar="S")
-    g.add_argument(
-        "--closure",
-        default=DEFAULT_CLOSURE,
-        help=f"{' | '.join(CLOSURES)} (default {DEFAULT_CLOSURE}: OpenRAVE's rigid coupling)",
-    )
-    g.add_argument(
-        "--procedure",
-        default=DEFAULT_PROCEDURE,
-        help=f"{' | '.join(PROCEDURES)} (default {DEFAULT_PROCEDURE}: the palm where commanded)",
-    )
-    g.add_argument(
-        "--touch-tolerance-m",
-        type=float,
-        default=DEFAULT_TOUCH_M,
-        metavar="M",
-        help=f"a hand link this near the object is a contact (default {DEFAULT_TOUCH_M:g})",
-    )
+    add_grasping_arguments(g)
 
 
 def _run_arguments(p: argparse.ArgumentParser) -> None:

@@ -32,8 +32,8 @@ def test_unknown_object_lists_the_expected_names() -> None:
     with pytest.raises(UnknownObjectError) as info:
         grasp_space("cup")
     assert str(info.value) == (
-        "unknown object 'cup': expected one of sphere, wine_glass, cylinder, mug, mug_side, "
-        "cuboid, rotated_cuboid, star_prism"
+        "unknown object 'cup': expected one of sphere, wine_glass, cylinder, mug, cuboid, "
+        "rotated_cuboid, star_prism, mug_side"
     )
 
 

@@ -77,7 +77,7 @@ def test_evaluate_bad_input_is_a_one_line_error() -> None:
     assert run.returncode == 2
     assert run.stderr.strip().splitlines() == [
         "graspbo evaluate: error: unknown object 'cup': expected one of sphere, wine_glass, "
-        "cylinder, mug, mug_side, cuboid, rotated_cuboid, star_prism"
+        "cylinder, mug, cuboid, rotated_cuboid, star_prism, mug_side"
     ]
     run = _graspbo("evaluate", "--object", "mug", "--set", "distance_m=1")
     assert run.returncode == 2

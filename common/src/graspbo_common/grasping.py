@@ -16,6 +16,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from graspbo_common.errors import GraspboError
 
 __all__ = [
@@ -27,6 +29,7 @@ __all__ = [
     "MIN_TOUCH_M",
     "PROCEDURES",
     "GraspModeError",
+    "add_grasping_arguments",
     "check_closure",
     "check_procedure",
     "check_touch",
@@ -66,3 +69,25 @@ def check_touch(value: float) -> float:
             "(a closing finger stops 0.1 mm from the object)"
         )
     return float(value)
+
+
+def add_grasping_arguments(group: Any) -> None:
+    """``--closure``, ``--procedure`` and ``--touch-tolerance-m`` on an argparse parser or
+    group (every command that grasps: run, optimizer, evaluate, scan)."""
+    group.add_argument(
+        "--closure",
+        default=DEFAULT_CLOSURE,
+        help=f"{' | '.join(CLOSURES)} (default {DEFAULT_CLOSURE}: OpenRAVE's rigid coupling)",
+    )
+    group.add_argument(
+        "--procedure",
+        default=DEFAULT_PROCEDURE,
+        help=f"{' | '.join(PROCEDURES)} (default {DEFAULT_PROCEDURE}: the palm where commanded)",
+    )
+    group.add_argument(
+        "--touch-tolerance-m",
+        type=float,
+        default=DEFAULT_TOUCH_M,
+        metavar="M",
+        help=f"a hand link this near the object is a contact (default {DEFAULT_TOUCH_M:g})",
+    )

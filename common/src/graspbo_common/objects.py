@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -352,24 +352,18 @@ OBJECTS: dict[str, ObjectSpec] = {
             handle_radius_m=0.02,
             handle_tube_m=0.0045,
         ),
-        # The paper does not say where its mug's handle points. "mug" turns it towards the
-        # hand (the approach meets it first); "mug_side" turns it to the F1/F2 side of the
-        # closing plane, the other natural choice. Only "mug" is in the paper's seven.
-        Mug(
-            "mug_side",
-            outer_radius_m=0.026,
-            wall_m=0.004,
-            bottom_m=0.006,
-            height_m=0.08,
-            handle_radius_m=0.02,
-            handle_tube_m=0.0045,
-            handle_yaw_rad=math.pi / 2,
-        ),
         Cuboid("cuboid", size_m=(0.04, 0.055, 0.11)),
         Cuboid("rotated_cuboid", size_m=(0.04, 0.055, 0.11), yaw_rad=math.radians(30)),
         StarPrism("star_prism", outer_radius_m=0.032, inner_radius_m=0.015, height_m=0.1),
     )
 }
+# The paper does not say where its mug's handle points. "mug" turns it towards the hand (the
+# approach meets it first); "mug_side" turns it to the F1/F2 side of the closing plane, the
+# other natural choice. Only "mug" is one of the paper's seven.
+_MUG = OBJECTS["mug"]
+assert isinstance(_MUG, Mug)
+OBJECTS["mug_side"] = replace(_MUG, name="mug_side", handle_yaw_rad=math.pi / 2)
+
 # The paper's seven objects (Table I), in its order: what every experiment runs on.
 OBJECT_NAMES = ("sphere", "wine_glass", "cylinder", "mug", "cuboid", "rotated_cuboid", "star_prism")
 

@@ -52,31 +52,9 @@ def register(sub: Any) -> None:
 
 
 def _grasping_arguments(p: argparse.ArgumentParser) -> None:
-    from graspbo_common.grasping import (
-        CLOSURES,
-        DEFAULT_CLOSURE,
-        DEFAULT_PROCEDURE,
-        DEFAULT_TOUCH_M,
-        PROCEDURES,
-    )
+    from graspbo_common.grasping import add_grasping_arguments
 
-    p.add_argument(
-        "--closure",
-        default=DEFAULT_CLOSURE,
-        help=f"{' | '.join(CLOSURES)} (default {DEFAULT_CLOSURE}: OpenRAVE's rigid coupling)",
-    )
-    p.add_argument(
-        "--procedure",
-        default=DEFAULT_PROCEDURE,
-        help=f"{' | '.join(PROCEDURES)} (default {DEFAULT_PROCEDURE}: the palm where commanded)",
-    )
-    p.add_argument(
-        "--touch-tolerance-m",
-        type=float,
-        default=DEFAULT_TOUCH_M,
-        metavar="M",
-        help=f"a link this near the object is a contact (default {DEFAULT_TOUCH_M:g})",
-    )
+    add_grasping_arguments(p)
 
 
 def _objects(args: argparse.Namespace) -> int:
