@@ -74,8 +74,9 @@ def _init_grasp() -> None:
     _SIMULATOR = GraspSimulator()
 
 
-def _grasp_run(task: tuple[str, str, int, int, bool]) -> tuple[str, str, np.ndarray]:
-    """Noise-free incumbent quality after each trial of one (config, object, seed) run."""
+def _grasp_run(task: tuple[str, str, int, int, bool]) -> tuple[str, str, np.ndarray, float]:
+    """Noise-free incumbent quality after each trial of one (config, object, seed) run, and
+    the share of its first 20 trials on a face of the unit box (a coordinate within 0.01)."""
     from graspbo_common.objects import grasp_space
     from graspbo_worker.simulator import PoseNoise
 
@@ -84,9 +85,11 @@ def _grasp_run(task: tuple[str, str, int, int, bool]) -> tuple[str, str, np.ndar
     space = grasp_space(object_name, 2)
     noise = PoseNoise(0.002, 0.02, 0.01) if noisy else None
     opt = Optimizer(space, strategy, seed, config)  # type: ignore[arg-type]
-    best_observed, incumbent, curve = -np.inf, -np.inf, []
+    best_observed, incumbent, curve, on_face = -np.inf, -np.inf, [], 0
     for k in range(trials):
         trial = opt.ask()
+        if k < 20:
+            on_face += bool(np.any((trial.unit < 0.01) | (trial.unit > 0.99)))
         outcome = _SIMULATOR.evaluate(
             object_name, trial.params, noise=noise, seed=seed * 1_000_003 + k
         )
@@ -97,7 +100,7 @@ def _grasp_run(task: tuple[str, str, int, int, bool]) -> tuple[str, str, np.ndar
         if outcome.quality > best_observed:
             best_observed, incumbent = outcome.quality, clean
         curve.append(incumbent)
-    return name, object_name, np.array(curve)
+    return name, object_name, np.array(curve), on_face / min(20, trials)
 
 
 def grasp_table(names: list[str], seeds: int, trials: int, noisy: bool, processes: int) -> None:
@@ -109,8 +112,10 @@ def grasp_table(names: list[str], seeds: int, trials: int, noisy: bool, processe
     with mp.get_context("spawn").Pool(processes, initializer=_init_grasp) as pool:
         results = pool.map(_grasp_run, tasks, chunksize=1)
     curves: dict[tuple[str, str], list[np.ndarray]] = {}
-    for name, object_name, curve in results:
+    faces: dict[str, list[float]] = {}
+    for name, object_name, curve, face in results:
         curves.setdefault((name, object_name), []).append(curve)
+        faces.setdefault(name, []).append(face)
     kind = "noisy (2 mm, 0.02 rad, 0.01)" if noisy else "noise-free"
     print(
         f"grasp objects, 2-D, {kind}, {trials} trials, {seeds} seeds "
@@ -136,6 +141,8 @@ def grasp_table(names: list[str], seeds: int, trials: int, noisy: bool, processe
             cells.append(f"{area.mean():.3f} / {c[:, -1].mean():.3f}{verdict}")
         print(f"{object_name:15s}" + "".join(f"{x:>30s}" for x in cells), flush=True)
     print(f"{'better (area)':15s}" + "".join(f"{better[n]:>30d}" for n in names))
+    shares = [f"{100 * float(np.mean(faces[n])):.0f} %" for n in names]
+    print(f"{'first 20 on a face':15s}" + "".join(f"{x:>30s}" for x in shares))
 
 
 def main() -> None:
