@@ -43,7 +43,8 @@ def _bo(**changes: Any) -> tuple[str, BOConfig]:
 
 
 CONFIGS: dict[str, tuple[str, BOConfig]] = {
-    "random": ("random", BOConfig()),
+    # The paper's config keeps random search's draws the same whatever the defaults are.
+    "random": ("random", BOConfig(**PAPER)),
     "bo xi=paper": _bo(xi_mode="paper", **NO_STOP),
     "bo xi=per_point": _bo(xi_mode="per_point", **NO_STOP),
     "bo xi=0.01": _bo(xi_mode="fixed", xi_fixed=0.01, **NO_STOP),
