@@ -7,6 +7,9 @@ Used to pick the defaults of BOConfig by measurement (docs/optimizer.md says whi
     uv run python bench/compare_configs.py --configs "bo,bo prior=botorch"
     uv run python bench/compare_configs.py --grasp --seeds 20 --trials 60 [--noisy]
 
+A grasp configuration with ``incumbent=posterior_mean`` scores the trial its optimiser
+reports (``Optimizer.incumbent()``) instead of the best observation.
+
 Synthetic: median simple regret over seeds (configs named "... stop=..." keep their EI
 stop rule on, the others run the whole budget). Grasp (``--grasp``): the 2-D grasp space of
 each object, ``--trials`` trials per seed, noise-free unless ``--noisy`` (the experiments'
@@ -60,6 +63,7 @@ CONFIGS: dict[str, tuple[str, BOConfig]] = {
     "bo stop=paper prior=botorch sobol5": _bo(hyperprior="botorch", **SOBOL5),
     "bo stop=robust prior=botorch sobol5": _bo(stop_rule="robust", hyperprior="botorch", **SOBOL5),
     "bo defaults": ("bo", BOConfig()),
+    "bo defaults incumbent=posterior_mean": ("bo", BOConfig(incumbent="posterior_mean")),
 }
 GRASP_CONFIGS = "random,bo,bo prior=noise,bo prior=botorch,bo prior=botorch sobol5"
 
@@ -87,6 +91,7 @@ def _grasp_run(task: tuple[str, str, int, int, bool]) -> tuple[str, str, np.ndar
     noise = PoseNoise(0.002, 0.02, 0.01) if noisy else None
     opt = Optimizer(space, strategy, seed, config)  # type: ignore[arg-type]
     best_observed, incumbent, curve, on_face = -np.inf, -np.inf, [], 0
+    clean_of: dict[int, float] = {}
     for k in range(trials):
         trial = opt.ask()
         if k < 20:
@@ -98,8 +103,13 @@ def _grasp_run(task: tuple[str, str, int, int, bool]) -> tuple[str, str, np.ndar
             outcome.quality if outcome.quality_noise_free is None else outcome.quality_noise_free
         )
         opt.tell(trial.trial, outcome.quality)
-        if outcome.quality > best_observed:
-            best_observed, incumbent = outcome.quality, clean
+        clean_of[trial.trial] = clean
+        if config.incumbent == "observed":
+            if outcome.quality > best_observed:
+                best_observed, incumbent = outcome.quality, clean
+        else:  # the optimiser's own pick among the observed trials
+            chosen = opt.incumbent()
+            incumbent = clean_of[chosen.trial] if chosen is not None else incumbent
         curve.append(incumbent)
     return name, object_name, np.array(curve), on_face / min(20, trials)
 
@@ -123,7 +133,8 @@ def grasp_table(names: list[str], seeds: int, trials: int, noisy: bool, processe
         f"({time.perf_counter() - started:.0f} s on {processes} processes): "
         "mean area under the incumbent curve / final incumbent, vs random by area"
     )
-    print(f"{'object':15s}" + "".join(f"{n:>30s}" for n in names))
+    width = max(30, *(len(n) + 2 for n in names))
+    print(f"{'object':15s}" + "".join(f"{n:>{width}s}" for n in names))
     better = dict.fromkeys(names, 0)
     for object_name in OBJECT_NAMES:
         cells = []
@@ -140,10 +151,10 @@ def grasp_table(names: list[str], seeds: int, trials: int, noisy: bool, processe
                 else:
                     verdict = " ~"
             cells.append(f"{area.mean():.3f} / {c[:, -1].mean():.3f}{verdict}")
-        print(f"{object_name:15s}" + "".join(f"{x:>30s}" for x in cells), flush=True)
-    print(f"{'better (area)':15s}" + "".join(f"{better[n]:>30d}" for n in names))
+        print(f"{object_name:15s}" + "".join(f"{x:>{width}s}" for x in cells), flush=True)
+    print(f"{'better (area)':15s}" + "".join(f"{better[n]:>{width}d}" for n in names))
     shares = [f"{100 * float(np.mean(faces[n])):.0f} %" for n in names]
-    print(f"{'first 20 on a face':15s}" + "".join(f"{x:>30s}" for x in shares))
+    print(f"{'first 20 on a face':15s}" + "".join(f"{x:>{width}s}" for x in shares))
 
 
 def main() -> None:

@@ -116,3 +116,38 @@ def test_robust_stop_names_its_reason() -> None:
         assert optimizer.degenerate is None
     else:
         assert "40 trials issued" in optimizer.stop_detail
+
+
+def _line_optimizer(incumbent: str, noise_variance: float) -> Optimizer:
+    from graspbo_common.space import Parameter, ParameterSpace
+
+    space = ParameterSpace([Parameter("x", 0.0, 1.0)])
+    config = BOConfig(
+        incumbent=incumbent,  # type: ignore[arg-type]
+        fit_hyperparameters=False,
+        lengthscale=0.1,
+        noise_variance=noise_variance,
+    )
+    opt = Optimizer(space, "bo", seed=0, config=config)
+    # A consistently good region near 0.2, and one lucky observation at 0.8 between two
+    # poor ones.
+    for x, y in [(0.18, 1.0), (0.2, 1.05), (0.22, 0.95), (0.24, 1.0)]:
+        opt.add_trial({"x": x}, y)
+    for x, y in [(0.77, 0.0), (0.8, 1.3), (0.83, 0.0)]:
+        opt.add_trial({"x": x}, y)
+    return opt
+
+
+def test_posterior_mean_incumbent_is_not_fooled_by_a_lucky_observation() -> None:
+    observed = _line_optimizer("observed", 0.5)
+    assert observed.incumbent() is observed.best
+    assert observed.best is not None and observed.best.params["x"] == pytest.approx(0.8)
+    noisy = _line_optimizer("posterior_mean", 0.5)
+    chosen = noisy.incumbent()
+    assert chosen is not None and 0.17 < chosen.params["x"] < 0.25
+    assert noisy.best is not None and noisy.best.params["x"] == pytest.approx(0.8)  # unchanged
+    # Without noise the posterior mean interpolates: the same pick as the best observation.
+    exact = _line_optimizer("posterior_mean", 1e-8)
+    assert exact.incumbent() is exact.best
+    with pytest.raises(OptimizerError, match="unknown incumbent 'luck'"):
+        BOConfig(incumbent="luck")  # type: ignore[arg-type]

@@ -96,6 +96,9 @@ class BOConfig:
     stop_patience: int = 3
     min_trials_per_dim: int = 5
     hyperprior: HyperpriorName = "botorch"
+    # Which complete trial incumbent() reports: the best observation, or the observed point
+    # with the best GP posterior mean (a lucky noisy observation does not win it).
+    incumbent: Literal["observed", "posterior_mean"] = "observed"
     min_distance: float = 1e-3
     blas_threads: int | None = 1
 
@@ -123,6 +126,10 @@ class BOConfig:
             )
         if self.min_trials_per_dim < 0:
             raise OptimizerError(f"min_trials_per_dim must be >= 0, got {self.min_trials_per_dim}")
+        if self.incumbent not in ("observed", "posterior_mean"):
+            raise OptimizerError(
+                f"unknown incumbent {self.incumbent!r}: expected observed or posterior_mean"
+            )
         if self.hyperprior not in HYPERPRIORS:
             raise OptimizerError(
                 f"unknown hyperprior {self.hyperprior!r}: expected one of {', '.join(HYPERPRIORS)}"
@@ -208,6 +215,7 @@ class Optimizer:
         # Observations in the order they were told: the GP's rows.
         self._X: list[Array] = []
         self._y: list[float] = []
+        self._told: list[TrialRecord] = []  # the records of the GP's rows
         q = space.dim if self.config.ard else 1
         self.hyperparameters = Hyperparameters(
             lengthscales=np.full(q, self.config.lengthscale),
@@ -252,6 +260,19 @@ class Optimizer:
         """The complete trial with the highest observed value (first one on ties)."""
         return self._best
 
+    def incumbent(self) -> TrialRecord | None:
+        """The trial to report as the best grasp, by ``config.incumbent``: the best
+        observation, or the complete trial with the highest posterior mean of the GP with the
+        current hyperparameters (side-effect free: it neither refits nor keeps the model)."""
+        if self.config.incumbent == "observed" or self.strategy != "bo" or self.n_complete < 2:
+            return self._best
+        F, _, _ = self.standardised()
+        X = np.asarray(self._X)
+        with blas_threads(self.config.blas_threads):
+            mean, _ = GaussianProcess.fit(X, F, self.hyperparameters).posterior(X)
+        best = max(range(len(F)), key=lambda i: (float(mean[i]), -i))
+        return self._told[best]
+
     # --------------------------------------------------------------- ask/tell
     def ask(self) -> Trial:
         """The next trial to run; accounts for every pending trial."""
@@ -284,6 +305,7 @@ class Optimizer:
             self._best = record
         self._X.append(record.unit)
         self._y.append(value)
+        self._told.append(record)
         self._proposal = None
         return record
 
