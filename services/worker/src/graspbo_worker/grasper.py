@@ -208,7 +208,9 @@ class Grasper:
         t, touched = closure.first_contact(safe, 0.0, travel_m)
         if not touched:
             self.set_pose(origin, rotation)
-            return HandPlacement(origin, rotation, placement.start_collision, 0.0, False)
+            return HandPlacement(
+                origin, rotation, placement.start_collision, placement.backoff_m, False
+            )
         centre = origin + (t - standoff_m) * a
         self.set_pose(centre, rotation)
         backoff = placement.backoff_m
