@@ -349,10 +349,10 @@ class Optimizer:
             return "budget"
         cfg = self.config
         minimum = max(cfg.min_trials, 2)
+        if self.strategy != "bo" or self.n_complete < minimum:
+            return None
         if cfg.stop_rule == "robust":
             minimum = max(minimum, cfg.min_trials_per_dim * self.space.dim)
-        if self.strategy != "bo" or self.n_complete < max(cfg.min_trials, 2):
-            return None
         if self._proposal is None:
             self._proposal = self._propose()
         proposal = self._proposal

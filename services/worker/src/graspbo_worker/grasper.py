@@ -92,8 +92,6 @@ class Grasper:
         self.hull = hull  # a concave obstacle's convex hull (a cheap lower bound), or None
         lo, hi = obstacle_box
         self._box = (tuple(float(x) for x in lo), tuple(float(x) for x in hi))
-        self._centre: Vector = np.zeros(3)
-        self._rotation: NDArray[np.float64] = np.eye(3)
         self._c: list[float] = [0.0, 0.0, 0.0]
         self._r: list[list[float]] = np.eye(3).tolist()
         self._joints: dict[str, float] = {}
@@ -103,7 +101,6 @@ class Grasper:
     def set_pose(self, centre: Vector, rotation: NDArray[np.float64]) -> None:
         import pybullet as pb
 
-        self._centre, self._rotation = centre, rotation
         # Plain floats: the bounds below run in Python at every step.
         self._c, self._r = centre.tolist(), rotation.tolist()
         pb.resetBasePositionAndOrientation(
@@ -300,7 +297,7 @@ class Grasper:
             Track(probe, _SPEEDS.distal_coupled) for probe in (dist_obj, dist_self) if probe
         ]
         tracks = prox_tracks + dist_tracks
-        binding: dict[float, Track] = {}
+        binding: dict[float, Track] = {}  # angle -> the track nearest there
 
         def coupled(q: float) -> tuple[float, float, bool]:
             self.set_joint(prox_name, q)
@@ -436,7 +433,8 @@ def _step(
     the previous angle: a secant through two different links' distances extrapolates
     nothing and could step through a thin part of the object."""
     best, step = nearest(tracks, q, target)
-    previous = binding.get(max(binding)) if binding else None
+    # Dicts keep insertion order: the last entry is the previous angle's.
+    previous = next(reversed(binding.values()), None)
     binding[q] = best
     return step, best.d - target, best.exact and previous is best
 

@@ -289,11 +289,10 @@ class GraspSimulator:
             world.hand.joint_index,
             # A convex mesh's distances are its hull's: one point per query.
             model.hull_body if model.convex and model.hull_body is not None else model.body,
-            (model.vertices.min(axis=0), model.vertices.max(axis=0)),
+            model.box,
             None if model.convex else model.hull_body,
         )
         joints = grasper.open_hand(spread)
-        reach = _DISTANCE_LIMIT_M
         if procedure == "approach":
             a = rotation[:, 2]
             # The commanded pose has the palm ``standoff_m`` from the bounding plane; the
@@ -315,7 +314,7 @@ class GraspSimulator:
                     joints, {f: "limit" for f in hand.FINGERS},
                 )  # fmt: skip
         else:
-            placement = grasper.back_off(centre, rotation, limit_m=reach)
+            placement = grasper.back_off(centre, rotation, limit_m=_DISTANCE_LIMIT_M)
 
         stops: dict[str, str] = {}
         for f in hand.FINGERS:

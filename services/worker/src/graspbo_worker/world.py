@@ -103,6 +103,7 @@ class ObjectModel:
     vertices: NDArray[np.float64]
     rho_m: float
     normals: SmoothNormals | None  # None: an exact primitive, whose normals are exact
+    box: tuple[NDArray[np.float64], NDArray[np.float64]]  # vertices' bounds, (lo, hi)
     # The mesh's convex hull as a second body at the same place: one closest point per query
     # (GJK) instead of one per nearby triangle. Its distance equals the mesh's when the mesh
     # is convex and bounds it from below when not. None for an exact primitive. (Hulls of
@@ -197,8 +198,9 @@ class World:
             baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=self.client
         )
         rho = float(np.linalg.norm(vertices, axis=1).max())
+        box = (vertices.min(axis=0), vertices.max(axis=0))
         if isinstance(spec, Sphere):
-            model = ObjectModel(name, body, vertices, rho, None)
+            model = ObjectModel(name, body, vertices, rho, None, box)
         else:
             hull = self._hull_body(vertices)
             convex = _is_convex(vertices, faces)
@@ -208,6 +210,7 @@ class World:
                 vertices,
                 rho,
                 SmoothNormals.from_mesh(vertices, faces),
+                box,
                 hull_body=hull,
                 convex=convex,
             )
