@@ -197,12 +197,16 @@ def test_link_hull_points_contain_the_collision_shapes(world: World) -> None:
 
 
 def test_reach_bound_is_the_farthest_point_of_a_closing_finger() -> None:
-    reach = 0.0
+    reach, at_rad, coupled = 0.0, 0.0, True
     for q in np.linspace(0.0, hand.PROXIMAL_RANGE_RAD[1], 1401):
-        for qd in np.linspace(hand.coupled_distal(q), hand.DISTAL_RANGE_RAD[1], 8):
+        for k, qd in enumerate(np.linspace(hand.coupled_distal(q), hand.DISTAL_RANGE_RAD[1], 8)):
             (_, b), (_c, d) = hand.finger_segments("f3", 0.0, float(q), float(qd))
-            reach = max(reach, b[2] + hand.PROXIMAL_RADIUS_M, d[2] + hand.DISTAL_RADIUS_M)
+            z = max(b[2] + hand.PROXIMAL_RADIUS_M, d[2] + hand.DISTAL_RADIUS_M)
+            if z > reach:
+                reach, at_rad, coupled = z, float(q), k == 0
     assert reach == pytest.approx(REACH_M, abs=5e-4)
+    # The distal tip at JF = 58 deg with the rigid coupling: breakaway reaches no farther.
+    assert math.degrees(at_rad) == pytest.approx(58.0, abs=1.0) and coupled
     space = grasp_space("sphere", 1)
     assert REACH_M < space["distance_m"].high <= REACH_M + 0.01
 
