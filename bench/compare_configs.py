@@ -8,7 +8,10 @@ Used to pick the defaults of BOConfig by measurement (docs/optimizer.md says whi
     uv run python bench/compare_configs.py --grasp --seeds 20 --trials 60 [--noisy]
 
 A grasp configuration with ``incumbent=posterior_mean`` scores the trial its optimiser
-reports (``Optimizer.incumbent()``) instead of the best observation.
+reports (``Optimizer.incumbent()``) instead of the best observation. The peers
+(``skopt_gp``, ``optuna_tpe``, ``optuna_gp``: ``graspbo.experiments.searchers``) run on the
+same objectives, budgets and seeds; they need ``uv sync --group bench`` (and
+``bench/install-torch.sh`` for ``optuna_gp``).
 
 Synthetic: median simple regret over seeds (configs named "... stop=..." keep their EI
 stop rule on, the others run the whole budget). Grasp (``--grasp``): the 2-D grasp space of
@@ -32,6 +35,8 @@ import numpy as np
 from graspbo_common.synthetic import SYNTHETIC
 from graspbo_optimizer.loop import run_sequential
 from graspbo_optimizer.optimizer import BOConfig, Optimizer
+
+from graspbo.experiments.searchers import PEERS, missing_requirement, search
 
 # Every configuration is the paper's set-up (one random x0, bare ML-II, the paper's stop
 # rule) changed only where its name says, so that a name measures the same thing whatever
@@ -86,9 +91,11 @@ def _grasp_run(task: tuple[str, str, int, int, bool]) -> tuple[str, str, np.ndar
     from graspbo_worker.simulator import PoseNoise
 
     name, object_name, seed, trials, noisy = task
-    strategy, config = CONFIGS[name]
     space = grasp_space(object_name, 2)
     noise = PoseNoise(0.002, 0.02, 0.01) if noisy else None
+    if name in PEERS:
+        return name, object_name, *_peer_grasp_run(name, object_name, seed, trials, noise)
+    strategy, config = CONFIGS[name]
     opt = Optimizer(space, strategy, seed, config)  # type: ignore[arg-type]
     best_observed, incumbent, curve, on_face = -np.inf, -np.inf, [], 0
     clean_of: dict[int, float] = {}
@@ -112,6 +119,75 @@ def _grasp_run(task: tuple[str, str, int, int, bool]) -> tuple[str, str, np.ndar
             incumbent = clean_of[chosen.trial] if chosen is not None else incumbent
         curve.append(incumbent)
     return name, object_name, np.array(curve), on_face / min(20, trials)
+
+
+def _peer_grasp_run(
+    name: str, object_name: str, seed: int, trials: int, noise: Any
+) -> tuple[np.ndarray, float]:
+    from graspbo_common.objects import grasp_space
+
+    space = grasp_space(object_name, 2)
+    best_observed, incumbent, curve, on_face = -np.inf, -np.inf, [], 0
+
+    def f(params: Any) -> float:
+        nonlocal best_observed, incumbent, on_face
+        k = len(curve)
+        if k < 20:
+            unit = space.to_unit(dict(params))
+            on_face += bool(np.any((unit < 0.01) | (unit > 0.99)))
+        outcome = _SIMULATOR.evaluate(
+            object_name, dict(params), noise=noise, seed=seed * 1_000_003 + k
+        )
+        clean = (
+            outcome.quality if outcome.quality_noise_free is None else outcome.quality_noise_free
+        )
+        if outcome.quality > best_observed:
+            best_observed, incumbent = outcome.quality, clean
+        curve.append(incumbent)
+        return outcome.quality
+
+    search(name, f, space, trials, seed)
+    return np.array(curve), on_face / min(20, trials)
+
+
+def _check_names(names: list[str]) -> None:
+    for name in names:
+        if name not in CONFIGS and name not in PEERS:
+            raise SystemExit(f"unknown configuration {name!r}: expected one of CONFIGS or {PEERS}")
+        if name in PEERS and (why := missing_requirement(name)) is not None:
+            raise SystemExit(f"{name}: {why}")
+
+
+def _peer_best(name: str, objective: Any, trials: int, seed: int) -> float:
+    values: list[float] = []
+
+    def f(params: Any) -> float:
+        values.append(objective.function(params))
+        return values[-1]
+
+    search(name, f, objective.space, trials, seed)
+    return max(values)
+
+
+def _synthetic_regrets(
+    name: str, obj_name: str, seeds: int, trials: int
+) -> tuple[list[float], list[float]]:
+    """Simple regret per seed, and the regrets of the seeds that EI stopped."""
+    objective = SYNTHETIC[obj_name]
+    assert objective.optimum is not None
+    regrets, stopped = [], []
+    for seed in range(seeds):
+        if name in PEERS:
+            regrets.append(objective.optimum - _peer_best(name, objective, trials, seed))
+            continue
+        strategy, config = CONFIGS[name]
+        opt = Optimizer(objective.space, strategy, seed, config)  # type: ignore[arg-type]
+        result = run_sequential(objective, opt, trials)
+        assert result.best is not None and result.best.value is not None
+        regrets.append(objective.optimum - result.best.value)
+        if result.stopped_by == "ei":
+            stopped.append(regrets[-1])
+    return regrets, stopped
 
 
 def grasp_table(names: list[str], seeds: int, trials: int, noisy: bool, processes: int) -> None:
@@ -167,33 +243,24 @@ def main() -> None:
     parser.add_argument("--noisy", action="store_true", help="grasp: the experiments' noise")
     parser.add_argument("--processes", type=int, default=2)
     args = parser.parse_args()
+    names = (args.configs or (GRASP_CONFIGS if args.grasp else ",".join(CONFIGS))).split(",")
+    _check_names(names)
     if args.grasp:
         grasp_table(
-            (args.configs or GRASP_CONFIGS).split(","),
+            names,
             args.seeds,
             args.trials,
             args.noisy,
             args.processes,
         )
         return
-    names = (args.configs or ",".join(CONFIGS)).split(",")
     print(f"median simple regret after {args.trials} trials over {args.seeds} seeds")
     width = max(30, *(len(n) + 2 for n in names))
     print(f"{'objective':16s}" + "".join(f"{n:>{width}s}" for n in names))
     for obj_name in args.objectives.split(","):
-        objective = SYNTHETIC[obj_name]
         row = []
         for name in names:
-            strategy, config = CONFIGS[name]
-            regrets, stopped = [], []
-            for seed in range(args.seeds):
-                opt = Optimizer(objective.space, strategy, seed, config)  # type: ignore[arg-type]
-                result = run_sequential(objective, opt, args.trials)
-                assert result.best is not None and result.best.value is not None
-                assert objective.optimum is not None
-                regrets.append(objective.optimum - result.best.value)
-                if result.stopped_by == "ei":
-                    stopped.append(regrets[-1])
+            regrets, stopped = _synthetic_regrets(name, obj_name, args.seeds, args.trials)
             cell = f"{statistics.median(regrets):.2e}"
             if "stop=" in name:  # how many seeds EI stopped, and the worst of them
                 cell += f" ({len(stopped)} ei" + (f", <={max(stopped):.2g})" if stopped else ")")

@@ -103,6 +103,14 @@ def test_bad_input_gives_one_line_errors(tmp_path: Path) -> None:
             ["--objective", "branin", "--stop-rule", "robust", "--stop-patience", "0"],
             "stop_patience must be >= 1",
         ),
+        (
+            ["--objective", "branin", "--lengthscale-prior", "0,1"],
+            "--lengthscale-prior '0,1': MEDIAN and SD must be finite and > 0",
+        ),
+        (
+            ["--objective", "branin", "--noise-prior", "1e-3"],
+            "--noise-prior '1e-3': expected MEDIAN,SD",
+        ),
     ]
     for args, message in cases:
         out = run_graspbo("optimize", *args, cwd=tmp_path)

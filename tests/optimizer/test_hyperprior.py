@@ -41,6 +41,25 @@ def test_named_priors_follow_botorch_and_none_is_flat() -> None:
         BOConfig(hyperprior="big")  # type: ignore[arg-type]
 
 
+def test_custom_prior_terms_replace_the_named_ones_and_must_be_positive() -> None:
+    prior = hyperprior("botorch", 2, lengthscale=(0.3, 0.5))
+    assert prior is not None and prior.log_lengthscale == pytest.approx((math.log(0.3), 0.5))
+    assert prior.log_noise_variance == (-4.0, 1.0)
+    flat_but_noise = hyperprior("none", 2, noise_variance=(1e-3, 1.0))
+    assert flat_but_noise is not None and flat_but_noise.log_lengthscale is None
+    assert flat_but_noise.log_noise_variance == pytest.approx((math.log(1e-3), 1.0))
+    for bad in [(0.0, 1.0), (0.3, -1.0), (math.inf, 1.0)]:
+        with pytest.raises(OptimizerError, match=r"length-scale prior .* expected MEDIAN,SD"):
+            BOConfig(lengthscale_prior=bad)
+    with pytest.raises(OptimizerError, match="noise prior"):
+        BOConfig(noise_prior=(1e-3, 0.0))
+    # The custom term changes the fit: a tight prior on a long length scale holds it there.
+    objective = SYNTHETIC["branin"]
+    held = Optimizer(objective.space, "bo", 0, BOConfig(lengthscale_prior=(2.0, 0.01)))
+    run_sequential(objective, held, 12)
+    assert float(held.hyperparameters.lengthscales[0]) == pytest.approx(2.0, rel=0.05)
+
+
 def test_degenerate_fits_are_named() -> None:
     box = HyperparameterBounds().log_box(1)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from typing import Any
 
@@ -50,6 +51,18 @@ def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="priors on the GP hyperparameters (MAP); none = maximum likelihood",
     )
+    g.add_argument(
+        "--lengthscale-prior",
+        default=None,
+        metavar="MEDIAN,SD",
+        help="log-normal length-scale prior (unit box) in place of the named one",
+    )
+    g.add_argument(
+        "--noise-prior",
+        default=None,
+        metavar="MEDIAN,SD",
+        help="log-normal noise-variance prior (standardised units) in place of the named one",
+    )
 
 
 def bo_config_from(args: argparse.Namespace) -> Any:
@@ -81,11 +94,27 @@ def bo_config_from(args: argparse.Namespace) -> Any:
     ]:
         if getattr(args, arg) is not None:
             changes[key] = getattr(args, arg)
+    for arg, key in [("lengthscale_prior", "lengthscale_prior"), ("noise_prior", "noise_prior")]:
+        if getattr(args, arg) is not None:
+            changes[key] = _prior_term(f"--{arg.replace('_', '-')}", getattr(args, arg))
     if args.ard:
         changes["ard"] = True
     if args.fixed_hyperparameters:
         changes["fit_hyperparameters"] = False
     return BOConfig(**changes)
+
+
+def _prior_term(flag: str, text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        median, sd = (float(p) for p in parts)
+    except ValueError:
+        raise GraspboError(
+            f"{flag} {text!r}: expected MEDIAN,SD, two positive numbers (e.g. 0.3,1.0)"
+        ) from None
+    if not all(math.isfinite(v) and v > 0 for v in (median, sd)):
+        raise GraspboError(f"{flag} {text!r}: MEDIAN and SD must be finite and > 0")
+    return median, sd
 
 
 def register(sub: Any) -> None:

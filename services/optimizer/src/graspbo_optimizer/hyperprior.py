@@ -17,6 +17,9 @@ Named priors (``--hyperprior``):
 - ``noise``: only the noise prior, log sigma_n^2 ~ N(-4, 1): small noise unless the data
   insist, which is what keeps a fit from explaining a few noisy observations as noise.
 
+A custom term (``--lengthscale-prior`` / ``--noise-prior MEDIAN,SD``) replaces the named
+prior's: log-normal with that median (natural units) and that sd of the log.
+
 A fit is **degenerate** when a length scale or the signal variance sits on a bound, or the
 noise variance on its upper one (within ``ON_BOUND`` in log space; the noise on its lower
 bound is just a noise-free fit), or the noise explains at least ``NOISE_SHARE`` of the
@@ -38,6 +41,7 @@ __all__ = [
     "ON_BOUND",
     "Hyperprior",
     "HyperpriorName",
+    "check_prior",
     "degeneracy",
     "hyperprior",
 ]
@@ -72,19 +76,43 @@ class Hyperprior:
         return value, grad
 
 
-def hyperprior(name: str, dim: int) -> Hyperprior | None:
-    """The named prior for a ``dim``-dimensional space (None for ``none``)."""
-    if name == "none":
-        return None
-    noise = (-4.0, 1.0)
-    if name == "noise":
-        return Hyperprior(log_noise_variance=noise)
+def hyperprior(
+    name: str,
+    dim: int,
+    lengthscale: tuple[float, float] | None = None,
+    noise_variance: tuple[float, float] | None = None,
+) -> Hyperprior | None:
+    """The named prior for a ``dim``-dimensional space (None for a flat ``none``).
+
+    ``lengthscale`` / ``noise_variance``, as ``(median, sd of the log)`` in natural units,
+    replace (or, for ``none``, add) that term of the named prior."""
+    for label, term in (("length-scale", lengthscale), ("noise", noise_variance)):
+        if term is not None:
+            check_prior(label, term)
+    if name not in HYPERPRIORS:
+        raise ValueError(f"unknown hyperprior {name!r}: expected one of {', '.join(HYPERPRIORS)}")
+    log_l: tuple[float, float] | None = None
+    log_noise: tuple[float, float] | None = None
+    if name in ("noise", "botorch"):
+        log_noise = (-4.0, 1.0)
     if name == "botorch":
-        return Hyperprior(
-            log_lengthscale=(math.sqrt(2.0) + 0.5 * math.log(dim), math.sqrt(3.0)),
-            log_noise_variance=noise,
+        log_l = (math.sqrt(2.0) + 0.5 * math.log(dim), math.sqrt(3.0))
+    if lengthscale is not None:
+        log_l = (math.log(lengthscale[0]), lengthscale[1])
+    if noise_variance is not None:
+        log_noise = (math.log(noise_variance[0]), noise_variance[1])
+    if log_l is None and log_noise is None:
+        return None
+    return Hyperprior(log_lengthscale=log_l, log_noise_variance=log_noise)
+
+
+def check_prior(label: str, term: tuple[float, float]) -> None:
+    """A prior term is ``(median, sd)``, both finite and positive."""
+    if len(term) != 2 or not all(math.isfinite(v) and v > 0 for v in term):
+        raise ValueError(
+            f"{label} prior {term!r}: expected MEDIAN,SD with both numbers finite and > 0 "
+            "(median in natural units, SD of its logarithm)"
         )
-    raise ValueError(f"unknown hyperprior {name!r}: expected one of {', '.join(HYPERPRIORS)}")
 
 
 def degeneracy(theta: Array, box: list[tuple[float, float]]) -> str | None:

@@ -50,7 +50,13 @@ from graspbo_optimizer.expected_improvement import (
     log_expected_improvement,
 )
 from graspbo_optimizer.gaussian_process import GaussianProcess, Hyperparameters
-from graspbo_optimizer.hyperprior import HYPERPRIORS, HyperpriorName, degeneracy, hyperprior
+from graspbo_optimizer.hyperprior import (
+    HYPERPRIORS,
+    HyperpriorName,
+    check_prior,
+    degeneracy,
+    hyperprior,
+)
 from graspbo_optimizer.initial_design import InitialDesign, initial_points
 from graspbo_optimizer.marginal_likelihood import HyperparameterBounds, fit_hyperparameters
 
@@ -96,6 +102,9 @@ class BOConfig:
     stop_patience: int = 3
     min_trials_per_dim: int = 5
     hyperprior: HyperpriorName = "botorch"
+    # (median, sd of the log) replacing the named prior's term; None keeps it.
+    lengthscale_prior: tuple[float, float] | None = None
+    noise_prior: tuple[float, float] | None = None
     # Which complete trial incumbent() reports: the best observation, or the observed point
     # with the best GP posterior mean (a lucky noisy observation does not win it).
     incumbent: Literal["observed", "posterior_mean"] = "observed"
@@ -134,6 +143,12 @@ class BOConfig:
             raise OptimizerError(
                 f"unknown hyperprior {self.hyperprior!r}: expected one of {', '.join(HYPERPRIORS)}"
             )
+        for label, term in (("length-scale", self.lengthscale_prior), ("noise", self.noise_prior)):
+            if term is not None:
+                try:
+                    check_prior(label, term)
+                except ValueError as exc:
+                    raise OptimizerError(str(exc)) from None
 
 
 @dataclass(frozen=True)
@@ -227,7 +242,12 @@ class Optimizer:
         self._proposal: Proposal | None = None
         self._best: TrialRecord | None = None
         self.refit_seconds: list[float] = []
-        self._prior = hyperprior(self.config.hyperprior, space.dim)
+        self._prior = hyperprior(
+            self.config.hyperprior,
+            space.dim,
+            self.config.lengthscale_prior,
+            self.config.noise_prior,
+        )
         self.degenerate_fits = 0  # fits that landed on a bound or explained all as noise
         self.degenerate: str | None = None  # why the current fit is degenerate
         self._spent_asks = 0  # consecutive proposals with EI below the stop threshold
