@@ -304,6 +304,13 @@ def _print_summary(summary: dict[str, Any], run_dir: Path, as_json: bool) -> Non
     if best is not None:
         params = ", ".join(f"{k}={v:.5g}" for k, v in best["params"].items())
         print(f"best quality {best['value']:.5g} at trial {best['trial']}: {params}")
+    chosen = summary.get("incumbent")
+    if chosen is not None and best is not None and chosen["trial"] != best["trial"]:
+        params = ", ".join(f"{k}={v:.5g}" for k, v in chosen["params"].items())
+        print(
+            f"reported grasp (best posterior mean) quality {chosen['value']:.5g} at trial "
+            f"{chosen['trial']}: {params}"
+        )
     print(f"journal {run_dir / 'trials.jsonl'}, summary {run_dir / 'summary.json'}")
 
 

@@ -28,6 +28,27 @@ def test_optimize_prints_the_json_contract() -> None:
     assert set(first) >= {"trial", "params", "value", "ask_seconds"}
     best_value = max(t["value"] for t in data["trials"] if t["value"] is not None)
     assert data["best"]["value"] == best_value
+    assert data["incumbent"] == {**data["best"], "rule": "observed"}
+
+
+def test_optimize_reports_the_posterior_mean_pick_when_asked() -> None:
+    out = run_graspbo(
+        "optimize",
+        "--objective",
+        "branin",
+        "--trials",
+        "12",
+        "--incumbent",
+        "posterior_mean",
+        "--json",
+        check=True,
+    )
+    data = json.loads(out.stdout)
+    chosen = data["incumbent"]
+    assert chosen["rule"] == "posterior_mean"
+    assert chosen["value"] == next(
+        t["value"] for t in data["trials"] if t["trial"] == chosen["trial"]
+    )
 
 
 def write_user_objective(tmp_path: Path) -> None:

@@ -61,7 +61,19 @@ def run_1d(out: Path) -> Run:
 
 @pytest.fixture(scope="module")
 def run_2d(out: Path) -> Run:
-    return start(out, "two-d", *SPHERE, "--dims", "2", "--max-trials", "12", "--record-every", "4")
+    return start(
+        out,
+        "two-d",
+        *SPHERE,
+        "--dims",
+        "2",
+        "--max-trials",
+        "12",
+        "--record-every",
+        "4",
+        "--incumbent",
+        "posterior_mean",
+    )
 
 
 def chunks(path: Path, entity: str, component: str | None = None) -> Iterator[Any]:
@@ -189,6 +201,17 @@ def test_events_log_workers_and_the_stop_reason(run_1d: Run) -> None:
     for worker in run_1d.summary["workers_seen"]:
         assert f"worker {worker} joined" in texts
     assert any(t.startswith("run stopped by budget after 10 trials") for t in texts)
+
+
+def test_the_reported_grasp_is_drawn_and_named_at_the_end(run_1d: Run, run_2d: Run) -> None:
+    for run, which in ((run_1d, "best"), (run_2d, "reported")):
+        chosen = run.summary["incumbent"]
+        assert chosen["rule"] == ("observed" if which == "best" else "posterior_mean")
+        assert chosen["value"] == run.completed[chosen["trial"]]["value"]
+        assert run.journal[-1]["incumbent"] == chosen
+        texts = [v for _, v in rows(run.recording, "/events", "TextLog:text")]
+        texts = [t[0] if isinstance(t, list) else t for t in texts]
+        assert f"the scene shows the {which} grasp, trial {chosen['trial']}" in texts
 
 
 def test_1d_model_has_mean_band_and_ei_along_the_parameter(run_1d: Run) -> None:

@@ -26,6 +26,9 @@ def test_two_workers_complete_the_run_with_unique_trials(slow_objective: Path) -
     assert_each_trial_completed_once(records, 12)
     assert len({r["worker"] for r in completed(records)}) == 2  # both workers did trials
     assert json.loads((run_dir / "summary.json").read_text())["best"] == summary["best"]
+    # The reported grasp is the best observation by default, in the summary and the journal.
+    assert summary["incumbent"] == {**summary["best"], "rule": "observed"}
+    assert records[-1]["incumbent"] == summary["incumbent"]
 
 
 def test_sigkill_of_a_worker_mid_trial_loses_and_duplicates_nothing(

@@ -52,6 +52,13 @@ def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
         help="priors on the GP hyperparameters (MAP); none = maximum likelihood",
     )
     g.add_argument(
+        "--incumbent",
+        choices=["observed", "posterior_mean"],
+        default=None,
+        help="the grasp a run reports: the best observation (default) or the observed point "
+        "with the best GP posterior mean",
+    )
+    g.add_argument(
         "--lengthscale-prior",
         default=None,
         metavar="MEDIAN,SD",
@@ -91,6 +98,7 @@ def bo_config_from(args: argparse.Namespace) -> Any:
         ("stop_rule", "stop_rule"),
         ("stop_patience", "stop_patience"),
         ("hyperprior", "hyperprior"),
+        ("incumbent", "incumbent"),
     ]:
         if getattr(args, arg) is not None:
             changes[key] = getattr(args, arg)
@@ -162,4 +170,11 @@ def _optimize(args: argparse.Namespace) -> int:
         if best is not None:
             params = ", ".join(f"{k}={v:.6g}" for k, v in best["params"].items())
             print(f"best {best['value']:.6g} at trial {best['trial']}: {params}")
+        chosen = out["incumbent"]
+        if chosen is not None and best is not None and chosen["trial"] != best["trial"]:
+            params = ", ".join(f"{k}={v:.6g}" for k, v in chosen["params"].items())
+            print(
+                f"reported (best posterior mean) {chosen['value']:.6g} at trial "
+                f"{chosen['trial']}: {params}"
+            )
     return 0

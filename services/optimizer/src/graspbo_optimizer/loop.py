@@ -31,6 +31,7 @@ class RunResult:
             "stop_detail": optimizer.stop_detail,
             "degenerate_fits": optimizer.degenerate_fits,
             "best": None if best is None else best.as_best(),
+            "incumbent": optimizer.reported(),
             "known_optimum": objective.optimum,
             "n_trials": len(self.trials),
             "n_failed": sum(t.state == "failed" for t in self.trials),

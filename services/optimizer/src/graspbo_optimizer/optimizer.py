@@ -67,6 +67,7 @@ log = logging.getLogger(__name__)
 Strategy = Literal["bo", "random"]
 TrialState = Literal["pending", "complete", "failed"]
 StopReason = Literal["ei", "budget"]
+IncumbentRule = Literal["observed", "posterior_mean"]
 
 
 class OptimizerError(GraspboError, ValueError):
@@ -107,7 +108,7 @@ class BOConfig:
     noise_prior: tuple[float, float] | None = None
     # Which complete trial incumbent() reports: the best observation, or the observed point
     # with the best GP posterior mean (a lucky noisy observation does not win it).
-    incumbent: Literal["observed", "posterior_mean"] = "observed"
+    incumbent: IncumbentRule = "observed"
     min_distance: float = 1e-3
     blas_threads: int | None = 1
 
@@ -280,11 +281,13 @@ class Optimizer:
         """The complete trial with the highest observed value (first one on ties)."""
         return self._best
 
-    def incumbent(self) -> TrialRecord | None:
-        """The trial to report as the best grasp, by ``config.incumbent``: the best
-        observation, or the complete trial with the highest posterior mean of the GP with the
-        current hyperparameters (side-effect free: it neither refits nor keeps the model)."""
-        if self.config.incumbent == "observed" or self.strategy != "bo" or self.n_complete < 2:
+    def incumbent(self, rule: IncumbentRule | None = None) -> TrialRecord | None:
+        """The trial to report as the best grasp, by ``rule`` (default ``config.incumbent``):
+        the best observation, or the complete trial with the highest posterior mean of the GP
+        with the current hyperparameters (side-effect free: it neither refits nor keeps the
+        model)."""
+        rule = rule or self.config.incumbent
+        if rule == "observed" or self.strategy != "bo" or self.n_complete < 2:
             return self._best
         F, _, _ = self.standardised()
         X = np.asarray(self._X)
@@ -292,6 +295,15 @@ class Optimizer:
             mean, _ = GaussianProcess.fit(X, F, self.hyperparameters).posterior(X)
         best = max(range(len(F)), key=lambda i: (float(mean[i]), -i))
         return self._told[best]
+
+    def reported(self) -> dict[str, Any] | None:
+        """The ``incumbent`` entry of run outputs: the reported trial's ``{params, value,
+        trial}`` and the ``rule`` that picked it."""
+        chosen = self.incumbent()
+        if chosen is None:
+            return None
+        rule = self.config.incumbent if self.strategy == "bo" else "observed"
+        return {**chosen.as_best(), "rule": rule}
 
     # --------------------------------------------------------------- ask/tell
     def ask(self) -> Trial:

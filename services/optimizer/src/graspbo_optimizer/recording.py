@@ -38,7 +38,8 @@ The model maps are drawn when a trial is proposed by EI, every ``model_every``-t
 and once more when the run stops (at trial = number of trials), from the GP that proposed
 it: the optimiser's hyperparameters, its pending trials as believers (see
 :mod:`graspbo_optimizer.model_maps`). They never refit, so recording does not change a run.
-When the run stops the scene shows the best grasp again.
+When the run stops the scene shows the reported grasp again (the best observation, or with
+``--incumbent posterior_mean`` the observed point with the best posterior mean).
 
 Cost: the hooks run on the service's thread, after the trial's request has been sent, and
 copy what they need (a few arrays, the worker's reply) onto a queue; the model maps are
@@ -162,8 +163,10 @@ class RerunRecorder(RunObserver):
         self.assets = assets or assets_dir()
         self.path: Path | None = None
         self._optimizer: Optimizer | None = None
-        # The best trial's grasp, redrawn when the run stops (the journal does not keep it).
-        self._best_grasp: tuple[int, GraspData, bool] | None = None
+        # The reported trial's grasp, redrawn when the run stops (the journal does not keep
+        # it): the best observation's, or every grasp when the posterior mean picks the trial
+        # at the end.
+        self._grasps: dict[int, tuple[GraspData, bool]] = {}
         self._queue: queue.SimpleQueue[tuple[str, float, int | None, tuple[Any, ...]] | None] = (
             queue.SimpleQueue()
         )
@@ -236,8 +239,13 @@ class RerunRecorder(RunObserver):
     def trial_completed(self, trial: int, result: TrialResult, optimizer: Optimizer) -> None:
         best = optimizer.best
         self._put("completed", trial, trial, result, None if best is None else best.value)
-        if result.grasp is not None and best is not None and best.trial == trial:
-            self._best_grasp = (trial, result.grasp, bool(result.diagnostics.get("force_closure")))
+        if result.grasp is None:
+            return
+        force_closure = bool(result.diagnostics.get("force_closure"))
+        if optimizer.config.incumbent == "posterior_mean":
+            self._grasps[trial] = (result.grasp, force_closure)
+        elif best is not None and best.trial == trial:
+            self._grasps = {trial: (result.grasp, force_closure)}
 
     def trial_failed(self, trial: int, error: str, optimizer: Optimizer) -> None:
         self._put("event", trial, "ERROR", f"trial {trial} failed: {error}")
@@ -248,15 +256,23 @@ class RerunRecorder(RunObserver):
         n = len(self._optimizer.trials)
         if self._maps and self._optimizer.strategy == "bo" and self._optimizer.n_complete >= 1:
             self._put("model", n, self._drawing(self._snapshot(n, None, None)))
-        if self._best_grasp is not None:
-            trial, grasp, force_closure = self._best_grasp
+        best, chosen = summary.get("best"), summary.get("incumbent") or summary.get("best")
+        if chosen is not None and chosen["trial"] in self._grasps:
+            grasp, force_closure = self._grasps[chosen["trial"]]
             self._put("grasp", n, grasp, force_closure)
-            self._put("event", n, "INFO", f"the scene shows the best grasp, trial {trial}")
-        best = summary.get("best")
+            which = "best" if chosen.get("rule", "observed") == "observed" else "reported"
+            text = f"the scene shows the {which} grasp, trial {chosen['trial']}"
+            self._put("event", n, "INFO", text)
         told = ""
         if best is not None:
             params = ", ".join(f"{k}={v:.5g}" for k, v in best["params"].items())
             told = f"; best quality {best['value']:.5g} at trial {best['trial']} ({params})"
+        if chosen is not None and best is not None and chosen["trial"] != best["trial"]:
+            params = ", ".join(f"{k}={v:.5g}" for k, v in chosen["params"].items())
+            told += (
+                f"; reported (best posterior mean) quality {chosen['value']:.5g} at trial "
+                f"{chosen['trial']} ({params})"
+            )
         c = summary.get("counts", {})
         text = (
             f"run stopped by {reason} after {c.get('trials', n)} trials "

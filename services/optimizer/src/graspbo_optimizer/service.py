@@ -561,7 +561,7 @@ class OptimizerService:
             self._replies.close()
             assert self._journal is not None
             if reason != "interrupted":
-                self._journal.append("stopped", reason=reason)
+                self._journal.append("stopped", reason=reason, incumbent=self.optimizer.reported())
             summary = self.summary(reason)
             self._journal.close()
             self._notify("run_stopped", reason, summary)
@@ -583,6 +583,7 @@ class OptimizerService:
             "stop_detail": self.optimizer.stop_detail,
             "degenerate_fits": self.optimizer.degenerate_fits,
             "best": None if best is None else best.as_best(),
+            "incumbent": self.optimizer.reported(),
             "counts": {
                 "trials": len(self.optimizer.trials),
                 "complete": self.counts["complete"],
