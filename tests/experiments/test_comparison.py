@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspbo.experiments.comparison import boundary_share, curve_matrix, verdict
+from graspbo.experiments.comparison import (
+    boundary_share,
+    curve_matrix,
+    picked_curve_matrix,
+    verdict,
+)
 
 
 def test_a_method_whose_incumbent_is_always_higher_is_better_by_area_and_at_the_end():
@@ -32,3 +37,11 @@ def test_boundary_share_counts_trials_with_any_coordinate_at_a_face():
     assert boundary_share(units, first=4) == 0.5
     assert boundary_share(units, first=2) == 0.5
     assert boundary_share(units, first=1) == 0.0
+    # The near face alone: the first coordinate (distance_m) at its lower bound.
+    assert boundary_share(units, first=4, near_only=True) == 0.25
+
+
+def test_picked_curve_is_the_noise_free_quality_of_the_reported_trial():
+    noise_free = np.array([[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]])
+    picks = np.array([[0, 0, 2], [0, 1, 1]])
+    assert picked_curve_matrix(noise_free, picks).tolist() == [[0.1, 0.1, 0.3], [0.4, 0.5, 0.5]]

@@ -69,6 +69,20 @@ def test_bo_vs_random_curves_and_figures(quick: Path):
                 observed = curves[f"{method}/{name}/observed"]
                 assert observed.shape == (record["seeds"], record["trials"])
                 assert np.isfinite(curves[f"{method}/{name}/noise_free"]).all()
+                picks = curves[f"{method}/{name}/posterior_pick"]
+                if method == "random":
+                    assert (picks == -1).all()
+                else:  # after trial k the pick is one of the first k+1 trials
+                    k = np.arange(record["trials"])
+                    assert ((picks >= 0) & (picks <= k)).all()
+    for name in OBJECT_NAMES:
+        entry = record["objects"][name]
+        assert entry["bo_posterior_mean_vs_random"]["result"] in (
+            "better",
+            "worse",
+            "no clear difference",
+        )
+        assert 0.0 <= entry["near_face_share"]["bo"] <= entry["boundary_share"]["bo"]
     for figure in record["figures"].values():
         assert (quick / figure).stat().st_size > 10_000
 

@@ -15,6 +15,7 @@ from graspbo_common.objects import OBJECT_NAMES
 from graspbo.experiments.comparison import (
     boundary_share,
     curve_matrix,
+    picked_curve_matrix,
     summarise_method,
     verdict,
 )
@@ -52,11 +53,21 @@ def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
             for m in ("bo", "random")
         }
         panels[o] = C
+        bo = curves[f"bo/{o}"]
+        C_pick = picked_curve_matrix(bo["noise_free"], bo["posterior_pick"])
         objects[o] = {
             "bo": summarise_method(C["bo"], truth[o], PERCENTS),
             "random": summarise_method(C["random"], truth[o], PERCENTS),
             "bo_vs_random": verdict(C["bo"], C["random"]),
+            # The same BO runs had they reported the observed point with the best posterior
+            # mean (--incumbent posterior_mean) instead of the best observation.
+            "bo_posterior_mean": summarise_method(C_pick, truth[o], PERCENTS),
+            "bo_posterior_mean_vs_random": verdict(C_pick, C["random"]),
+            "bo_posterior_mean_vs_observed": verdict(C_pick, C["bo"]),
             "boundary_share": {m: boundary_share(curves[f"{m}/{o}"]["unit"]) for m in C},
+            "near_face_share": {
+                m: boundary_share(curves[f"{m}/{o}"]["unit"], near_only=True) for m in C
+            },
             "run_seconds": {m: float(curves[f"{m}/{o}"]["seconds"].mean()) for m in C},
         }
     figures = {"all": f"{RANDOM_DIR}/bo_vs_random.png"}

@@ -24,7 +24,14 @@ from graspbo.experiments.incumbent import (
     trials_to_within,
 )
 
-__all__ = ["ALPHA", "boundary_share", "curve_matrix", "summarise_method", "verdict"]
+__all__ = [
+    "ALPHA",
+    "boundary_share",
+    "curve_matrix",
+    "picked_curve_matrix",
+    "summarise_method",
+    "verdict",
+]
 
 ALPHA = 0.05
 # Trials at a face of the box: the grasp spaces end out of the hand's reach on purpose, so
@@ -37,6 +44,12 @@ Array = NDArray[np.float64]
 def curve_matrix(observed: Array, noise_free: Array) -> Array:
     """C[s, k] for every seed (rows)."""
     return np.vstack([incumbent_quality(y, q) for y, q in zip(observed, noise_free, strict=True)])
+
+
+def picked_curve_matrix(noise_free: Array, picks: NDArray[np.int64]) -> Array:
+    """C[s, k] when the run reports trial ``picks[s, k]`` after trial k+1 (its noise-free
+    quality), e.g. the observed point with the best posterior mean."""
+    return np.take_along_axis(np.asarray(noise_free, dtype=float), picks, axis=1)
 
 
 def summarise_method(C: Array, truth: dict[str, Any], percents: tuple[int, ...]) -> dict[str, Any]:
@@ -79,9 +92,15 @@ def verdict(C_a: Array, C_b: Array) -> dict[str, Any]:
     }
 
 
-def boundary_share(units: Array, first: int = BOUNDARY_TRIALS, tol: float = BOUNDARY_TOL) -> float:
+def boundary_share(
+    units: Array, first: int = BOUNDARY_TRIALS, tol: float = BOUNDARY_TOL, near_only: bool = False
+) -> float:
     """Share of the first ``first`` trials (of every run: units is (runs, trials, d)) with a
-    coordinate within ``tol`` of the unit box's faces."""
+    coordinate within ``tol`` of the unit box's faces; ``near_only``: of the face
+    ``distance_m = 0`` alone (the grasp spaces' first coordinate: the palm starts on the
+    bounding plane, where most objects' best grasp lies)."""
     head = np.asarray(units, dtype=float)[:, :first]
+    if near_only:
+        return float((head[..., 0] < tol).mean())
     on_face = np.any((head < tol) | (head > 1.0 - tol), axis=-1)
     return float(on_face.mean())

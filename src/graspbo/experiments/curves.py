@@ -5,8 +5,9 @@ trial k is evaluated by the simulator with the experiment noise drawn from
 ``noise_seed(seed, k)``, and its observed value, noise-free value and unit point are kept.
 Runs go to ``processes`` spawned processes (PyBullet is not fork-safe), one simulator and
 one BLAS thread each. ``curves.npz`` stores, per method and object, arrays of shape
-``(seeds, n)``: ``<method>/<object>/observed``, ``.../noise_free``, ``.../seeds``, and the
-trials' points in the unit box, ``.../unit`` ``(seeds, n, d)``.
+``(seeds, n)``: ``<method>/<object>/observed``, ``.../noise_free``, ``.../seeds``, the
+trials' points in the unit box, ``.../unit`` ``(seeds, n, d)``, and ``.../posterior_pick``:
+after each trial, the trial the posterior-mean rule would report (BO only; -1 elsewhere).
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ def _init() -> None:
     _SIMULATOR = GraspSimulator()
 
 
-def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, float]:
+def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64], float]:
     from graspbo_worker.simulator import PoseNoise
 
     from graspbo.experiments.searchers import search
@@ -72,11 +73,12 @@ def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, float]:
         return outcome.quality
 
     started = time.perf_counter()
-    search(run.method, f, space, run.n_trials, run.seed)
+    picks = search(run.method, f, space, run.n_trials, run.seed)
     seconds = time.perf_counter() - started
     if len(observed) != run.n_trials:
         raise RuntimeError(f"{run}: {len(observed)} trials were evaluated, expected {run.n_trials}")
-    return run, np.array(observed), np.array(noise_free), np.array(units), seconds
+    pick = np.full(run.n_trials, -1, dtype=np.int64) if picks is None else np.array(picks)
+    return run, np.array(observed), np.array(noise_free), np.array(units), pick, seconds
 
 
 # Slowest first, so that the last runs in the pool are short ones.
@@ -93,15 +95,23 @@ def run_curves(runs: Sequence[CurveRun], processes: int) -> dict[str, Any]:
         with mp.get_context("spawn").Pool(processes, initializer=_init) as pool:
             results = list(pool.imap_unordered(_run, ordered, chunksize=1))
     grouped: dict[str, Any] = {}
-    for run, observed, noise_free, unit, seconds in sorted(results, key=lambda r: r[0].seed):
+    for run, observed, noise_free, unit, pick, seconds in sorted(results, key=lambda r: r[0].seed):
         g = grouped.setdefault(
             f"{run.method}/{run.object_name}",
-            {"seeds": [], "observed": [], "noise_free": [], "unit": [], "seconds": []},
+            {
+                "seeds": [],
+                "observed": [],
+                "noise_free": [],
+                "unit": [],
+                "posterior_pick": [],
+                "seconds": [],
+            },
         )
         g["seeds"].append(run.seed)
         g["observed"].append(observed)
         g["noise_free"].append(noise_free)
         g["unit"].append(unit)
+        g["posterior_pick"].append(pick)
         g["seconds"].append(seconds)
     return {
         key: {
@@ -109,6 +119,7 @@ def run_curves(runs: Sequence[CurveRun], processes: int) -> dict[str, Any]:
             "observed": np.vstack(g["observed"]),
             "noise_free": np.vstack(g["noise_free"]),
             "unit": np.stack(g["unit"]),
+            "posterior_pick": np.vstack(g["posterior_pick"]),
             "seconds": np.array(g["seconds"]),
         }
         for key, g in grouped.items()

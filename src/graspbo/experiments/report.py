@@ -428,6 +428,47 @@ def _tally(verdicts: list[dict[str, Any]]) -> str:
     )
 
 
+def _section_posterior_pick(random: dict[str, Any]) -> list[str]:
+    """The same BO runs, scored by the grasp the posterior-mean rule would have reported."""
+    objects = random["objects"]
+    if any("bo_posterior_mean" not in objects[o] for o in OBJECT_NAMES):
+        return []
+    n = random["trials"]
+    lines = [
+        "The same BO runs had they reported the observed point with the best posterior mean "
+        "(`--incumbent posterior_mean`) instead of the best observation: area and the "
+        f"reported grasp's noise-free quality at trial {n}, against random search and against "
+        "the best observation:",
+        "",
+        *_header(
+            "object",
+            "posterior mean: area",
+            "vs random (area)",
+            f"posterior mean at trial {n}",
+            f"best observation at trial {n}",
+            "vs best observation (area)",
+        ),
+    ]
+    for o in OBJECT_NAMES:
+        r = objects[o]
+        pm, b = r["bo_posterior_mean"], r["bo"]
+        lines.append(
+            f"| {o} | {pm['area_mean']:.3f} ± {pm['area_sd']:.3f} | "
+            f"{_verdict(r['bo_posterior_mean_vs_random'])} | {pm['final_mean']:.3f} ± "
+            f"{pm['final_sd']:.3f} | {b['final_mean']:.3f} ± {b['final_sd']:.3f} | "
+            f"{_verdict(r['bo_posterior_mean_vs_observed'])} |"
+        )
+    tally = _tally([objects[o]["bo_posterior_mean_vs_random"] for o in OBJECT_NAMES])
+    lines += [
+        "",
+        f"Reporting the best posterior mean, BO against random search is, by area, {tally} "
+        "objects. The runs report the best observation (the default, chosen on these numbers "
+        "and those in `docs/optimizer.md`).",
+        "",
+    ]
+    return lines
+
+
 def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -> list[str]:
     lines = ["## 4. BO versus random search (Figs 10-12)", ""]
     if random is None:
@@ -469,9 +510,12 @@ def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -
         f"search BO is, by area, {_tally(verdicts)} objects; by the final incumbent, "
         f"{_tally([v['final'] for v in verdicts])}.",
         "",
+        *_section_posterior_pick(random),
         "Trials to within 5 % of the best grasp with the palm clear and of Q*, and the share of "
         "the first 20 trials on a face of the box (a unit coordinate within 0.01 of 0 or 1: "
-        "the far faces are out of the hand's reach, or the palm starts on the object):",
+        "the far faces are out of the hand's reach, or the palm starts on the object), and "
+        "in brackets on the face distance = 0 alone, where the palm starts on the object's "
+        "bounding plane and where the maps of five of the seven objects have their maximum:",
         "",
         *_header(
             "object",
@@ -486,10 +530,13 @@ def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -
     for o in OBJECT_NAMES:
         r = random["objects"][o]
         b, x, share = r["bo"], r["random"], r["boundary_share"]
+        near = r.get("near_face_share")
+        bo_near = f" ({100 * near['bo']:.0f} %)" if near else ""
+        random_near = f" ({100 * near['random']:.0f} %)" if near else ""
         lines.append(
             f"| {o} | {_count(b['clear_t5'], n)} | {_count(x['clear_t5'], n)} | "
-            f"{_count(b['t5'], n)} | {_count(x['t5'], n)} | {100 * share['bo']:.0f} % | "
-            f"{100 * share['random']:.0f} % |"
+            f"{_count(b['t5'], n)} | {_count(x['t5'], n)} | {100 * share['bo']:.0f} %{bo_near} | "
+            f"{100 * share['random']:.0f} %{random_near} |"
         )
     lines.append("")
     for key in ("fig10", "fig11", "fig12"):

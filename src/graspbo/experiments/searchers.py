@@ -46,24 +46,36 @@ def missing_requirement(method: str) -> str | None:
     return None
 
 
-def search(method: str, f: Objective, space: ParameterSpace, n_trials: int, seed: int) -> None:
+def search(
+    method: str, f: Objective, space: ParameterSpace, n_trials: int, seed: int
+) -> list[int] | None:
+    """Run ``method``; for ``bo``, also the trial (0-based) that the posterior-mean rule
+    would report after each trial (the run itself reports the best observation)."""
     if method in ("bo", "random"):
-        _graspbo(method, f, space, n_trials, seed)
-    elif method == "skopt_gp":
+        return _graspbo(method, f, space, n_trials, seed)
+    if method == "skopt_gp":
         _skopt(f, space, n_trials, seed)
     elif method in ("optuna_tpe", "optuna_gp"):
         _optuna(method, f, space, n_trials, seed)
     else:
         raise ValueError(f"unknown method {method!r}: expected one of {', '.join(METHODS)}")
+    return None
 
 
-def _graspbo(method: str, f: Objective, space: ParameterSpace, n_trials: int, seed: int) -> None:
+def _graspbo(
+    method: str, f: Objective, space: ParameterSpace, n_trials: int, seed: int
+) -> list[int] | None:
     from graspbo_optimizer.optimizer import BOConfig, Optimizer
 
     opt = Optimizer(space, "bo" if method == "bo" else "random", seed, BOConfig(stop_ei=0.0))
+    picks: list[int] = []
     for _ in range(n_trials):
         trial = opt.ask()
         opt.tell(trial.trial, f(trial.params))
+        if method == "bo":
+            chosen = opt.incumbent("posterior_mean")
+            picks.append(-1 if chosen is None else chosen.trial)
+    return picks if method == "bo" else None
 
 
 def _skopt(f: Objective, space: ParameterSpace, n_trials: int, seed: int) -> None:
