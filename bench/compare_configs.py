@@ -84,9 +84,12 @@ def _init_grasp() -> None:
     _SIMULATOR = GraspSimulator()
 
 
-def _grasp_run(task: tuple[str, str, int, int, bool]) -> tuple[str, str, np.ndarray, float]:
-    """Noise-free incumbent quality after each trial of one (config, object, seed) run, and
-    the share of its first 20 trials on a face of the unit box (a coordinate within 0.01)."""
+def _grasp_run(
+    task: tuple[str, str, int, int, bool],
+) -> tuple[str, str, np.ndarray, float, float]:
+    """Noise-free incumbent quality after each trial of one (config, object, seed) run, the
+    share of its first 20 trials on a face of the unit box (a coordinate within 0.01) and
+    on the face distance_m = 0 alone (where the palm starts on the object)."""
     from graspbo_common.objects import grasp_space
     from graspbo_worker.simulator import PoseNoise
 
@@ -97,12 +100,13 @@ def _grasp_run(task: tuple[str, str, int, int, bool]) -> tuple[str, str, np.ndar
         return name, object_name, *_peer_grasp_run(name, object_name, seed, trials, noise)
     strategy, config = CONFIGS[name]
     opt = Optimizer(space, strategy, seed, config)  # type: ignore[arg-type]
-    best_observed, incumbent, curve, on_face = -np.inf, -np.inf, [], 0
+    best_observed, incumbent, curve, on_face, on_near = -np.inf, -np.inf, [], 0, 0
     clean_of: dict[int, float] = {}
     for k in range(trials):
         trial = opt.ask()
         if k < 20:
             on_face += bool(np.any((trial.unit < 0.01) | (trial.unit > 0.99)))
+            on_near += bool(trial.unit[0] < 0.01)
         outcome = _SIMULATOR.evaluate(
             object_name, trial.params, noise=noise, seed=seed * 1_000_003 + k
         )
@@ -118,23 +122,24 @@ def _grasp_run(task: tuple[str, str, int, int, bool]) -> tuple[str, str, np.ndar
             chosen = opt.incumbent()
             incumbent = clean_of[chosen.trial] if chosen is not None else incumbent
         curve.append(incumbent)
-    return name, object_name, np.array(curve), on_face / min(20, trials)
+    return name, object_name, np.array(curve), on_face / min(20, trials), on_near / min(20, trials)
 
 
 def _peer_grasp_run(
     name: str, object_name: str, seed: int, trials: int, noise: Any
-) -> tuple[np.ndarray, float]:
+) -> tuple[np.ndarray, float, float]:
     from graspbo_common.objects import grasp_space
 
     space = grasp_space(object_name, 2)
-    best_observed, incumbent, curve, on_face = -np.inf, -np.inf, [], 0
+    best_observed, incumbent, curve, on_face, on_near = -np.inf, -np.inf, [], 0, 0
 
     def f(params: Any) -> float:
-        nonlocal best_observed, incumbent, on_face
+        nonlocal best_observed, incumbent, on_face, on_near
         k = len(curve)
         if k < 20:
             unit = space.to_unit(dict(params))
             on_face += bool(np.any((unit < 0.01) | (unit > 0.99)))
+            on_near += bool(unit[0] < 0.01)
         outcome = _SIMULATOR.evaluate(
             object_name, dict(params), noise=noise, seed=seed * 1_000_003 + k
         )
@@ -147,7 +152,7 @@ def _peer_grasp_run(
         return outcome.quality
 
     search(name, f, space, trials, seed)
-    return np.array(curve), on_face / min(20, trials)
+    return np.array(curve), on_face / min(20, trials), on_near / min(20, trials)
 
 
 def _check_names(names: list[str]) -> None:
@@ -190,9 +195,26 @@ def _synthetic_regrets(
     return regrets, stopped
 
 
-def grasp_table(names: list[str], seeds: int, trials: int, noisy: bool, processes: int) -> None:
-    from graspbo_common.objects import OBJECT_NAMES
+def _area_verdict(area: np.ndarray, reference: np.ndarray) -> str:
+    """ " +" / " -": better / worse than the reference by a two-sided Mann-Whitney test
+    (p < 0.05), else " ~"."""
     from scipy.stats import mannwhitneyu
+
+    if mannwhitneyu(area, reference, alternative="two-sided").pvalue >= 0.05:
+        return " ~"
+    return " +" if area.mean() > reference.mean() else " -"
+
+
+def grasp_table(
+    names: list[str],
+    seeds: int,
+    trials: int,
+    noisy: bool,
+    processes: int,
+    versus: str | None = None,
+    save: str | None = None,
+) -> None:
+    from graspbo_common.objects import OBJECT_NAMES
 
     tasks = [(n, o, s, trials, noisy) for o in OBJECT_NAMES for n in names for s in range(seeds)]
     started = time.perf_counter()
@@ -200,9 +222,13 @@ def grasp_table(names: list[str], seeds: int, trials: int, noisy: bool, processe
         results = pool.map(_grasp_run, tasks, chunksize=1)
     curves: dict[tuple[str, str], list[np.ndarray]] = {}
     faces: dict[str, list[float]] = {}
-    for name, object_name, curve, face in results:
+    near: dict[str, list[float]] = {}
+    for name, object_name, curve, face, near_face in results:
         curves.setdefault((name, object_name), []).append(curve)
         faces.setdefault(name, []).append(face)
+        near.setdefault(name, []).append(near_face)
+    if save is not None:  # the incumbent curves, to look at again without rerunning
+        np.savez_compressed(save, **{f"{n}/{o}": np.array(c) for (n, o), c in curves.items()})
     kind = "noisy (2 mm, 0.02 rad, 0.01)" if noisy else "noise-free"
     print(
         f"grasp objects, 2-D, {kind}, {trials} trials, {seeds} seeds "
@@ -217,20 +243,32 @@ def grasp_table(names: list[str], seeds: int, trials: int, noisy: bool, processe
         reference = np.array([c.mean() for c in curves[("random", object_name)]])
         for name in names:
             c = np.array(curves[(name, object_name)])
-            area = c.mean(axis=1)
-            verdict = ""
-            if name != "random":
-                p = mannwhitneyu(area, reference, alternative="two-sided").pvalue
-                if p < 0.05:
-                    verdict = " +" if area.mean() > reference.mean() else " -"
-                    better[name] += verdict == " +"
-                else:
-                    verdict = " ~"
-            cells.append(f"{area.mean():.3f} / {c[:, -1].mean():.3f}{verdict}")
+            verdict = "" if name == "random" else _area_verdict(c.mean(axis=1), reference)
+            better[name] += verdict == " +"
+            cells.append(f"{c.mean():.3f} / {c[:, -1].mean():.3f}{verdict}")
         print(f"{object_name:15s}" + "".join(f"{x:>{width}s}" for x in cells), flush=True)
     print(f"{'better (area)':15s}" + "".join(f"{better[n]:>{width}d}" for n in names))
     shares = [f"{100 * float(np.mean(faces[n])):.0f} %" for n in names]
     print(f"{'first 20 on a face':15s}" + "".join(f"{x:>{width}s}" for x in shares))
+    shares = [f"{100 * float(np.mean(near[n])):.0f} %" for n in names]
+    print(f"{'... distance 0':15s}" + "".join(f"{x:>{width}s}" for x in shares))
+    if versus is None:
+        return
+    others = [n for n in names if n != versus]
+    print(f"\n{versus} against each by area (+ better, - worse, ~ no clear difference)")
+    print(f"{'object':15s}" + "".join(f"{n:>{width}s}" for n in others))
+    tally = {n: [0, 0] for n in others}
+    for object_name in OBJECT_NAMES:
+        mine = np.array(curves[(versus, object_name)]).mean(axis=1)
+        cells = []
+        for name in others:
+            verdict = _area_verdict(mine, np.array(curves[(name, object_name)]).mean(axis=1))
+            tally[name][0] += verdict == " +"
+            tally[name][1] += verdict == " -"
+            cells.append(verdict.strip())
+        print(f"{object_name:15s}" + "".join(f"{x:>{width}s}" for x in cells))
+    cells = [f"{b} better, {w} worse" for b, w in tally.values()]
+    print(f"{'tally':15s}" + "".join(f"{x:>{width}s}" for x in cells))
 
 
 def main() -> None:
@@ -242,9 +280,13 @@ def main() -> None:
     parser.add_argument("--grasp", action="store_true", help="the grasp objects instead")
     parser.add_argument("--noisy", action="store_true", help="grasp: the experiments' noise")
     parser.add_argument("--processes", type=int, default=2)
+    parser.add_argument("--versus", default=None, help="grasp: this config against each other")
+    parser.add_argument("--save", default=None, help="grasp: write the curves to this .npz")
     args = parser.parse_args()
     names = (args.configs or (GRASP_CONFIGS if args.grasp else ",".join(CONFIGS))).split(",")
     _check_names(names)
+    if args.versus is not None and args.versus not in names:
+        raise SystemExit(f"--versus {args.versus!r}: expected one of --configs")
     if args.grasp:
         grasp_table(
             names,
@@ -252,6 +294,8 @@ def main() -> None:
             args.trials,
             args.noisy,
             args.processes,
+            args.versus,
+            args.save,
         )
         return
     print(f"median simple regret after {args.trials} trials over {args.seeds} seeds")
