@@ -2,7 +2,7 @@
 
 scikit-optimize ``gp_minimize`` (EI), Optuna TPE and Optuna GPSampler
 (:mod:`graspbo.experiments.searchers`) each run ``curve_trials`` trials on seeds
-0..k-1 (k per peer, see the plan: the GP peers take 10-20 s a run, so fewer seeds). The BO
+0..k-1 (k per peer, see the plan). The BO
 curves are those of the BO vs random experiment when it ran with at least as many seeds
 and the same trials, else BO runs here too. Verdicts compare BO on the peer's seeds only.
 A peer whose library is not installed is reported as such.

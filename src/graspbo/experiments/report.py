@@ -321,9 +321,9 @@ def _section_table1(table1: dict[str, Any] | None) -> list[str]:
     lines += [
         f"{table1['seeds']} seeds per object, each a real distributed run with "
         f"{table1['workers']} worker processes ({table1['parallel_runs']} runs at a time), "
-        f"default BO settings, budget {budget} trials: the cap that lets the whole set fit "
-        "in 30 minutes here (the paper's runs went on for 306-564 trials, so where ours reach "
-        "the budget the Total column is a lower bound). One run:",
+        f"default BO settings, run to the stop rule with a budget of {budget} trials (above "
+        "the paper's longest run, 564; a run that reaches it makes the Total column a lower "
+        "bound). One run:",
         "",
         f"```\n{table1['run_command_example']}\n```",
         "",
@@ -391,6 +391,13 @@ def _early_stops(table1: dict[str, Any]) -> list[str]:
         f"Of {runs} runs, {budget} ran to the budget of {table1['max_trials']} trials and "
         f"EI stopped {len(early)} within 10 trials."
     )
+    if all("degenerate_fits" in r for r in objects.values()):
+        fits = sum(r["degenerate_fits"] for r in objects.values())
+        text += (
+            f" The runs made {fits} degenerate fits in all (a hyperparameter on its bound or "
+            "noise explaining at least 90 % of the variance); the stop rule does not fire on "
+            "one."
+        )
     noisy = [h for h in early if h["noise_variance"] is not None and h["noise_variance"] > 0.5]
     if noisy:
         text += (
@@ -562,8 +569,8 @@ def _section_peers(peers: dict[str, Any] | None, link: Callable[[str], str]) -> 
     seeds = ", ".join(f"{LABELS[p]} {peers['seeds'][p]}" for p in PEERS)
     lines += [
         f"{n} trials per run, seeds 0..k-1 with k = {seeds}. Mean seconds per run here: "
-        f"{_run_seconds(peers, ran)}; the GP peers are the slow ones, so they run fewer seeds "
-        "than BO, and each verdict compares BO on the peer's seeds only. The peers run their "
+        f"{_run_seconds(peers, ran)}; each verdict compares BO on the peer's seeds only. "
+        "The peers run their "
         "documented defaults: scikit-optimize `gp_minimize(acq_func='EI')` with 10 random "
         "initial points, Optuna `TPESampler()` and `GPSampler()` with 10 random start-up "
         "trials, all in the unit box. BO curves: "
@@ -639,8 +646,7 @@ def _section_left_out(budget: int) -> list[str]:
         "regenerated, not committed) hold what they would show.",
         "* Table I with the paper's margin (`--xi paper`) is not run: the default margin is "
         "what graspbo ships, and the time budget holds one variant.",
-        f"* The Table I budget is capped at {budget} trials; the GP peers run "
-        "fewer seeds than BO (section 5).",
+        f"* The Table I budget is capped at {budget} trials, above the paper's longest run.",
         "* One noise level only; the paper gives no noise model to match.",
         "* Wall times depend on the other jobs on this shared machine (load average in the "
         "timing table); CPU time is the steadier measure of cost.",

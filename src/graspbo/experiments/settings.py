@@ -37,7 +37,7 @@ class Plan:
     scan1d_grid: int  # the 1-D noise-free reference curve
     scan1d_max_trials: int  # 1-D BO budget (the EI stop rule normally ends it first)
     table1_seeds: int
-    table1_max_trials: int  # budget cap of a Table I run (the stop rule may end it first)
+    table1_max_trials: int  # budget cap of a Table I run (the stop rule normally ends it)
     table1_workers: int  # worker processes per run (the brief: 2)
     table1_parallel_runs: int  # `graspbo run` processes at once
     curve_trials: int  # trials of every BO vs random / peer run (the paper: 60)
@@ -54,12 +54,12 @@ FULL = Plan(
     scan1d_grid=281,
     scan1d_max_trials=60,
     table1_seeds=10,
-    table1_max_trials=200,
+    table1_max_trials=600,
     table1_workers=2,
     table1_parallel_runs=2,
     curve_trials=60,
     random_seeds=20,
-    peer_seeds=(("skopt_gp", 5), ("optuna_tpe", 20), ("optuna_gp", 5)),
+    peer_seeds=(("skopt_gp", 20), ("optuna_tpe", 20), ("optuna_gp", 20)),
     processes=2,
 )
 

@@ -168,6 +168,8 @@ def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
                 "seed": seed,
                 "trials": summary["counts"]["trials"],
                 "stopped_by": summary["stopped_by"],
+                "stop_detail": summary.get("stop_detail"),
+                "degenerate_fits": summary.get("degenerate_fits"),
                 "failed": failed,
                 **measured,
                 "boundary_share_first_20": boundary_share(units[None]),
@@ -192,6 +194,7 @@ def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
             "stopped_by_ei_within_10": sum(
                 r["stopped_by"] == "ei" and r["trials"] <= EARLY_STOP_TRIALS for r in mine
             ),
+            "degenerate_fits": int(sum(r["degenerate_fits"] or 0 for r in mine)),
             "early_stop_hyperparameters": [
                 {k: r.get(f"final_{k}") for k in HYPERPARAMETERS}
                 for r in mine
