@@ -13,8 +13,9 @@ reports (``Optimizer.incumbent()``) instead of the best observation. The peers
 same objectives, budgets and seeds; they need ``uv sync --group bench`` (and
 ``bench/install-torch.sh`` for ``optuna_gp``).
 
-Synthetic: median simple regret over seeds (configs named "... stop=..." keep their EI
-stop rule on, the others run the whole budget). Grasp (``--grasp``): the 2-D grasp space of
+Synthetic: median simple regret over seeds; configurations with the EI stop rule on
+("... stop=..." and "bo defaults ...") also say how many seeds EI stopped and the worst
+regret among those. Grasp (``--grasp``): the 2-D grasp space of
 each object, ``--trials`` trials per seed, noise-free unless ``--noisy`` (the experiments'
 pose and output noise); per configuration the mean over seeds of the area under the
 incumbent curve (the mean noise-free quality of the best observed trial so far, over the
@@ -41,7 +42,13 @@ from graspbo.experiments.searchers import PEERS, missing_requirement, search
 # Every configuration is the paper's set-up (one random x0, bare ML-II, the paper's stop
 # rule) changed only where its name says, so that a name measures the same thing whatever
 # BOConfig's defaults are. "stop=..." keeps the EI stop rule on; the others run the budget.
-PAPER = {"n_initial": 1, "initial_design": "random", "hyperprior": "none", "stop_rule": "paper"}
+PAPER = {
+    "n_initial": 1,
+    "initial_design": "random",
+    "hyperprior": "none",
+    "stop_rule": "paper",
+    "ard": False,
+}
 SOBOL5 = {"n_initial": 5, "initial_design": "sobol"}
 NO_STOP = {"stop_ei": 0.0}
 
@@ -69,6 +76,10 @@ CONFIGS: dict[str, tuple[str, BOConfig]] = {
     "bo stop=robust prior=botorch sobol5": _bo(stop_rule="robust", hyperprior="botorch", **SOBOL5),
     "bo defaults": ("bo", BOConfig()),
     "bo defaults incumbent=posterior_mean": ("bo", BOConfig(incumbent="posterior_mean")),
+    "bo defaults isotropic": ("bo", BOConfig(ard=False)),
+    "bo defaults ard": ("bo", BOConfig(ard=True)),
+    "bo defaults xi=0": ("bo", BOConfig(xi_mode="fixed", xi_fixed=0.0)),
+    "bo defaults ard xi=0": ("bo", BOConfig(ard=True, xi_mode="fixed", xi_fixed=0.0)),
 }
 GRASP_CONFIGS = "random,bo,bo prior=noise,bo prior=botorch,bo prior=botorch sobol5"
 
@@ -306,7 +317,7 @@ def main() -> None:
         for name in names:
             regrets, stopped = _synthetic_regrets(name, obj_name, args.seeds, args.trials)
             cell = f"{statistics.median(regrets):.2e}"
-            if "stop=" in name:  # how many seeds EI stopped, and the worst of them
+            if name not in PEERS and CONFIGS[name][0] == "bo" and CONFIGS[name][1].stop_ei > 0:
                 cell += f" ({len(stopped)} ei" + (f", <={max(stopped):.2g})" if stopped else ")")
             row.append(cell)
         print(f"{obj_name:16s}" + "".join(f"{c:>{width}s}" for c in row), flush=True)

@@ -29,6 +29,11 @@ def test_optimize_prints_the_json_contract() -> None:
     best_value = max(t["value"] for t in data["trials"] if t["value"] is not None)
     assert data["best"]["value"] == best_value
     assert data["incumbent"] == {**data["best"], "rule": "observed"}
+    assert len(data["hyperparameters"]["lengthscale"]) == 2  # ARD by default in 2-D
+    isotropic = run_graspbo(
+        "optimize", "--objective", "branin", "--trials", "8", "--isotropic", "--json", check=True
+    )
+    assert isinstance(json.loads(isotropic.stdout)["hyperparameters"]["lengthscale"], float)
 
 
 def test_optimize_reports_the_posterior_mean_pick_when_asked() -> None:

@@ -125,6 +125,15 @@ def test_defaults_are_the_measured_ones() -> None:
     config = BOConfig()
     assert (config.stop_rule, config.hyperprior) == ("robust", "botorch")
     assert (config.n_initial, config.initial_design) == (5, "sobol")
+    # ARD up to three parameters, the paper's single length scale above.
+    assert config.ard == "auto" and config.uses_ard(2) and config.uses_ard(3)
+    assert not config.uses_ard(6)
+    assert BOConfig(ard=False).uses_ard(2) is False and BOConfig(ard=True).uses_ard(6)
+    space2, space6 = SYNTHETIC["branin"].space, SYNTHETIC["hartmann6"].space
+    assert Optimizer(space2, "bo", 0).hyperparameters.lengthscales.shape == (2,)
+    assert Optimizer(space6, "bo", 0).hyperparameters.lengthscales.shape == (1,)
+    with pytest.raises(OptimizerError, match="ard must be true, false or 'auto'"):
+        BOConfig(ard="sometimes")  # type: ignore[arg-type]
 
 
 def test_robust_stop_names_its_reason() -> None:

@@ -147,6 +147,13 @@ def measure_run(
     return out
 
 
+def _shortest(value: float | str | None) -> float | None:
+    """A hyperparameter as one number: with ARD the shortest length scale."""
+    if isinstance(value, str):
+        return min(float(x) for x in value.split())
+    return value
+
+
 def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     truth = load_truth(out)["objects"]
     folder = out / TABLE1_DIR
@@ -173,8 +180,12 @@ def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
                 "failed": failed,
                 **measured,
                 "boundary_share_first_20": boundary_share(units[None]),
-                # The GP at the end: a run that EI stopped early shows why.
-                **{f"final_{k}": v for k, v in summary["hyperparameters"].items()},
+                # The GP at the end: a run that EI stopped early shows why. With ARD the
+                # length scale is per parameter ("0.21 0.9": distance_m, offset_m).
+                **{
+                    f"final_{k}": " ".join(f"{x:.6g}" for x in v) if isinstance(v, list) else v
+                    for k, v in summary["hyperparameters"].items()
+                },
                 "run_seconds": round(summary["seconds"], 2),
                 "wall_seconds": round(done["wall_s"], 2),
             }
@@ -196,7 +207,7 @@ def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
             ),
             "degenerate_fits": int(sum(r["degenerate_fits"] or 0 for r in mine)),
             "early_stop_hyperparameters": [
-                {k: r.get(f"final_{k}") for k in HYPERPARAMETERS}
+                {k: _shortest(r.get(f"final_{k}")) for k in HYPERPARAMETERS}
                 for r in mine
                 if r["stopped_by"] == "ei" and r["trials"] <= EARLY_STOP_TRIALS
             ],

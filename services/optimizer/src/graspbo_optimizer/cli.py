@@ -24,7 +24,17 @@ def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--n-initial", type=int, default=None, help="trials before the GP is used")
     g.add_argument("--initial-design", choices=["random", "center", "sobol"], default=None)
-    g.add_argument("--ard", action="store_true", help="one length scale per parameter")
+    lengthscales = g.add_mutually_exclusive_group()
+    lengthscales.add_argument(
+        "--ard",
+        action="store_true",
+        help="one length scale per parameter (default: in spaces of up to 3 parameters)",
+    )
+    lengthscales.add_argument(
+        "--isotropic",
+        action="store_true",
+        help="one length scale for all parameters, as the paper (default above 3 parameters)",
+    )
     g.add_argument(
         "--fixed-hyperparameters",
         action="store_true",
@@ -107,6 +117,8 @@ def bo_config_from(args: argparse.Namespace) -> Any:
             changes[key] = _prior_term(f"--{arg.replace('_', '-')}", getattr(args, arg))
     if args.ard:
         changes["ard"] = True
+    if args.isotropic:
+        changes["ard"] = False
     if args.fixed_hyperparameters:
         changes["fit_hyperparameters"] = False
     return BOConfig(**changes)

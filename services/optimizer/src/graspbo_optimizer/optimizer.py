@@ -68,6 +68,9 @@ Strategy = Literal["bo", "random"]
 TrialState = Literal["pending", "complete", "failed"]
 StopReason = Literal["ei", "budget"]
 IncumbentRule = Literal["observed", "posterior_mean"]
+# Above this many parameters ARD's extra hyperparameters cost more than they tell within a
+# few dozen trials (Hartmann-6, 40 trials: median regret 1.7 with ARD, 0.05 without).
+ARD_MAX_DIM = 3
 
 
 class OptimizerError(GraspboError, ValueError):
@@ -83,7 +86,9 @@ class BOConfig:
     # random x0, bare ML-II and its stop rule stay selectable.
     n_initial: int = 5
     initial_design: InitialDesign = "sobol"
-    ard: bool = False
+    # One length scale per parameter (ARD) or the paper's single one; "auto": ARD up to
+    # ARD_MAX_DIM parameters, where it measured better (docs/optimizer.md).
+    ard: bool | Literal["auto"] = "auto"
     fit_hyperparameters: bool = True
     lengthscale: float = 0.25
     signal_variance: float = 1.0
@@ -113,6 +118,8 @@ class BOConfig:
     blas_threads: int | None = 1
 
     def __post_init__(self) -> None:
+        if self.ard not in (True, False, "auto"):
+            raise OptimizerError(f"ard must be true, false or 'auto', got {self.ard!r}")
         if self.n_initial < 1:
             raise OptimizerError(f"n_initial must be >= 1, got {self.n_initial}")
         if self.refit_every < 1:
@@ -150,6 +157,10 @@ class BOConfig:
                     check_prior(label, term)
                 except ValueError as exc:
                     raise OptimizerError(str(exc)) from None
+
+    def uses_ard(self, dim: int) -> bool:
+        """Whether a ``dim``-parameter space gets one length scale per parameter."""
+        return dim <= ARD_MAX_DIM if self.ard == "auto" else bool(self.ard)
 
 
 @dataclass(frozen=True)
@@ -232,7 +243,7 @@ class Optimizer:
         self._X: list[Array] = []
         self._y: list[float] = []
         self._told: list[TrialRecord] = []  # the records of the GP's rows
-        q = space.dim if self.config.ard else 1
+        q = space.dim if self.config.uses_ard(space.dim) else 1
         self.hyperparameters = Hyperparameters(
             lengthscales=np.full(q, self.config.lengthscale),
             signal_variance=self.config.signal_variance,

@@ -199,7 +199,7 @@ class RerunRecorder(RunObserver):
             "xi_mode": config.xi_mode,
             "xi_fixed": config.xi_fixed,
             "blas_threads": config.blas_threads,
-            "ard": config.ard,
+            "ard": config.uses_ard(settings.space.dim),
             "grid_2d": GRID_2D,
         }
         self._put("start", trials, self.path, run, settings.space, self.connect_url, self.assets)
