@@ -156,11 +156,13 @@ def _section_differences(budget: int, truth: dict[str, Any] | None) -> list[str]
         'earlier, or the noise keeps it alive up to the budget: our "Total" column measures a '
         f"different stop rule, capped at {budget} trials.",
         "* **Fit, start and stop.** graspbo fits the GP's hyperparameters by MAP under "
-        "BoTorch's priors after a 5-point Sobol design, and stops only when EI has been spent "
+        "BoTorch's priors after a 5-point Sobol design, with one length scale per parameter "
+        "(ARD) in these 1-D and 2-D spaces, and stops only when EI has been spent "
         "on 3 asks in a row, after 5 trials per dimension, with a fit that is not degenerate "
-        "(`docs/optimizer.md`, chosen by measurement). The paper fits by maximum likelihood "
-        "after one random point and stops the first time EI is spent (`--n-initial 1 "
-        "--initial-design random --hyperprior none --stop-rule paper`).",
+        "(`docs/optimizer.md`, chosen by measurement). The paper fits one length scale by "
+        "maximum likelihood after one random point and stops the first time EI is spent "
+        "(`--n-initial 1 --initial-design random --hyperprior none --stop-rule paper "
+        "--isotropic`).",
         "* **Noise.** The paper says only that the 2-D observations are noisy. Ours: the "
         f"executed palm pose is the commanded one moved by N(0, {NOISE.position_m * 1000:g} mm) "
         f"per axis and turned by N(0, {NOISE.rotation_rad:g} rad) per axis (rotation vector), "
