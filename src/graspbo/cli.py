@@ -16,6 +16,7 @@ from graspbo_common.errors import GraspboError
 
 def build_parser() -> argparse.ArgumentParser:
     import graspbo_optimizer.cli
+    import graspbo_optimizer.journal_cli
     import graspbo_worker.cli
 
     from graspbo import experiments, launch
@@ -26,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     graspbo_optimizer.cli.register(sub)
+    graspbo_optimizer.journal_cli.register(sub)
     graspbo_worker.cli.register(sub)
     launch.register(sub)
     experiments.register(sub)

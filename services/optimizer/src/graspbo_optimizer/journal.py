@@ -1,25 +1,53 @@
-"""The run journal: every trial state change, one JSON object per line, fsynced.
+"""The run journal: every trial state change, one self-checking JSON object per line, fsynced.
 
 ``runs/<run-id>/trials.jsonl`` starts with a ``run`` record (everything needed to rebuild the
-optimiser) and then holds ``issued``, ``reissued``, ``completed``, ``failed`` and ``stopped``
-records in the order they happened. A trial counts as done only once its ``completed`` or
-``failed`` line is on disk (flushed and fsynced), so a crash at any moment loses nothing that
-was reported as done. :func:`replay` rebuilds the state of each trial; a torn last line (the
-process died mid-write) is ignored.
+optimiser) and then holds ``issued``, ``reissued``, ``completed``, ``failed``, ``resumed`` and
+``stopped`` records in the order they happened. A trial counts as done only once its
+``completed`` or ``failed`` line is on disk (flushed and fsynced), so a crash at any moment
+loses nothing that was reported as done.
+
+Each line ends with a ``crc32`` field: the CRC-32 of the line's JSON without that field, so a
+line that is valid JSON but not what was written (a torn write that happens to parse, a bit
+flip, an edit) is caught, as etcd and Kafka check each record. Journals written before the
+field existed are read as they are. What a crash can leave is a torn last line; the owner of
+a journal (:meth:`Journal.resume`, ``graspbo journal repair``) cuts it off before appending,
+into ``trials.jsonl.torn`` beside the journal, and says so; readers skip it. A bad line
+anywhere else is corruption that no crash explains: an error naming the line.
 """
 
 from __future__ import annotations
 
 import json
+import logging
+import math
 import os
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from graspbo_common.errors import GraspboError
 
-__all__ = ["Journal", "JournalError", "TrialHistory", "read_journal", "replay"]
+from graspbo_optimizer.run_lock import RunLock
+
+__all__ = [
+    "Journal",
+    "JournalError",
+    "JournalScan",
+    "TrialHistory",
+    "cut_torn_tail",
+    "encode_record",
+    "read_journal",
+    "replay",
+    "scan_journal",
+]
+
+log = logging.getLogger("graspbo.journal")
+
+CRC_FIELD = "crc32"
+_CRC_MARK = f',"{CRC_FIELD}":"'.encode()
+TORN_SUFFIX = ".torn"
 
 
 class JournalError(GraspboError, ValueError):
@@ -31,47 +59,199 @@ class JournalError(GraspboError, ValueError):
 _sync = getattr(os, "fdatasync", os.fsync)
 
 
-class Journal:
-    """Append-only, line-buffered, fsynced JSONL writer."""
+def encode_record(record: dict[str, Any]) -> bytes:
+    """One journal line: the record's compact JSON with its CRC-32 as the last field."""
+    body = json.dumps(record, separators=(",", ":")).encode("ascii")
+    return body[:-1] + _CRC_MARK + f'{zlib.crc32(body):08x}"}}\n'.encode()
 
-    def __init__(self, path: Path) -> None:
+
+class _BadLineError(Exception):
+    """A line that is not a record as written: not JSON, or its checksum does not match."""
+
+
+def _decode_line(line: bytes) -> Any:
+    try:
+        value = json.loads(line)
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise _BadLineError("is not JSON") from None
+    if isinstance(value, dict) and CRC_FIELD in value:
+        mark = line.rfind(_CRC_MARK)
+        crc = value.pop(CRC_FIELD)
+        if mark < 0 or not isinstance(crc, str) or f"{zlib.crc32(line[:mark] + b'}'):08x}" != crc:
+            raise _BadLineError("fails its checksum")
+    return value
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _shape_error(record: Any) -> str | None:
+    """What is wrong with a decoded line as a journal record, or None."""
+    if not isinstance(record, dict):
+        return f"is a JSON {type(record).__name__}, not a record (an object with an event)"
+    event = record.get("event")
+    if not isinstance(event, str):
+        return "has no event name"
+    if event == "run":
+        return None if isinstance(record.get("settings"), dict) else "run record has no settings"
+    if event not in ("issued", "reissued", "completed", "failed"):
+        return None  # resumed, stopped, and events of newer versions carry nothing replay needs
+    trial = record.get("trial")
+    if not isinstance(trial, int) or isinstance(trial, bool) or trial < 0:
+        return f"{event} record has no trial number (expected an integer >= 0)"
+    if "attempt" in record and not (
+        isinstance(record["attempt"], int) and not isinstance(record["attempt"], bool)
+    ):
+        return f"{event} record of trial {trial} has a non-integer attempt"
+    if event == "issued":
+        params = record.get("params")
+        if not isinstance(params, dict) or not all(_is_number(v) for v in params.values()):
+            return f"issued record of trial {trial} has no params (names to numbers)"
+    if event == "completed":
+        value = record.get("value")
+        if not _is_number(value) or not math.isfinite(value):
+            return f"completed record of trial {trial} has no finite value"
+    return None
+
+
+@dataclass
+class JournalScan:
+    """A journal read line by line: the good records, and the torn tail if there is one."""
+
+    path: Path
+    records: list[dict[str, Any]]
+    good_bytes: int  # length of the part that holds the good records
+    tail: bytes = b""  # a torn last line (not JSON, or failing its checksum)
+    tail_line: int = 0
+    needs_newline: bool = False  # the last good record lacks its newline (cut right before it)
+
+
+def scan_journal(path: Path) -> JournalScan:
+    """Read and check every line; a bad line other than the last raises :class:`JournalError`."""
+    path = Path(path)
+    if not path.exists():
+        raise JournalError(f"no journal at {path}: expected runs/<run-id>/trials.jsonl")
+    data = path.read_bytes()
+    lines = data.split(b"\n")
+    if lines and lines[-1] == b"":
+        lines.pop()
+    scan = JournalScan(path, [], 0)
+    offset = 0
+    for number, line in enumerate(lines, start=1):
+        end = offset + len(line) + 1
+        if not line.strip():
+            offset = end
+            continue
+        try:
+            record = _decode_line(line)
+        except _BadLineError as exc:
+            if number == len(lines):  # the torn final write of a killed process
+                scan.tail, scan.tail_line = data[offset:], number
+                return scan
+            raise JournalError(
+                f"{path}:{number} {exc}: the journal is corrupt before its last line "
+                "(a crash only tears the last one); `graspbo journal check` shows the state"
+            ) from None
+        problem = _shape_error(record)
+        if problem is not None:
+            raise JournalError(f"{path}:{number} {problem}: the journal is corrupt")
+        if number == 1 and record["event"] != "run":
+            raise JournalError(f"{path}:1 is a {record['event']} record, not the run record")
+        scan.records.append(record)
+        scan.good_bytes = min(end, len(data))
+        scan.needs_newline = end > len(data)
+        offset = end
+    if not scan.records:
+        raise JournalError(f"{path} does not start with a run record")
+    return scan
+
+
+def read_journal(path: Path) -> list[dict[str, Any]]:
+    """The journal's records (a torn last line is left out, the file is not changed)."""
+    return scan_journal(path).records
+
+
+def cut_torn_tail(scan: JournalScan) -> str | None:
+    """Truncate the journal after its last good record, keeping the cut bytes in
+    ``trials.jsonl.torn``; what was done, in one line, or None if there was nothing to cut.
+    Only the journal's owner (who holds the run's lock) may call this."""
+    path = scan.path
+    message = None
+    if scan.tail:
+        torn = path.with_name(path.name + TORN_SUFFIX)
+        with torn.open("ab") as out:
+            out.write(scan.tail + (b"" if scan.tail.endswith(b"\n") else b"\n"))
+            out.flush()
+            _sync(out.fileno())
+        message = (
+            f"{path}: cut a torn last record ({len(scan.tail)} bytes at line {scan.tail_line}, "
+            f"a write the process did not finish) into {torn.name}"
+        )
+    with path.open("r+b") as f:
+        f.truncate(scan.good_bytes)
+        if scan.needs_newline:
+            f.seek(scan.good_bytes)
+            f.write(b"\n")
+        f.flush()
+        _sync(f.fileno())
+    scan.good_bytes += int(scan.needs_newline)
+    scan.tail, scan.tail_line, scan.needs_newline = b"", 0, False
+    return message
+
+
+class Journal:
+    """The append-only, fsynced writer of one run's journal; it holds the run's lock."""
+
+    def __init__(self, path: Path, lock: RunLock) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = self.path.open("a", encoding="utf-8")
+        self._lock = lock
+        self._file = self.path.open("ab")
+
+    @classmethod
+    def create(cls, path: Path) -> Journal:
+        """The journal of a new run: refused if the run exists or another process owns it."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lock = RunLock(path.parent)
+        if path.exists() and path.stat().st_size > 0:
+            lock.release()
+            raise JournalError(f"{path} already exists: resume it with --resume {path.parent}")
+        return cls(path, lock)
+
+    @classmethod
+    def resume(cls, path: Path) -> tuple[Journal, list[dict[str, Any]]]:
+        """Lock the run, cut a torn tail, and open the journal for appending after its records."""
+        path = Path(path)
+        if not path.parent.is_dir():
+            raise JournalError(f"no run directory {path.parent}: expected runs/<run-id>")
+        lock = RunLock(path.parent)
+        try:
+            scan = scan_journal(path)
+            message = cut_torn_tail(scan)
+        except BaseException:
+            lock.release()
+            raise
+        if message is not None:
+            log.warning("%s", message)
+        return cls(path, lock), scan.records
 
     def append(self, event: str, sync: bool = True, **fields: Any) -> dict[str, Any]:
         record = {"event": event, "t": time.time(), **fields}
-        self._file.write(json.dumps(record, separators=(",", ":")) + "\n")
+        self._file.write(encode_record(record))
         self._file.flush()
         if sync:
             _sync(self._file.fileno())
         return record
 
     def close(self) -> None:
-        if not self._file.closed:
-            self._file.flush()
-            _sync(self._file.fileno())
-            self._file.close()
-
-
-def read_journal(path: Path) -> list[dict[str, Any]]:
-    path = Path(path)
-    if not path.exists():
-        raise JournalError(f"no journal at {path}: expected runs/<run-id>/trials.jsonl")
-    records = []
-    lines = path.read_text(encoding="utf-8").splitlines()
-    for number, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
         try:
-            records.append(json.loads(line))
-        except json.JSONDecodeError:
-            if number == len(lines):
-                break  # torn final write of a killed process
-            raise JournalError(f"{path}:{number} is not JSON; the journal is corrupt") from None
-    if not records or records[0].get("event") != "run":
-        raise JournalError(f"{path} does not start with a run record")
-    return records
+            if not self._file.closed:
+                self._file.flush()
+                _sync(self._file.fileno())
+                self._file.close()
+        finally:
+            self._lock.release()
 
 
 @dataclass
@@ -89,12 +269,12 @@ class TrialHistory:
 def replay(
     records: list[dict[str, Any]],
 ) -> tuple[dict[str, Any], dict[int, TrialHistory], str | None]:
-    """``(run record, trial id -> history, stop reason or None)`` from journal records."""
+    """``(run record, trial id -> history, stop reason or None)`` from checked records."""
     header = records[0]
     trials: dict[int, TrialHistory] = {}
     stopped: str | None = None
     for r in records[1:]:
-        event = r.get("event")
+        event = r["event"]
         if event == "stopped":
             stopped = r.get("reason")
             continue

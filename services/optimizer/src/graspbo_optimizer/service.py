@@ -55,7 +55,7 @@ from graspbo_common.protocol import (
 )
 from graspbo_common.space import ParameterSpace
 
-from graspbo_optimizer.journal import Journal, JournalError, read_journal, replay
+from graspbo_optimizer.journal import Journal, JournalError, replay
 from graspbo_optimizer.marginal_likelihood import HyperparameterBounds
 from graspbo_optimizer.observer import RunObserver
 from graspbo_optimizer.optimizer import BOConfig, Optimizer, Strategy
@@ -123,6 +123,16 @@ class RunSettings:
             wait_for_workers_s=data.get("wait_for_workers_s", 120.0),
             journal_fsync=data.get("journal_fsync", True),
         )
+
+
+def settings_of_header(header: dict[str, Any], path: Path) -> RunSettings:
+    """The settings in a journal's run record; a one-line error if they do not make a run."""
+    try:
+        return RunSettings.from_json(header["settings"])
+    except (KeyError, TypeError, ValueError, AttributeError, msgspec.ValidationError) as exc:
+        raise JournalError(
+            f"{path}:1 run record's settings cannot be read ({type(exc).__name__}: {exc})"
+        ) from None
 
 
 @dataclass
@@ -234,11 +244,7 @@ class OptimizerService:
 
     # ------------------------------------------------------------------ setup
     def start_new(self) -> None:
-        if self.journal_path.exists() and self.journal_path.stat().st_size > 0:
-            raise ServiceError(
-                f"{self.journal_path} already exists: resume it with --resume {self.run_dir}"
-            )
-        self._journal = Journal(self.journal_path)
+        self._journal = Journal.create(self.journal_path)
         self._journal.append("run", settings=self.settings.to_json(), started=self.started)
 
     @classmethod
@@ -249,10 +255,36 @@ class OptimizerService:
         max_trials: int | None = None,
         **kwargs: Any,
     ) -> OptimizerService:
-        """Rebuild the optimiser from ``run_dir/trials.jsonl`` and continue the run."""
-        records = read_journal(Path(run_dir) / "trials.jsonl")
+        """Rebuild the optimiser from ``run_dir/trials.jsonl`` and continue the run.
+
+        The run's lock is taken before the journal is read, so no two processes resume the
+        same state; it is held until :meth:`run` ends (or :meth:`close`)."""
+        journal, records = Journal.resume(Path(run_dir) / "trials.jsonl")
+        try:
+            service = cls._replayed(session, run_dir, records, max_trials, **kwargs)
+        except BaseException:
+            journal.close()
+            raise
+        service._journal = journal
+        journal.append(
+            "resumed",
+            completed=service.counts["complete"],
+            requeued=len(service._reissue),
+            max_trials=service.settings.max_trials,
+        )
+        return service
+
+    @classmethod
+    def _replayed(
+        cls,
+        session: Any,
+        run_dir: Path,
+        records: list[dict[str, Any]],
+        max_trials: int | None,
+        **kwargs: Any,
+    ) -> OptimizerService:
         header, trials, _ = replay(records)
-        settings = RunSettings.from_json(header["settings"])
+        settings = settings_of_header(header, Path(run_dir) / "trials.jsonl")
         if max_trials is not None:
             settings = RunSettings(**{**settings.__dict__, "max_trials": max_trials})
         service = cls(session, settings, run_dir, **kwargs)
@@ -272,14 +304,12 @@ class OptimizerService:
                 service._attempts[k] = history.attempt + 1
                 service._reissue.append((k, "in flight when the run stopped", None))
             service._attempts.setdefault(k, history.attempt)
-        service._journal = Journal(service.journal_path)
-        service._journal.append(
-            "resumed",
-            completed=service.counts["complete"],
-            requeued=len(service._reissue),
-            max_trials=settings.max_trials,
-        )
         return service
+
+    def close(self) -> None:
+        """Close the journal and free the run's lock (:meth:`run` does this at its end)."""
+        if self._journal is not None:
+            self._journal.close()
 
     # --------------------------------------------------------------- Zenoh side
     def _on_liveliness(self, sample: Any) -> None:
