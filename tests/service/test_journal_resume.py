@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from launching import assert_each_trial_completed_once
+from launching import Launch, assert_each_trial_completed_once
 from support import run_graspbo
 
 RUN = (
@@ -78,3 +78,28 @@ def test_journal_check_and_repair(slow_objective: Path) -> None:
         assert f"graspbo journal: error: {journal}:2 is a JSON list" in bad.stderr
     missing = run_graspbo("journal", "check", str(run_dir / "nope"))
     assert missing.returncode == 2 and "no run directory" in missing.stderr
+
+
+def test_a_second_resume_of_a_live_run_is_refused_naming_the_holder(
+    slow_objective: Path, launches: list[Launch]
+) -> None:
+    out = run_graspbo("run", *RUN, "--max-trials", "2", cwd=slow_objective, check=True)
+    run_dir = Path(json.loads(out.stdout)["run_dir"])
+    first = Launch(slow_objective, "--resume", str(run_dir), *RUN, "--max-trials", "14")
+    launches.append(first)
+    first.wait_for(lambda r: any(x["event"] == "resumed" for x in r), what="the first resume")
+    endpoint = next(p["endpoint"] for p in first.processes() if p["role"] == "router+optimizer")
+    second = run_graspbo("run", "--resume", str(run_dir), *RUN, "--max-trials", "16")
+    optimizer = run_graspbo(
+        "optimizer", "--resume", str(run_dir), "--connect", endpoint, "--quiet", "--json",
+        "--no-record",
+    )  # fmt: skip
+    for cmd, refused in (("run", second), ("optimizer", optimizer)):
+        assert refused.returncode == 2, refused.stderr
+        assert refused.stderr.startswith(f"graspbo {cmd}: error: run {run_dir} is in use by ")
+        assert f"process {first.proc.pid} " in refused.stderr
+    assert first.wait() == 0
+    assert_each_trial_completed_once(records(run_dir / "trials.jsonl"), 14)
+    assert [
+        r["max_trials"] for r in records(run_dir / "trials.jsonl") if r["event"] == "resumed"
+    ] == [14]
