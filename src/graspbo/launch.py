@@ -19,6 +19,7 @@ import contextlib
 import json
 import logging
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -36,10 +37,14 @@ from graspbo_common.grasping import (
     check_procedure,
     check_touch,
 )
+from graspbo_common.keys import valid_id
+
+from graspbo.resuming import DEFINING, OPERATIONAL, ResumePlan, plan_resume, with_defaults
 
 log = logging.getLogger("graspbo.run")
 
 DEFAULT_MAX_TRIALS = 60
+MAX_RUN_ID = 64
 
 
 def free_port() -> int:
@@ -105,6 +110,8 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
         metavar="URL",
         help="also stream live to a Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy",
     )
+    # "Not given" must be told from a default by --resume (graspbo.resuming).
+    p.set_defaults(**{dest: None for dest in [*DEFINING, *OPERATIONAL]})
 
 
 class ProcessList:
@@ -207,6 +214,9 @@ def settings_from(args: argparse.Namespace) -> Any:
     from graspbo_optimizer.cli import bo_config_from
     from graspbo_optimizer.service import RunSettings
 
+    args = with_defaults(args)
+    if args.run_id is not None:
+        valid_id(args.run_id, "--run-id")
     max_trials = DEFAULT_MAX_TRIALS if args.max_trials is None else args.max_trials
     if max_trials < 1:
         raise GraspboError(f"--max-trials must be >= 1, got {max_trials}")
@@ -236,10 +246,8 @@ def settings_from(args: argparse.Namespace) -> Any:
         loaded = load_objective(args.objective, args.space)
         space = loaded.space
         objective = ObjectiveSpec(args.objective, space_file=args.space)
-        label = args.objective.replace(":", "-").replace(".", "-")
-    run_id = args.run_id or (
-        f"{time.strftime('%Y%m%d-%H%M%S')}-{label}-s{args.seed}-{uuid.uuid4().hex[:4]}"
-    )
+        label = re.sub(r"[^A-Za-z0-9_-]+", "-", args.objective)
+    run_id = args.run_id or default_run_id(label, args.seed)
     return RunSettings(
         run_id=run_id,
         objective=objective,
@@ -253,6 +261,15 @@ def settings_from(args: argparse.Namespace) -> Any:
         wait_for_workers_s=args.wait_for_workers,
         journal_fsync=not args.no_journal_fsync,
     )
+
+
+def default_run_id(label: str, seed: int) -> str:
+    """``date-time-label-sSEED-random``, the label cut from the left (a function's name is at
+    its end) so that the id fits the 64 characters of a key."""
+    stamp, tag = time.strftime("%Y%m%d-%H%M%S"), uuid.uuid4().hex[:4]
+    room = MAX_RUN_ID - len(f"{stamp}--s{seed}-{tag}")
+    label = label[len(label) - room :].lstrip("-_") if len(label) > room else label
+    return f"{stamp}-{label}-s{seed}-{tag}"
 
 
 class ProgressLine:
@@ -340,7 +357,8 @@ def start_workers(
     logs.mkdir(parents=True, exist_ok=True)
     procs = []
     for i in range(n):
-        worker_id = f"{run_id[-40:]}-w{i}"
+        # The id's tail: a worker log's name tells which run it served.
+        worker_id = f"{run_id[-40:].lstrip('-.')}-w{i}"
         with (logs / f"{worker_id}.log").open("ab") as out:
             proc = subprocess.Popen(
                 [
@@ -349,8 +367,7 @@ def start_workers(
                     "graspbo_worker.service",
                     "--connect",
                     endpoint,
-                    "--id",
-                    worker_id,
+                    f"--id={worker_id}",  # one "=" argument: an id may start with "-"
                     "--parent-pid",
                     str(os.getpid()),
                     *(extra or []),
@@ -397,6 +414,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
     if args.workers < 1:
         raise GraspboError(f"--workers must be >= 1, got {args.workers}")
+    plan, settings = _plan(args)
+    if plan is not None and plan.finished:
+        print(f"graspbo run: {plan.finished}", file=sys.stderr)
+        return 0
     port = args.port or free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     progress = ProgressLine(args.quiet or args.json)
@@ -408,7 +429,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     processes = ProcessList()
     processes.add(role="router+optimizer", pid=os.getpid(), endpoint=endpoint)
     try:
-        service = _open_service(session, args, progress, processes)
+        service = _open_service(session, args, progress, plan, settings, processes)
         run_dir = service.run_dir
         objective = service.settings.objective.name
         allow = ["--allow", objective] if ":" in objective else []
@@ -436,24 +457,34 @@ def cmd_run(args: argparse.Namespace) -> int:
         session.close()
 
 
+def _plan(args: argparse.Namespace) -> tuple[ResumePlan | None, Any]:
+    """Everything checked before a process or a file is started: the resume's plan, or the
+    new run's settings."""
+    if args.resume is not None:
+        return plan_resume(args), None
+    return None, settings_from(args)
+
+
 def _open_service(
     session: Any,
     args: argparse.Namespace,
     progress: ProgressLine,
+    plan: ResumePlan | None,
+    settings: Any,
     processes: ProcessList | None = None,
 ) -> Any:
     """The optimiser service of a new run, or of the run in ``--resume``'s journal."""
     from graspbo_optimizer.service import OptimizerService
 
-    if args.resume is not None:
+    if plan is not None:
         return OptimizerService.resume(
             session,
             args.resume,
             max_trials=args.max_trials,
+            overrides=plan.overrides,
             on_progress=progress,
             observers=_recorders(args, args.resume, processes),
         )
-    settings = settings_from(args)
     run_dir = args.out / settings.run_id
     service = OptimizerService(
         session,
@@ -471,10 +502,14 @@ def cmd_optimizer(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     progress = ProgressLine(args.quiet or args.json)
+    plan, settings = _plan(args)
+    if plan is not None and plan.finished:
+        print(f"graspbo optimizer: {plan.finished}", file=sys.stderr)
+        return 0
     connect = args.connect or (None if args.zenoh_config else [DEFAULT_ENDPOINT])
     config = session_config("client", connect, config_file=args.zenoh_config)
     with open_session(config, "client") as session:
-        service = _open_service(session, args, progress)
+        service = _open_service(session, args, progress, plan, settings)
         return _serve_until_done(service, service.run_dir, args.json, progress)
 
 

@@ -85,7 +85,9 @@ def test_a_second_resume_of_a_live_run_is_refused_naming_the_holder(
 ) -> None:
     out = run_graspbo("run", *RUN, "--max-trials", "2", cwd=slow_objective, check=True)
     run_dir = Path(json.loads(out.stdout)["run_dir"])
-    first = Launch(slow_objective, "--resume", str(run_dir), *RUN, "--max-trials", "14")
+    first = Launch(
+        slow_objective, "--resume", str(run_dir), *RUN, "--max-trials", "14", sleep_s=0.6
+    )
     launches.append(first)
     first.wait_for(lambda r: any(x["event"] == "resumed" for x in r), what="the first resume")
     endpoint = next(p["endpoint"] for p in first.processes() if p["role"] == "router+optimizer")
@@ -96,7 +98,9 @@ def test_a_second_resume_of_a_live_run_is_refused_naming_the_holder(
     )  # fmt: skip
     for cmd, refused in (("run", second), ("optimizer", optimizer)):
         assert refused.returncode == 2, refused.stderr
-        assert refused.stderr.startswith(f"graspbo {cmd}: error: run {run_dir} is in use by ")
+        assert refused.stderr.startswith(f"graspbo {cmd}: error: run {run_dir} is in use by "), (
+            refused.stderr
+        )
         assert f"process {first.proc.pid} " in refused.stderr
     assert first.wait() == 0
     assert_each_trial_completed_once(records(run_dir / "trials.jsonl"), 14)

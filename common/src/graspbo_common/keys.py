@@ -21,9 +21,12 @@ from __future__ import annotations
 
 import re
 
+from graspbo_common.errors import GraspboError
+
 __all__ = [
     "PREFIX",
     "WORKER_ALIVE_ANY",
+    "IdError",
     "optimizer_alive",
     "run_event",
     "valid_id",
@@ -38,10 +41,18 @@ _ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 _WORKER_KEY = re.compile(rf"^{PREFIX}/worker/([A-Za-z0-9_.-]{{1,64}})/alive$")
 
 
-def valid_id(value: str) -> str:
-    """A worker or run id: 1-64 characters of letters, digits, '_', '.', '-'."""
-    if not _ID.match(value):
-        raise ValueError(f"id {value!r} is not valid: use 1-64 letters, digits, '_', '.' or '-'")
+class IdError(GraspboError, ValueError):
+    """A worker or run id that cannot name a key (or, for a run, a directory)."""
+
+
+def valid_id(value: str, what: str = "id") -> str:
+    """A worker or run id: 1-64 characters of letters, digits, '_', '.', '-', not only dots
+    (a run id names a directory too: '.' and '..' would not be one of its own)."""
+    if not _ID.match(value) or not value.strip("."):
+        raise IdError(
+            f"{what} {value!r} is not valid: use 1-64 letters, digits, '_', '.' or '-' "
+            "(not only dots)"
+        )
     return value
 
 

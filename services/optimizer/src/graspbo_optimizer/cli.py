@@ -85,6 +85,11 @@ def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
 def bo_config_from(args: argparse.Namespace) -> Any:
     from graspbo_optimizer.optimizer import BOConfig
 
+    return BOConfig(**bo_changes(args))
+
+
+def bo_changes(args: argparse.Namespace) -> dict[str, Any]:
+    """The BOConfig fields the command line sets (the rest keep their defaults)."""
     changes: dict[str, Any] = {}
     if args.xi is not None:
         if args.xi in ("paper", "per_point"):
@@ -121,7 +126,7 @@ def bo_config_from(args: argparse.Namespace) -> Any:
         changes["ard"] = False
     if args.fixed_hyperparameters:
         changes["fit_hyperparameters"] = False
-    return BOConfig(**changes)
+    return changes
 
 
 def _prior_term(flag: str, text: str) -> tuple[float, float]:

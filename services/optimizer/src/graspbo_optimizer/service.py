@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import dataclasses
 import json
 import logging
 import math
@@ -253,6 +254,7 @@ class OptimizerService:
         session: Any,
         run_dir: Path,
         max_trials: int | None = None,
+        overrides: dict[str, Any] | None = None,
         **kwargs: Any,
     ) -> OptimizerService:
         """Rebuild the optimiser from ``run_dir/trials.jsonl`` and continue the run.
@@ -261,7 +263,10 @@ class OptimizerService:
         same state; it is held until :meth:`run` ends (or :meth:`close`)."""
         journal, records = Journal.resume(Path(run_dir) / "trials.jsonl")
         try:
-            service = cls._replayed(session, run_dir, records, max_trials, **kwargs)
+            changes = {**(overrides or {})}
+            if max_trials is not None:
+                changes["max_trials"] = max_trials
+            service = cls._replayed(session, run_dir, records, changes, **kwargs)
         except BaseException:
             journal.close()
             raise
@@ -271,6 +276,7 @@ class OptimizerService:
             completed=service.counts["complete"],
             requeued=len(service._reissue),
             max_trials=service.settings.max_trials,
+            **{k: v for k, v in changes.items() if k != "max_trials"},
         )
         return service
 
@@ -280,13 +286,13 @@ class OptimizerService:
         session: Any,
         run_dir: Path,
         records: list[dict[str, Any]],
-        max_trials: int | None,
+        changes: dict[str, Any],
         **kwargs: Any,
     ) -> OptimizerService:
         header, trials, _ = replay(records)
         settings = settings_of_header(header, Path(run_dir) / "trials.jsonl")
-        if max_trials is not None:
-            settings = RunSettings(**{**settings.__dict__, "max_trials": max_trials})
+        if changes:
+            settings = dataclasses.replace(settings, **changes)
         service = cls(session, settings, run_dir, **kwargs)
         opt = service.optimizer
         for k in sorted(trials):
