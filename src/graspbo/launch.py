@@ -346,7 +346,15 @@ def _serve_until_done(service: Any, run_dir: Path, as_json: bool, progress: Prog
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     _print_summary(summary, run_dir, as_json)
-    return 130 if summary["stopped_by"] == "interrupted" else 0
+    if summary["stopped_by"] == "interrupted":
+        return 130
+    counts = summary["counts"]
+    if counts["failed"] and not counts["complete"]:
+        raise GraspboError(
+            f"every trial of run {summary['run_id']} failed ({counts['failed']} of them); "
+            f"the errors are in {run_dir / 'trials.jsonl'}"
+        )
+    return 0
 
 
 # ------------------------------------------------------------------ processes

@@ -50,7 +50,8 @@ def test_random_and_malformed_payloads_do_not_stop_the_services(
         "--stop-ei",
         "0",
         "--quiet",
-        sleep_s=0.1,
+        # ~6 s of trials: the storm (~3.5 s on a loaded machine) must end first.
+        sleep_s=0.25,
     )
     launches.append(launch)
     procs = launch.processes()

@@ -232,7 +232,9 @@ def test_a_reply_that_misses_its_deadline_is_reissued_then_the_trial_fails(
         timeout=120,
         check=False,
     )
-    assert out.returncode == 0, out.stderr
+    # Every trial failed: the summary still comes, then a one-line error and a non-zero exit.
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.splitlines()[-1].startswith("graspbo run: error: every trial of run ")
     summary = json.loads(out.stdout)
     journal = Path(summary["run_dir"], "trials.jsonl")
     records = [json.loads(x) for x in journal.read_text().splitlines()]

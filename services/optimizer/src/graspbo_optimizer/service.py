@@ -491,8 +491,11 @@ class OptimizerService:
             if (reply.run_id, reply.trial, reply.attempt) != (self.settings.run_id, trial, attempt):
                 self._retry_or_fail(trial, f"{worker} answered a different trial")
             elif isinstance(reply, TrialError):
-                permanent = reply.kind in ("bad_request", "non_finite")
-                self._retry_or_fail(trial, f"{worker}: {reply.error}", permanent=permanent)
+                # The worker did its job and the trial failed (the objective raised, the grasp
+                # cannot be made, the request is invalid): another worker would fail the same
+                # way, and the worker is no worse for it.
+                self._strikes[worker] = 0
+                self._retry_or_fail(trial, f"{worker}: {reply.error}", permanent=True)
             else:
                 self._complete(trial, reply)
         elif kind == "done":
@@ -521,6 +524,9 @@ class OptimizerService:
 
     def _dispatch(self) -> None:
         now = time.monotonic()
+        if self._stopped_by is None and len(self.optimizer.trials) >= self.settings.max_trials:
+            # Not only when a worker is free: with every worker quarantined, none is.
+            self._stopped_by = self.optimizer.stop_reason(self.settings.max_trials)
         idle = sorted(
             w
             for w, busy in self._workers.items()
