@@ -64,3 +64,43 @@ def test_a_run_with_some_failed_trials_exits_zero(tmp_path: Path) -> None:
     counts = json.loads(out.stdout)["counts"]
     assert counts["complete"] + counts["failed"] == 8 and counts["reissued"] == 0
     assert counts["complete"] > 0 and counts["failed"] > 0
+
+
+def test_a_spent_budget_ends_the_run_while_every_worker_is_quarantined(tmp_path: Path) -> None:
+    """The only worker announces itself and never answers: three lost trials quarantine it
+    for 30 s, and with the budget of 3 spent the run ends at once all the same."""
+    import subprocess
+
+    import zenoh
+    from graspbo_common import keys
+    from graspbo_common.zenoh_config import session_config
+    from support import GRASPBO
+
+    from graspbo.launch import free_port
+
+    (tmp_path / "mod.py").write_text(RAISES)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = subprocess.Popen(
+        [GRASPBO, "router", "--listen", endpoint],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        time.sleep(0.5)
+        with zenoh.open(session_config("client", [endpoint])) as session:
+            ghost = session.liveliness().declare_token(keys.worker_alive("ghost"))
+            started = time.monotonic()
+            out = run_graspbo(
+                "optimizer", "--connect", endpoint, "--objective", "mod:half", "--max-trials",
+                "3", "--max-attempts", "1", "--no-record", "--json", "--quiet", "--out",
+                str(tmp_path / "runs"), cwd=tmp_path, timeout=60,
+            )  # fmt: skip
+            elapsed = time.monotonic() - started
+            ghost.undeclare()
+        assert "ghost failed 3 trials in a row: not used for 30 s" in out.stderr
+        assert elapsed < 20, f"{elapsed:.0f} s"
+        assert out.returncode == 2 and "every trial of run" in out.stderr.splitlines()[-1]
+        assert json.loads(out.stdout)["counts"]["failed"] == 3
+    finally:
+        router.terminate()
+        router.wait(timeout=10)
