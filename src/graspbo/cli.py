@@ -11,6 +11,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from graspbo_common.cli_types import OneLineParser
 from graspbo_common.errors import GraspboError
 
 
@@ -21,7 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from graspbo import experiments, launch
 
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="graspbo",
         description="Find good robot grasps by Bayesian optimisation (GP + EI + DIRECT).",
     )

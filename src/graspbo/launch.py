@@ -30,6 +30,7 @@ import uuid
 from pathlib import Path
 from typing import Any
 
+from graspbo_common.cli_types import int_at_least, non_negative_float, port, positive_float
 from graspbo_common.errors import GraspboError
 from graspbo_common.grasping import (
     add_grasping_arguments,
@@ -38,6 +39,7 @@ from graspbo_common.grasping import (
     check_touch,
 )
 from graspbo_common.keys import valid_id
+from graspbo_common.writable import check_writable_dir
 
 from graspbo.resuming import DEFINING, OPERATIONAL, ResumePlan, plan_resume, with_defaults
 
@@ -65,9 +67,9 @@ def _objective_arguments(p: argparse.ArgumentParser) -> None:
         "--dims", default="2", help="grasp parameters: 1, 2 or a comma list of names (default 2)"
     )
     g.add_argument("--space", default=None, help="TOML space of a user objective")
-    g.add_argument("--noise-position-m", type=float, default=0.0, metavar="S")
-    g.add_argument("--noise-rotation-rad", type=float, default=0.0, metavar="S")
-    g.add_argument("--noise-output", type=float, default=0.0, metavar="S")
+    g.add_argument("--noise-position-m", type=non_negative_float, default=0.0, metavar="S")
+    g.add_argument("--noise-rotation-rad", type=non_negative_float, default=0.0, metavar="S")
+    g.add_argument("--noise-output", type=non_negative_float, default=0.0, metavar="S")
     add_grasping_arguments(g)
 
 
@@ -79,15 +81,17 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("run")
     g.add_argument(
         "--max-trials",
-        type=int,
+        type=int_at_least(1),
         default=None,
         help=f"trial budget (default {DEFAULT_MAX_TRIALS}; with --resume: the run's own)",
     )
     g.add_argument("--out", type=Path, default=Path("runs"), help="runs folder (default runs/)")
     g.add_argument("--run-id", default=None, help="default: date-time-object-seed-random")
-    g.add_argument("--trial-timeout", type=float, default=60.0, help="seconds per attempt")
-    g.add_argument("--max-attempts", type=int, default=3, help="attempts before a trial fails")
-    g.add_argument("--wait-for-workers", type=float, default=120.0, metavar="S")
+    g.add_argument("--trial-timeout", type=positive_float, default=60.0, help="seconds per attempt")
+    g.add_argument(
+        "--max-attempts", type=int_at_least(1), default=3, help="attempts before a trial fails"
+    )
+    g.add_argument("--wait-for-workers", type=positive_float, default=120.0, metavar="S")
     g.add_argument(
         "--no-journal-fsync",
         action="store_true",
@@ -99,7 +103,7 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--no-record", action="store_true", help="write no Rerun recording")
     r.add_argument(
         "--record-every",
-        type=int,
+        type=int_at_least(1),
         default=1,
         metavar="K",
         help="draw the GP model maps every K trials (default 1)",
@@ -173,8 +177,10 @@ def register(sub: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _run_arguments(run)
-    run.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
-    run.add_argument("--port", type=int, default=0, help="router port on 127.0.0.1 (0: any free)")
+    run.add_argument(
+        "--workers", type=int_at_least(1), default=2, help="worker processes (default 2)"
+    )
+    run.add_argument("--port", type=port, default=0, help="router port on 127.0.0.1 (0: any free)")
     run.add_argument(
         "--resume",
         type=Path,
@@ -422,6 +428,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
     if args.workers < 1:
         raise GraspboError(f"--workers must be >= 1, got {args.workers}")
+    cores = os.cpu_count() or 1
+    if args.workers > cores:
+        log.warning(
+            "--workers %d is more than the %d cores here: the workers will take turns",
+            args.workers,
+            cores,
+        )
     plan, settings = _plan(args)
     if plan is not None and plan.finished:
         print(f"graspbo run: {plan.finished}", file=sys.stderr)
@@ -470,7 +483,9 @@ def _plan(args: argparse.Namespace) -> tuple[ResumePlan | None, Any]:
     new run's settings."""
     if args.resume is not None:
         return plan_resume(args), None
-    return None, settings_from(args)
+    settings = settings_from(args)
+    check_writable_dir(args.out, "--out")
+    return None, settings
 
 
 def _open_service(

@@ -203,4 +203,7 @@ class ParameterSpace:
             raise ParameterError(f"space file {path} does not exist") from None
         except tomllib.TOMLDecodeError as exc:
             raise ParameterError(f"space file {path} is not valid TOML: {exc}") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            why = "is a directory" if path.is_dir() else f"cannot be read ({exc})"
+            raise ParameterError(f"space file {path} {why}: expected a TOML file") from None
         return cls.from_dict(data)

@@ -103,6 +103,18 @@ def _is_default(config: Any, key: str) -> bool:
     return bool(json.loads(config.get_json(key)) == json.loads(zenoh.Config().get_json(key)))
 
 
+def _insert_endpoints(config: Any, kind: str, endpoints: list[str]) -> None:
+    for endpoint in endpoints:
+        try:  # one at a time, to name the bad one
+            config.insert_json5(f"{kind}/endpoints", json.dumps([endpoint]))
+        except Exception:
+            raise ZenohConfigError(
+                f"--{kind} {endpoint!r} is not a Zenoh endpoint: expected PROTOCOL/ADDRESS, "
+                "e.g. tcp/127.0.0.1:7447 or tls/router.example.org:7447"
+            ) from None
+    config.insert_json5(f"{kind}/endpoints", json.dumps(endpoints))
+
+
 def session_config(
     mode: Mode,
     connect: list[str] | None = None,
@@ -123,11 +135,11 @@ def session_config(
     config.insert_json5("scouting/multicast/enabled", "false")
     config.insert_json5("scouting/gossip/enabled", "false")
     if connect:
-        config.insert_json5("connect/endpoints", json.dumps(connect))
+        _insert_endpoints(config, "connect", connect)
     elif config_file is not None and mode != "router" and _is_default(config, "connect/endpoints"):
         config.insert_json5("connect/endpoints", json.dumps([DEFAULT_ENDPOINT]))
     if listen is not None:
-        config.insert_json5("listen/endpoints", json.dumps(listen))
+        _insert_endpoints(config, "listen", listen)
     elif config_file is not None and mode == "router" and _is_default(config, "listen/endpoints"):
         config.insert_json5("listen/endpoints", json.dumps([DEFAULT_ENDPOINT]))
     if lease_ms is not None:

@@ -8,6 +8,7 @@ import math
 import sys
 from typing import Any
 
+from graspbo_common.cli_types import int_at_least, non_negative_float, positive_float
 from graspbo_common.errors import GraspboError
 
 
@@ -15,14 +16,18 @@ def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
     """The optimiser's options, shared by every command that runs an optimiser."""
     g = parser.add_argument_group("optimiser")
     g.add_argument("--strategy", choices=["bo", "random"], default="bo")
-    g.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
+    g.add_argument(
+        "--seed", type=int_at_least(0), default=0, help="seed of every random choice (default 0)"
+    )
     g.add_argument(
         "--xi",
         default=None,
         help="EI margin: 'paper' (F^T K^-1 F / 100, eq. 19), 'per_point' (the same / n) "
         "or a fixed number (default: the BOConfig default)",
     )
-    g.add_argument("--n-initial", type=int, default=None, help="trials before the GP is used")
+    g.add_argument(
+        "--n-initial", type=int_at_least(1), default=None, help="trials before the GP is used"
+    )
     g.add_argument("--initial-design", choices=["random", "center", "sobol"], default=None)
     lengthscales = g.add_mutually_exclusive_group()
     lengthscales.add_argument(
@@ -40,11 +45,14 @@ def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="never fit the GP's hyperparameters; use --lengthscale, --noise-variance",
     )
-    g.add_argument("--lengthscale", type=float, default=None)
-    g.add_argument("--noise-variance", type=float, default=None)
-    g.add_argument("--refit-every", type=int, default=None)
+    g.add_argument("--lengthscale", type=positive_float, default=None)
+    g.add_argument("--noise-variance", type=positive_float, default=None)
+    g.add_argument("--refit-every", type=int_at_least(1), default=None)
     g.add_argument(
-        "--stop-ei", type=float, default=None, help="stop when max EI < this x signal sd"
+        "--stop-ei",
+        type=non_negative_float,
+        default=None,
+        help="stop when max EI < this x signal sd",
     )
     g.add_argument("--direct", choices=["batch", "scipy"], default=None)
     g.add_argument(
@@ -54,7 +62,7 @@ def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
         help="paper: stop when EI is spent; robust: spent on --stop-patience asks in a row, "
         "after 5 x d trials, never on a degenerate fit",
     )
-    g.add_argument("--stop-patience", type=int, default=None, metavar="K")
+    g.add_argument("--stop-patience", type=int_at_least(1), default=None, metavar="K")
     g.add_argument(
         "--hyperprior",
         choices=["none", "botorch", "noise"],
@@ -152,7 +160,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--objective", required=True, help="built-in name or package.module:function")
     p.add_argument("--space", default=None, help="TOML file with the parameter space")
-    p.add_argument("--trials", type=int, default=40, help="trial budget (default 40)")
+    p.add_argument("--trials", type=int_at_least(1), default=40, help="trial budget (default 40)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_bo_arguments(p)
     p.set_defaults(handler=_optimize)

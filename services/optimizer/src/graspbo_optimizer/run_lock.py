@@ -32,7 +32,12 @@ class RunLock:
         self.path = Path(run_dir) / LOCK_NAME
         # os.open's descriptors are not inherited: the workers this process starts do not
         # keep the run locked after it dies.
-        self._fd: int | None = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            self._fd: int | None = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise GraspboError(
+                f"cannot lock run {Path(run_dir)}: {self.path}: {exc.strerror or exc}"
+            ) from None
         try:
             fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

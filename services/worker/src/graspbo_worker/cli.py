@@ -8,7 +8,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from graspbo_common.cli_types import int_at_least, non_negative_float
 from graspbo_common.space import ParameterError
+from graspbo_common.writable import check_writable_file
 
 
 def register(sub: Any) -> None:
@@ -25,10 +27,10 @@ def register(sub: Any) -> None:
         metavar="NAME=VALUE",
         help="a grasp parameter, e.g. distance_m=0.02 (repeatable; others default to 0)",
     )
-    evaluate.add_argument("--noise-position-m", type=float, default=0.0, metavar="S")
-    evaluate.add_argument("--noise-rotation-rad", type=float, default=0.0, metavar="S")
-    evaluate.add_argument("--noise-output", type=float, default=0.0, metavar="S")
-    evaluate.add_argument("--seed", type=int, default=None)
+    evaluate.add_argument("--noise-position-m", type=non_negative_float, default=0.0, metavar="S")
+    evaluate.add_argument("--noise-rotation-rad", type=non_negative_float, default=0.0, metavar="S")
+    evaluate.add_argument("--noise-output", type=non_negative_float, default=0.0, metavar="S")
+    evaluate.add_argument("--seed", type=int_at_least(0), default=None)
     _grasping_arguments(evaluate)
     evaluate.add_argument("--assets", type=Path, default=None, help="assets directory")
     evaluate.add_argument("--full", action="store_true", help="include contacts and link poses")
@@ -37,11 +39,13 @@ def register(sub: Any) -> None:
 
     scan = sub.add_parser("scan", help="dense grid of grasp qualities and a heat map")
     scan.add_argument("--object", required=True)
-    scan.add_argument("--grid", type=int, default=101, help="points per axis")
+    scan.add_argument("--grid", type=int_at_least(2), default=101, help="points per axis")
     scan.add_argument("--dims", type=int, choices=(1, 2), default=2)
     scan.add_argument("--out", type=Path, required=True, help="output .npz")
     scan.add_argument("--png", type=Path, default=None, help="heat map (2-D) or curve (1-D)")
-    scan.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    scan.add_argument(
+        "--workers", type=int_at_least(1), default=None, help="processes (default: all cores)"
+    )
     scan.add_argument("--assets", type=Path, default=None)
     _grasping_arguments(scan)
     scan.set_defaults(handler=_scan)
@@ -160,6 +164,11 @@ def _scan(args: argparse.Namespace) -> int:
     check_touch(args.touch_tolerance_m)
     if args.grid < 2:
         raise ParameterError(f"--grid {args.grid}: expected at least 2 points per axis")
+    # NumPy adds .npz to any other name: check and report the file that is written.
+    out = args.out if args.out.suffix == ".npz" else args.out.with_name(args.out.name + ".npz")
+    check_writable_file(out, "--out")
+    if args.png is not None:
+        check_writable_file(args.png, "--png")
     result = scan(
         args.object,
         args.grid,
@@ -170,15 +179,13 @@ def _scan(args: argparse.Namespace) -> int:
         procedure=args.procedure,
         touch_m=args.touch_tolerance_m,
     )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    result.save(args.out)
+    result.save(out)
     if args.png is not None:
-        args.png.parent.mkdir(parents=True, exist_ok=True)
         plot_scan(result, args.png)
     print(
         f"{args.object}: {result.quality.size} grasps in {result.seconds:.1f} s on "
         f"{result.workers} processes, force closure {int(result.force_closure.sum())}, "
-        f"collision {int(result.collision.sum())}, best {result.quality.max():.4f} -> {args.out}",
+        f"collision {int(result.collision.sum())}, best {result.quality.max():.4f} -> {out}",
         file=sys.stderr,
     )
     return 0

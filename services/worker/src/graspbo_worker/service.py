@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from graspbo_common import keys
+from graspbo_common.cli_types import OneLineParser, int_at_least
 from graspbo_common.errors import GraspboError
 from graspbo_common.protocol import (
     ProtocolError,
@@ -52,6 +53,10 @@ log = logging.getLogger("graspbo.worker")
 
 
 PARENT_GONE_GRACE_S = 2.0
+
+
+class WorkerIdTakenError(GraspboError, RuntimeError):
+    """Another live worker announces the same id."""
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -105,6 +110,15 @@ class WorkerService:
     def _on_query(self, query: Any) -> None:
         self._queries.put(query)
 
+    def _refuse_a_taken_id(self, session: Any) -> None:
+        # Two workers on one key would both be asked, and both compute, every trial.
+        replies = session.liveliness().get(keys.worker_alive(self.worker_id), timeout=2.0)
+        if any(reply.ok is not None for reply in replies):
+            raise WorkerIdTakenError(
+                f"worker id {self.worker_id!r} is already serving on this router: give this "
+                "worker another --id (or stop the other one)"
+            )
+
     def serve(self) -> None:
         config = session_config(
             "client",
@@ -114,6 +128,7 @@ class WorkerService:
             config_file=self.config_file,
         )
         with open_session(config, "client") as session:
+            self._refuse_a_taken_id(session)
             if self.warmup:
                 # Build the world before announcing: the first trial should not pay for it.
                 self.evaluator.simulator()
@@ -208,7 +223,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--id", default=None, help="worker id (default: host-pid)")
     parser.add_argument(
         "--lease-ms",
-        type=int,
+        type=int_at_least(100),
         default=1000,
         help="liveliness lease announced to the router (default 1000)",
     )
@@ -268,7 +283,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="graspbo-worker",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
