@@ -337,7 +337,29 @@ def _print_summary(summary: dict[str, Any], run_dir: Path, as_json: bool) -> Non
     print(f"journal {run_dir / 'trials.jsonl'}, summary {run_dir / 'summary.json'}")
 
 
-def _serve_until_done(service: Any, run_dir: Path, as_json: bool, progress: ProgressLine) -> int:
+def _journal_failure(service: Any, run_dir: Path, command: str) -> str:
+    """One line: what failed, what is safe, and how to go on."""
+    c = service.counts
+    summary = (
+        "summary.json written"
+        if service.summary_failure is None
+        else f"summary.json not written ({service.summary_failure})"
+    )
+    recording = "".join(f"; {why}" for why in _recording_failures(service))
+    return (
+        f"the run stopped: {service.journal_failure}; {c['complete']} trials complete are in "
+        f"the journal; {summary}{recording}; free space, then "
+        f"`graspbo {command} --resume {run_dir}`"
+    )
+
+
+def _recording_failures(service: Any) -> list[str]:
+    return [why for o in service.observers if (why := getattr(o, "failure", None))]
+
+
+def _serve_until_done(
+    service: Any, run_dir: Path, as_json: bool, progress: ProgressLine, command: str = "run"
+) -> int:
     previous = {}
 
     def stop(signum: int, _frame: Any) -> None:
@@ -352,6 +374,15 @@ def _serve_until_done(service: Any, run_dir: Path, as_json: bool, progress: Prog
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     _print_summary(summary, run_dir, as_json)
+    if service.journal_failure is not None:
+        raise GraspboError(_journal_failure(service, run_dir, command))
+    if service.summary_failure is not None:
+        raise GraspboError(
+            f"{run_dir / 'summary.json'} could not be written ({service.summary_failure}); "
+            f"the journal {run_dir / 'trials.jsonl'} holds the run"
+        )
+    for why in _recording_failures(service):
+        log.error("%s", why)
     if summary["stopped_by"] == "interrupted":
         return 130
     counts = summary["counts"]
@@ -533,7 +564,7 @@ def cmd_optimizer(args: argparse.Namespace) -> int:
     config = session_config("client", connect, config_file=args.zenoh_config)
     with open_session(config, "client") as session:
         service = _open_service(session, args, progress, plan, settings)
-        return _serve_until_done(service, service.run_dir, args.json, progress)
+        return _serve_until_done(service, service.run_dir, args.json, progress, "optimizer")
 
 
 def cmd_router(args: argparse.Namespace) -> int:

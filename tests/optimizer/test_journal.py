@@ -12,7 +12,13 @@ import pytest
 from graspbo_common.errors import GraspboError
 from graspbo_common.protocol import ObjectiveSpec
 from graspbo_common.synthetic import SYNTHETIC
-from graspbo_optimizer.journal import Journal, JournalError, encode_record, read_journal
+from graspbo_optimizer.journal import (
+    Journal,
+    JournalError,
+    JournalWriteError,
+    encode_record,
+    read_journal,
+)
 from graspbo_optimizer.service import OptimizerService, RunSettings
 
 N_DONE = 4
@@ -192,3 +198,70 @@ def test_a_new_run_refuses_an_existing_journal_in_one_line(tmp_path: Path) -> No
     write_run(tmp_path / "run")
     with pytest.raises(GraspboError, match="already exists: resume it with --resume"):
         Journal.create(tmp_path / "run" / "trials.jsonl")
+
+
+class FullDisk:
+    """``os.write`` on a disk with ``room`` bytes left: what fits is written, then ENOSPC."""
+
+    def __init__(self, room: int) -> None:
+        self.room = room
+
+    def __call__(self, fd: int, data: bytes) -> int:
+        import errno
+        import os
+
+        if self.room <= 0:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        n = os.write(fd, data[: self.room])
+        self.room -= n
+        return n
+
+
+def test_a_full_disk_at_every_byte_of_a_record_leaves_the_journal_whole(tmp_path: Path) -> None:
+    template = write_run(tmp_path / "template")
+    before = template.read_bytes()
+    line = encode_record({"event": "completed", "t": 0.0, "trial": N_DONE, "value": 1.0})
+    cases = 0
+    for room in range(len(line)):
+        run_dir = tmp_path / f"room{room}"
+        run_dir.mkdir()
+        (run_dir / "trials.jsonl").write_bytes(before)
+        journal, _ = Journal.resume(run_dir / "trials.jsonl")
+        journal.append("resumed", completed=N_DONE)
+        whole = (run_dir / "trials.jsonl").read_bytes()
+        journal._write = FullDisk(room)
+        with pytest.raises(JournalWriteError, match=r"No space left on device \(ENOSPC\)") as info:
+            journal.append("issued", trial=N_DONE, attempt=0, worker="w0", params={"x1": 0.0})
+        assert "\n" not in str(info.value) and "cut back to its last whole record" in str(
+            info.value
+        )
+        with pytest.raises(JournalWriteError):  # nothing more is taken once a write failed
+            journal.append("completed", trial=N_DONE, attempt=0, worker="w0", value=1.0)
+        journal.close()
+        assert (run_dir / "trials.jsonl").read_bytes() == whole
+        service = resume_and_close(run_dir)  # and it resumes, with nothing lost
+        assert service.counts["complete"] == N_DONE and not service._reissue
+        cases += 1
+    assert cases == len(line)
+
+
+def test_a_failed_sync_does_not_count_the_record(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import errno
+
+    import graspbo_optimizer.journal as journal_module
+
+    path = write_run(tmp_path / "run")
+    before = path.read_bytes()
+    journal, _ = Journal.resume(path)
+    whole = path.read_bytes()
+
+    def failing_sync(fd: int) -> None:
+        raise OSError(errno.EIO, "Input/output error")
+
+    monkeypatch.setattr(journal_module, "_sync", failing_sync)
+    with pytest.raises(JournalWriteError, match=r"Input/output error \(EIO\)"):
+        journal.append("completed", trial=0, attempt=0, worker="w0", value=1.0)
+    journal.close()  # no second error
+    assert path.read_bytes() == whole and whole.startswith(before)

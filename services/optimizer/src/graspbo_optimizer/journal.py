@@ -17,15 +17,17 @@ anywhere else is corruption that no crash explains: an error naming the line.
 
 from __future__ import annotations
 
+import errno
 import json
 import logging
 import math
 import os
 import time
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from graspbo_common.errors import GraspboError
 
@@ -35,6 +37,7 @@ __all__ = [
     "Journal",
     "JournalError",
     "JournalScan",
+    "JournalWriteError",
     "TrialHistory",
     "cut_torn_tail",
     "encode_record",
@@ -52,6 +55,11 @@ TORN_SUFFIX = ".torn"
 
 class JournalError(GraspboError, ValueError):
     """A journal that cannot be resumed from."""
+
+
+class JournalWriteError(JournalError):
+    """A record could not be written (a full disk, an I/O error); the journal was cut back to
+    the records before it, and takes no more."""
 
 
 # fdatasync writes the data and the metadata needed to read it back (the new length), not
@@ -201,12 +209,24 @@ def cut_torn_tail(scan: JournalScan) -> str | None:
 
 
 class Journal:
-    """The append-only, fsynced writer of one run's journal; it holds the run's lock."""
+    """The append-only, fsynced writer of one run's journal; it holds the run's lock.
 
-    def __init__(self, path: Path, lock: RunLock) -> None:
+    A record is one ``write`` of the whole line on an ``O_APPEND`` descriptor, without a
+    buffer that could hold half of it back. If the write or its sync fails, the file is cut
+    back to where the record began, so the journal still ends with whole records, and every
+    later append fails at once: the run must stop. ``write`` is ``os.write``; tests pass one
+    that fails as a full disk does.
+    """
+
+    def __init__(
+        self, path: Path, lock: RunLock, write: Callable[[int, bytes], int] = os.write
+    ) -> None:
         self.path = Path(path)
         self._lock = lock
-        self._file = self.path.open("ab")
+        self._write = write
+        self._fd: int | None = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        self._size = os.fstat(self._fd).st_size
+        self.failure: JournalWriteError | None = None
 
     @classmethod
     def create(cls, path: Path) -> Journal:
@@ -237,19 +257,48 @@ class Journal:
         return cls(path, lock), scan.records
 
     def append(self, event: str, sync: bool = True, **fields: Any) -> dict[str, Any]:
+        if self.failure is not None:
+            raise self.failure
+        assert self._fd is not None, "append to a closed journal"
         record = {"event": event, "t": time.time(), **fields}
-        self._file.write(encode_record(record))
-        self._file.flush()
-        if sync:
-            _sync(self._file.fileno())
+        line = encode_record(record)
+        try:
+            written = 0
+            while written < len(line):  # a short write is legal; the rest follows
+                written += self._write(self._fd, line[written:])
+            if sync:
+                _sync(self._fd)
+        except OSError as exc:
+            self._fail(event, exc)
+        self._size += len(line)
         return record
 
-    def close(self) -> None:
+    def _fail(self, event: str, exc: OSError) -> NoReturn:
+        cut = "cut back to its last whole record"
         try:
-            if not self._file.closed:
-                self._file.flush()
-                _sync(self._file.fileno())
-                self._file.close()
+            os.ftruncate(self._fd, self._size)  # type: ignore[arg-type]
+        except OSError:
+            cut = "its torn last line is cut off by the next resume"
+        code = errno.errorcode.get(exc.errno or 0, "error")
+        self.failure = JournalWriteError(
+            f"cannot write the {event} record to {self.path}: {exc.strerror or exc} ({code}); "
+            f"the journal is {cut}"
+        )
+        raise self.failure from None
+
+    def close(self) -> None:
+        """Sync and close (after a failed write only close), and free the run's lock."""
+        try:
+            if self._fd is not None:
+                if self.failure is None:
+                    try:
+                        _sync(self._fd)
+                    except OSError as exc:
+                        log.warning(
+                            "the journal %s could not be synced at close: %s", self.path, exc
+                        )
+                os.close(self._fd)
+                self._fd = None
         finally:
             self._lock.release()
 

@@ -172,6 +172,8 @@ class RerunRecorder(RunObserver):
         )
         self._failed = threading.Event()
         self._closed = False
+        # Why the recording is not whole, once closed (None: it is, or there is none).
+        self.failure: str | None = None
         self._writer: subprocess.Popen[bytes] | None = None
         self._on_writer_started = on_writer_started
         self._config: Any = None
@@ -305,6 +307,8 @@ class RerunRecorder(RunObserver):
             log.warning(
                 "the Rerun writer exited %s; see its messages above", self._writer.returncode
             )
+        if self._writer.returncode != 0 or self._failed.is_set():
+            self.failure = f"the recording {self.path} is incomplete (its writer failed)"
 
     # ---------------------------------------------------------------- helpers
     def _put(self, what: str, trial: int | None, *args: Any) -> None:

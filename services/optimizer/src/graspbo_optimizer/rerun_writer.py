@@ -75,6 +75,7 @@ class RerunWriter:
         sinks: list[Any] = [rr.FileSink(str(path))]
         if connect_url:
             sinks.append(rr.GrpcSink(connect_url))
+        self._live = bool(connect_url)
         rec.set_sinks(*sinks, default_blueprint=self._blueprint(space))
         rec.send_recording_name(run["run_id"])
         self._rec = rec
@@ -153,15 +154,23 @@ class RerunWriter:
         else:
             self._log_model_2d(drawing, X, P, chosen)
 
-    def close(self) -> None:
+    def close(self) -> bool:
+        """Flush and disconnect; False if the file is incomplete."""
+        complete = True
         try:
             self._rec.flush(timeout_sec=30.0)
         except RuntimeError as exc:
-            # A live viewer that went away: the file sink has everything all the same.
-            log.warning(
-                "the live viewer did not get everything (%s); %s is complete", exc, self.path
-            )
+            # Only a live viewer that went away leaves the file whole; Rerun names its file
+            # sink's failure (a full disk) "File-writer ...".
+            if self._live and "file-writer" not in str(exc).lower():
+                log.warning(
+                    "the live viewer did not get everything (%s); %s is complete", exc, self.path
+                )
+            else:
+                log.error("the recording %s is incomplete: %s", self.path, exc)
+                complete = False
         self._rec.disconnect()
+        return complete
 
     # ---------------------------------------------------------------- drawing
     def _blueprint(self, space: Any) -> Any:
@@ -593,8 +602,8 @@ def main() -> int:
                 log.exception("the Rerun recording failed at %r; the run goes on without it", what)
                 failed = True
     finally:
-        if writer is not None:
-            writer.close()
+        if writer is not None and not writer.close():
+            failed = True
     return 1 if failed else 0
 
 

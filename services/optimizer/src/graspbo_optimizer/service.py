@@ -56,13 +56,14 @@ from graspbo_common.protocol import (
 )
 from graspbo_common.space import ParameterSpace
 
-from graspbo_optimizer.journal import Journal, JournalError, replay
+from graspbo_optimizer.journal import Journal, JournalError, JournalWriteError, replay
 from graspbo_optimizer.marginal_likelihood import HyperparameterBounds
 from graspbo_optimizer.observer import RunObserver
 from graspbo_optimizer.optimizer import BOConfig, Optimizer, Strategy
 
 __all__ = ["OptimizerService", "RunSettings", "ServiceError"]
 
+JOURNAL_FAILED = "journal write failed"
 QUARANTINE_STRIKES = 3
 QUARANTINE_S = 30.0
 
@@ -134,6 +135,20 @@ def settings_of_header(header: dict[str, Any], path: Path) -> RunSettings:
         raise JournalError(
             f"{path}:1 run record's settings cannot be read ({type(exc).__name__}: {exc})"
         ) from None
+
+
+def _write_atomically(path: Path, text: str) -> str | None:
+    """Write ``path`` whole or not at all (a full disk must not leave half a summary); why
+    it failed, or None."""
+    partial = path.with_name(path.name + ".partial")
+    try:
+        partial.write_text(text)
+        partial.replace(path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            partial.unlink()
+        return exc.strerror or str(exc)
+    return None
 
 
 @dataclass
@@ -222,6 +237,9 @@ class OptimizerService:
         )
         self.stop_requested = threading.Event()
         self.worker_failure = False
+        # Set when the journal could not be written (the run then stops) or summary.json.
+        self.journal_failure: JournalWriteError | None = None
+        self.summary_failure: str | None = None
         # SimpleQueue (C) wakes the loop ~0.1 ms sooner than queue.Queue (Python condition).
         self._events: queue.SimpleQueue[tuple[Any, ...]] = queue.SimpleQueue()
         self._replies = _ReplyThreads(self._events)
@@ -597,20 +615,31 @@ class OptimizerService:
                 if self._stopped_by is not None and not self._in_flight and not self._reissue:
                     reason = self._stopped_by
                     break
+        except JournalWriteError as exc:
+            # Nothing more can count as done: stop, and say so once the rest is closed.
+            self.journal_failure = exc
+            reason = JOURNAL_FAILED
         finally:
             subscriber.undeclare()
             token.undeclare()
             self._replies.close()
             assert self._journal is not None
-            if reason != "interrupted":
-                self._journal.append("stopped", reason=reason, incumbent=self.optimizer.reported())
+            if reason not in ("interrupted", JOURNAL_FAILED):
+                try:
+                    self._journal.append(
+                        "stopped", reason=reason, incumbent=self.optimizer.reported()
+                    )
+                except JournalWriteError as exc:
+                    self.journal_failure = exc  # the run's trials are all on disk all the same
             summary = self.summary(reason)
             self._journal.close()
             self._notify("run_stopped", reason, summary)
             for observer in self.observers:
                 with contextlib.suppress(Exception):
                     observer.close()
-            (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+            self.summary_failure = _write_atomically(
+                self.run_dir / "summary.json", json.dumps(summary, indent=2) + "\n"
+            )
         return summary
 
     def summary(self, stopped_by: str) -> dict[str, Any]:
