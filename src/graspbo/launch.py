@@ -139,7 +139,10 @@ class ProcessList:
 
     def _write(self) -> None:
         if self._path is not None:
-            self._path.write_text(json.dumps(self._entries, indent=2) + "\n")
+            try:
+                self._path.write_text(json.dumps(self._entries, indent=2) + "\n")
+            except OSError as exc:  # a full disk: the journal's own failure stops the run
+                log.warning("could not write %s: %s", self._path, exc.strerror or exc)
 
 
 def _recorders(
@@ -399,7 +402,10 @@ def start_workers(
     n: int, endpoint: str, run_dir: Path, run_id: str, extra: list[str] | None = None
 ) -> list[tuple[str, subprocess.Popen[bytes]]]:
     logs = run_dir / "workers"
-    logs.mkdir(parents=True, exist_ok=True)
+    try:
+        logs.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise GraspboError(f"cannot create {logs}: {exc.strerror or exc}") from None
     procs = []
     for i in range(n):
         # The id's tail: a worker log's name tells which run it served.
