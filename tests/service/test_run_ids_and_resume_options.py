@@ -88,7 +88,8 @@ def test_resume_refuses_settings_that_conflict_with_the_run_naming_them(
 def test_resume_validates_max_trials_as_a_new_run_does(finished_run: Path, budget: str) -> None:
     before = _files(finished_run)
     out = run_graspbo("run", "--resume", str(finished_run), "--max-trials", budget)
-    assert out.returncode == 2 and f"--max-trials must be >= 1, got {budget}" in out.stderr
+    assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
+    assert f"argument --max-trials: expected an integer >= 1, got {budget}" in out.stderr
     assert _files(finished_run) == before
 
 
