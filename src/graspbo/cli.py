@@ -11,21 +11,24 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from graspbo_common.cli_types import OneLineParser
 from graspbo_common.errors import GraspboError
 
 
 def build_parser() -> argparse.ArgumentParser:
     import graspbo_optimizer.cli
+    import graspbo_optimizer.journal_cli
     import graspbo_worker.cli
 
     from graspbo import experiments, launch
 
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="graspbo",
         description="Find good robot grasps by Bayesian optimisation (GP + EI + DIRECT).",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     graspbo_optimizer.cli.register(sub)
+    graspbo_optimizer.journal_cli.register(sub)
     graspbo_worker.cli.register(sub)
     launch.register(sub)
     experiments.register(sub)

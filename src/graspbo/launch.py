@@ -19,6 +19,7 @@ import contextlib
 import json
 import logging
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -29,6 +30,7 @@ import uuid
 from pathlib import Path
 from typing import Any
 
+from graspbo_common.cli_types import int_at_least, non_negative_float, port, positive_float
 from graspbo_common.errors import GraspboError
 from graspbo_common.grasping import (
     add_grasping_arguments,
@@ -36,10 +38,15 @@ from graspbo_common.grasping import (
     check_procedure,
     check_touch,
 )
+from graspbo_common.keys import valid_id
+from graspbo_common.writable import check_writable_dir
+
+from graspbo.resuming import DEFINING, OPERATIONAL, ResumePlan, plan_resume, with_defaults
 
 log = logging.getLogger("graspbo.run")
 
 DEFAULT_MAX_TRIALS = 60
+MAX_RUN_ID = 64
 
 
 def free_port() -> int:
@@ -60,9 +67,9 @@ def _objective_arguments(p: argparse.ArgumentParser) -> None:
         "--dims", default="2", help="grasp parameters: 1, 2 or a comma list of names (default 2)"
     )
     g.add_argument("--space", default=None, help="TOML space of a user objective")
-    g.add_argument("--noise-position-m", type=float, default=0.0, metavar="S")
-    g.add_argument("--noise-rotation-rad", type=float, default=0.0, metavar="S")
-    g.add_argument("--noise-output", type=float, default=0.0, metavar="S")
+    g.add_argument("--noise-position-m", type=non_negative_float, default=0.0, metavar="S")
+    g.add_argument("--noise-rotation-rad", type=non_negative_float, default=0.0, metavar="S")
+    g.add_argument("--noise-output", type=non_negative_float, default=0.0, metavar="S")
     add_grasping_arguments(g)
 
 
@@ -74,15 +81,17 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("run")
     g.add_argument(
         "--max-trials",
-        type=int,
+        type=int_at_least(1),
         default=None,
         help=f"trial budget (default {DEFAULT_MAX_TRIALS}; with --resume: the run's own)",
     )
     g.add_argument("--out", type=Path, default=Path("runs"), help="runs folder (default runs/)")
     g.add_argument("--run-id", default=None, help="default: date-time-object-seed-random")
-    g.add_argument("--trial-timeout", type=float, default=60.0, help="seconds per attempt")
-    g.add_argument("--max-attempts", type=int, default=3, help="attempts before a trial fails")
-    g.add_argument("--wait-for-workers", type=float, default=120.0, metavar="S")
+    g.add_argument("--trial-timeout", type=positive_float, default=60.0, help="seconds per attempt")
+    g.add_argument(
+        "--max-attempts", type=int_at_least(1), default=3, help="attempts before a trial fails"
+    )
+    g.add_argument("--wait-for-workers", type=positive_float, default=120.0, metavar="S")
     g.add_argument(
         "--no-journal-fsync",
         action="store_true",
@@ -94,7 +103,7 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--no-record", action="store_true", help="write no Rerun recording")
     r.add_argument(
         "--record-every",
-        type=int,
+        type=int_at_least(1),
         default=1,
         metavar="K",
         help="draw the GP model maps every K trials (default 1)",
@@ -105,6 +114,8 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
         metavar="URL",
         help="also stream live to a Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy",
     )
+    # "Not given" must be told from a default by --resume (graspbo.resuming).
+    p.set_defaults(**{dest: None for dest in [*DEFINING, *OPERATIONAL]})
 
 
 class ProcessList:
@@ -128,7 +139,10 @@ class ProcessList:
 
     def _write(self) -> None:
         if self._path is not None:
-            self._path.write_text(json.dumps(self._entries, indent=2) + "\n")
+            try:
+                self._path.write_text(json.dumps(self._entries, indent=2) + "\n")
+            except OSError as exc:  # a full disk: the journal's own failure stops the run
+                log.warning("could not write %s: %s", self._path, exc.strerror or exc)
 
 
 def _recorders(
@@ -166,8 +180,10 @@ def register(sub: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     _run_arguments(run)
-    run.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
-    run.add_argument("--port", type=int, default=0, help="router port on 127.0.0.1 (0: any free)")
+    run.add_argument(
+        "--workers", type=int_at_least(1), default=2, help="worker processes (default 2)"
+    )
+    run.add_argument("--port", type=port, default=0, help="router port on 127.0.0.1 (0: any free)")
     run.add_argument(
         "--resume",
         type=Path,
@@ -207,6 +223,9 @@ def settings_from(args: argparse.Namespace) -> Any:
     from graspbo_optimizer.cli import bo_config_from
     from graspbo_optimizer.service import RunSettings
 
+    args = with_defaults(args)
+    if args.run_id is not None:
+        valid_id(args.run_id, "--run-id")
     max_trials = DEFAULT_MAX_TRIALS if args.max_trials is None else args.max_trials
     if max_trials < 1:
         raise GraspboError(f"--max-trials must be >= 1, got {max_trials}")
@@ -236,10 +255,8 @@ def settings_from(args: argparse.Namespace) -> Any:
         loaded = load_objective(args.objective, args.space)
         space = loaded.space
         objective = ObjectiveSpec(args.objective, space_file=args.space)
-        label = args.objective.replace(":", "-").replace(".", "-")
-    run_id = args.run_id or (
-        f"{time.strftime('%Y%m%d-%H%M%S')}-{label}-s{args.seed}-{uuid.uuid4().hex[:4]}"
-    )
+        label = re.sub(r"[^A-Za-z0-9_-]+", "-", args.objective)
+    run_id = args.run_id or default_run_id(label, args.seed)
     return RunSettings(
         run_id=run_id,
         objective=objective,
@@ -253,6 +270,15 @@ def settings_from(args: argparse.Namespace) -> Any:
         wait_for_workers_s=args.wait_for_workers,
         journal_fsync=not args.no_journal_fsync,
     )
+
+
+def default_run_id(label: str, seed: int) -> str:
+    """``date-time-label-sSEED-random``, the label cut from the left (a function's name is at
+    its end) so that the id fits the 64 characters of a key."""
+    stamp, tag = time.strftime("%Y%m%d-%H%M%S"), uuid.uuid4().hex[:4]
+    room = MAX_RUN_ID - len(f"{stamp}--s{seed}-{tag}")
+    label = label[len(label) - room :].lstrip("-_") if len(label) > room else label
+    return f"{stamp}-{label}-s{seed}-{tag}"
 
 
 class ProgressLine:
@@ -314,7 +340,29 @@ def _print_summary(summary: dict[str, Any], run_dir: Path, as_json: bool) -> Non
     print(f"journal {run_dir / 'trials.jsonl'}, summary {run_dir / 'summary.json'}")
 
 
-def _serve_until_done(service: Any, run_dir: Path, as_json: bool, progress: ProgressLine) -> int:
+def _journal_failure(service: Any, run_dir: Path, command: str) -> str:
+    """One line: what failed, what is safe, and how to go on."""
+    c = service.counts
+    summary = (
+        "summary.json written"
+        if service.summary_failure is None
+        else f"summary.json not written ({service.summary_failure})"
+    )
+    recording = "".join(f"; {why}" for why in _recording_failures(service))
+    return (
+        f"the run stopped: {service.journal_failure}; {c['complete']} trials complete are in "
+        f"the journal; {summary}{recording}; free space, then "
+        f"`graspbo {command} --resume {run_dir}`"
+    )
+
+
+def _recording_failures(service: Any) -> list[str]:
+    return [why for o in service.observers if (why := getattr(o, "failure", None))]
+
+
+def _serve_until_done(
+    service: Any, run_dir: Path, as_json: bool, progress: ProgressLine, command: str = "run"
+) -> int:
     previous = {}
 
     def stop(signum: int, _frame: Any) -> None:
@@ -329,7 +377,24 @@ def _serve_until_done(service: Any, run_dir: Path, as_json: bool, progress: Prog
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     _print_summary(summary, run_dir, as_json)
-    return 130 if summary["stopped_by"] == "interrupted" else 0
+    if service.journal_failure is not None:
+        raise GraspboError(_journal_failure(service, run_dir, command))
+    if service.summary_failure is not None:
+        raise GraspboError(
+            f"{run_dir / 'summary.json'} could not be written ({service.summary_failure}); "
+            f"the journal {run_dir / 'trials.jsonl'} holds the run"
+        )
+    for why in _recording_failures(service):
+        log.error("%s", why)
+    if summary["stopped_by"] == "interrupted":
+        return 130
+    counts = summary["counts"]
+    if counts["failed"] and not counts["complete"]:
+        raise GraspboError(
+            f"every trial of run {summary['run_id']} failed ({counts['failed']} of them); "
+            f"the errors are in {run_dir / 'trials.jsonl'}"
+        )
+    return 0
 
 
 # ------------------------------------------------------------------ processes
@@ -337,10 +402,14 @@ def start_workers(
     n: int, endpoint: str, run_dir: Path, run_id: str, extra: list[str] | None = None
 ) -> list[tuple[str, subprocess.Popen[bytes]]]:
     logs = run_dir / "workers"
-    logs.mkdir(parents=True, exist_ok=True)
+    try:
+        logs.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise GraspboError(f"cannot create {logs}: {exc.strerror or exc}") from None
     procs = []
     for i in range(n):
-        worker_id = f"{run_id[-40:]}-w{i}"
+        # The id's tail: a worker log's name tells which run it served.
+        worker_id = f"{run_id[-40:].lstrip('-.')}-w{i}"
         with (logs / f"{worker_id}.log").open("ab") as out:
             proc = subprocess.Popen(
                 [
@@ -349,8 +418,7 @@ def start_workers(
                     "graspbo_worker.service",
                     "--connect",
                     endpoint,
-                    "--id",
-                    worker_id,
+                    f"--id={worker_id}",  # one "=" argument: an id may start with "-"
                     "--parent-pid",
                     str(os.getpid()),
                     *(extra or []),
@@ -397,6 +465,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
     if args.workers < 1:
         raise GraspboError(f"--workers must be >= 1, got {args.workers}")
+    cores = os.cpu_count() or 1
+    if args.workers > cores:
+        log.warning(
+            "--workers %d is more than the %d cores here: the workers will take turns",
+            args.workers,
+            cores,
+        )
+    plan, settings = _plan(args)
+    if plan is not None and plan.finished:
+        print(f"graspbo run: {plan.finished}", file=sys.stderr)
+        return 0
     port = args.port or free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     progress = ProgressLine(args.quiet or args.json)
@@ -408,7 +487,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     processes = ProcessList()
     processes.add(role="router+optimizer", pid=os.getpid(), endpoint=endpoint)
     try:
-        service = _open_service(session, args, progress, processes)
+        service = _open_service(session, args, progress, plan, settings, processes)
         run_dir = service.run_dir
         objective = service.settings.objective.name
         allow = ["--allow", objective] if ":" in objective else []
@@ -436,24 +515,36 @@ def cmd_run(args: argparse.Namespace) -> int:
         session.close()
 
 
+def _plan(args: argparse.Namespace) -> tuple[ResumePlan | None, Any]:
+    """Everything checked before a process or a file is started: the resume's plan, or the
+    new run's settings."""
+    if args.resume is not None:
+        return plan_resume(args), None
+    settings = settings_from(args)
+    check_writable_dir(args.out, "--out")
+    return None, settings
+
+
 def _open_service(
     session: Any,
     args: argparse.Namespace,
     progress: ProgressLine,
+    plan: ResumePlan | None,
+    settings: Any,
     processes: ProcessList | None = None,
 ) -> Any:
     """The optimiser service of a new run, or of the run in ``--resume``'s journal."""
     from graspbo_optimizer.service import OptimizerService
 
-    if args.resume is not None:
+    if plan is not None:
         return OptimizerService.resume(
             session,
             args.resume,
             max_trials=args.max_trials,
+            overrides=plan.overrides,
             on_progress=progress,
             observers=_recorders(args, args.resume, processes),
         )
-    settings = settings_from(args)
     run_dir = args.out / settings.run_id
     service = OptimizerService(
         session,
@@ -471,11 +562,15 @@ def cmd_optimizer(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     progress = ProgressLine(args.quiet or args.json)
+    plan, settings = _plan(args)
+    if plan is not None and plan.finished:
+        print(f"graspbo optimizer: {plan.finished}", file=sys.stderr)
+        return 0
     connect = args.connect or (None if args.zenoh_config else [DEFAULT_ENDPOINT])
     config = session_config("client", connect, config_file=args.zenoh_config)
     with open_session(config, "client") as session:
-        service = _open_service(session, args, progress)
-        return _serve_until_done(service, service.run_dir, args.json, progress)
+        service = _open_service(session, args, progress, plan, settings)
+        return _serve_until_done(service, service.run_dir, args.json, progress, "optimizer")
 
 
 def cmd_router(args: argparse.Namespace) -> int:

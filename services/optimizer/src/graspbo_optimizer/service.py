@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import dataclasses
 import json
 import logging
 import math
@@ -55,13 +56,14 @@ from graspbo_common.protocol import (
 )
 from graspbo_common.space import ParameterSpace
 
-from graspbo_optimizer.journal import Journal, JournalError, read_journal, replay
+from graspbo_optimizer.journal import Journal, JournalError, JournalWriteError, replay
 from graspbo_optimizer.marginal_likelihood import HyperparameterBounds
 from graspbo_optimizer.observer import RunObserver
 from graspbo_optimizer.optimizer import BOConfig, Optimizer, Strategy
 
 __all__ = ["OptimizerService", "RunSettings", "ServiceError"]
 
+JOURNAL_FAILED = "journal write failed"
 QUARANTINE_STRIKES = 3
 QUARANTINE_S = 30.0
 
@@ -123,6 +125,30 @@ class RunSettings:
             wait_for_workers_s=data.get("wait_for_workers_s", 120.0),
             journal_fsync=data.get("journal_fsync", True),
         )
+
+
+def settings_of_header(header: dict[str, Any], path: Path) -> RunSettings:
+    """The settings in a journal's run record; a one-line error if they do not make a run."""
+    try:
+        return RunSettings.from_json(header["settings"])
+    except (KeyError, TypeError, ValueError, AttributeError, msgspec.ValidationError) as exc:
+        raise JournalError(
+            f"{path}:1 run record's settings cannot be read ({type(exc).__name__}: {exc})"
+        ) from None
+
+
+def _write_atomically(path: Path, text: str) -> str | None:
+    """Write ``path`` whole or not at all (a full disk must not leave half a summary); why
+    it failed, or None."""
+    partial = path.with_name(path.name + ".partial")
+    try:
+        partial.write_text(text)
+        partial.replace(path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            partial.unlink()
+        return exc.strerror or str(exc)
+    return None
 
 
 @dataclass
@@ -211,6 +237,9 @@ class OptimizerService:
         )
         self.stop_requested = threading.Event()
         self.worker_failure = False
+        # Set when the journal could not be written (the run then stops) or summary.json.
+        self.journal_failure: JournalWriteError | None = None
+        self.summary_failure: str | None = None
         # SimpleQueue (C) wakes the loop ~0.1 ms sooner than queue.Queue (Python condition).
         self._events: queue.SimpleQueue[tuple[Any, ...]] = queue.SimpleQueue()
         self._replies = _ReplyThreads(self._events)
@@ -234,11 +263,7 @@ class OptimizerService:
 
     # ------------------------------------------------------------------ setup
     def start_new(self) -> None:
-        if self.journal_path.exists() and self.journal_path.stat().st_size > 0:
-            raise ServiceError(
-                f"{self.journal_path} already exists: resume it with --resume {self.run_dir}"
-            )
-        self._journal = Journal(self.journal_path)
+        self._journal = Journal.create(self.journal_path)
         self._journal.append("run", settings=self.settings.to_json(), started=self.started)
 
     @classmethod
@@ -247,14 +272,45 @@ class OptimizerService:
         session: Any,
         run_dir: Path,
         max_trials: int | None = None,
+        overrides: dict[str, Any] | None = None,
         **kwargs: Any,
     ) -> OptimizerService:
-        """Rebuild the optimiser from ``run_dir/trials.jsonl`` and continue the run."""
-        records = read_journal(Path(run_dir) / "trials.jsonl")
+        """Rebuild the optimiser from ``run_dir/trials.jsonl`` and continue the run.
+
+        The run's lock is taken before the journal is read, so no two processes resume the
+        same state; it is held until :meth:`run` ends (or :meth:`close`)."""
+        journal, records = Journal.resume(Path(run_dir) / "trials.jsonl")
+        try:
+            changes = {**(overrides or {})}
+            if max_trials is not None:
+                changes["max_trials"] = max_trials
+            service = cls._replayed(session, run_dir, records, changes, **kwargs)
+        except BaseException:
+            journal.close()
+            raise
+        service._journal = journal
+        journal.append(
+            "resumed",
+            completed=service.counts["complete"],
+            requeued=len(service._reissue),
+            max_trials=service.settings.max_trials,
+            **{k: v for k, v in changes.items() if k != "max_trials"},
+        )
+        return service
+
+    @classmethod
+    def _replayed(
+        cls,
+        session: Any,
+        run_dir: Path,
+        records: list[dict[str, Any]],
+        changes: dict[str, Any],
+        **kwargs: Any,
+    ) -> OptimizerService:
         header, trials, _ = replay(records)
-        settings = RunSettings.from_json(header["settings"])
-        if max_trials is not None:
-            settings = RunSettings(**{**settings.__dict__, "max_trials": max_trials})
+        settings = settings_of_header(header, Path(run_dir) / "trials.jsonl")
+        if changes:
+            settings = dataclasses.replace(settings, **changes)
         service = cls(session, settings, run_dir, **kwargs)
         opt = service.optimizer
         for k in sorted(trials):
@@ -272,14 +328,12 @@ class OptimizerService:
                 service._attempts[k] = history.attempt + 1
                 service._reissue.append((k, "in flight when the run stopped", None))
             service._attempts.setdefault(k, history.attempt)
-        service._journal = Journal(service.journal_path)
-        service._journal.append(
-            "resumed",
-            completed=service.counts["complete"],
-            requeued=len(service._reissue),
-            max_trials=settings.max_trials,
-        )
         return service
+
+    def close(self) -> None:
+        """Close the journal and free the run's lock (:meth:`run` does this at its end)."""
+        if self._journal is not None:
+            self._journal.close()
 
     # --------------------------------------------------------------- Zenoh side
     def _on_liveliness(self, sample: Any) -> None:
@@ -455,8 +509,11 @@ class OptimizerService:
             if (reply.run_id, reply.trial, reply.attempt) != (self.settings.run_id, trial, attempt):
                 self._retry_or_fail(trial, f"{worker} answered a different trial")
             elif isinstance(reply, TrialError):
-                permanent = reply.kind in ("bad_request", "non_finite")
-                self._retry_or_fail(trial, f"{worker}: {reply.error}", permanent=permanent)
+                # The worker did its job and the trial failed (the objective raised, the grasp
+                # cannot be made, the request is invalid): another worker would fail the same
+                # way, and the worker is no worse for it.
+                self._strikes[worker] = 0
+                self._retry_or_fail(trial, f"{worker}: {reply.error}", permanent=True)
             else:
                 self._complete(trial, reply)
         elif kind == "done":
@@ -485,6 +542,9 @@ class OptimizerService:
 
     def _dispatch(self) -> None:
         now = time.monotonic()
+        if self._stopped_by is None and len(self.optimizer.trials) >= self.settings.max_trials:
+            # Not only when a worker is free: with every worker quarantined, none is.
+            self._stopped_by = self.optimizer.stop_reason(self.settings.max_trials)
         idle = sorted(
             w
             for w, busy in self._workers.items()
@@ -555,20 +615,31 @@ class OptimizerService:
                 if self._stopped_by is not None and not self._in_flight and not self._reissue:
                     reason = self._stopped_by
                     break
+        except JournalWriteError as exc:
+            # Nothing more can count as done: stop, and say so once the rest is closed.
+            self.journal_failure = exc
+            reason = JOURNAL_FAILED
         finally:
             subscriber.undeclare()
             token.undeclare()
             self._replies.close()
             assert self._journal is not None
-            if reason != "interrupted":
-                self._journal.append("stopped", reason=reason, incumbent=self.optimizer.reported())
+            if reason not in ("interrupted", JOURNAL_FAILED):
+                try:
+                    self._journal.append(
+                        "stopped", reason=reason, incumbent=self.optimizer.reported()
+                    )
+                except JournalWriteError as exc:
+                    self.journal_failure = exc  # the run's trials are all on disk all the same
             summary = self.summary(reason)
             self._journal.close()
             self._notify("run_stopped", reason, summary)
             for observer in self.observers:
                 with contextlib.suppress(Exception):
                     observer.close()
-            (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+            self.summary_failure = _write_atomically(
+                self.run_dir / "summary.json", json.dumps(summary, indent=2) + "\n"
+            )
         return summary
 
     def summary(self, stopped_by: str) -> dict[str, Any]:

@@ -1,0 +1,106 @@
+"""An objective that raises: its trials fail, the workers stay in use, the run ends."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+import time
+from pathlib import Path
+
+from support import run_graspbo
+
+RAISES = textwrap.dedent(
+    """
+    def raises(params):
+        raise RuntimeError(f"no grasp at {params['a']:.3f}")
+
+    def half(params):
+        if params["a"] < 0.5:
+            raise RuntimeError("left half")
+        return -abs(params["a"] - 0.7)
+
+    SPACE = {"parameters": [{"name": "a", "low": 0.0, "high": 1.0}]}
+    """
+)
+
+
+def test_an_objective_that_always_raises_fails_each_trial_once_and_ends_in_seconds(
+    tmp_path: Path,
+) -> None:
+    (tmp_path / "mod.py").write_text(RAISES)
+    started = time.monotonic()
+    out = run_graspbo(
+        "run", "--objective", "mod:raises", "--max-trials", "4", "--workers", "2", "--no-record",
+        "--quiet", "--json", cwd=tmp_path, timeout=60,
+    )  # fmt: skip
+    elapsed = time.monotonic() - started
+    assert elapsed < 20, f"{elapsed:.0f} s"
+    assert out.returncode == 2, out.stderr
+    summary = json.loads(out.stdout)
+    journal = Path(summary["run_dir"], "trials.jsonl")
+    assert out.stderr.splitlines()[-1] == (
+        f"graspbo run: error: every trial of run {summary['run_id']} failed (4 of them); "
+        f"the errors are in {journal.relative_to(tmp_path)}"
+    )
+    assert "not used for" not in out.stderr  # no worker was quarantined
+    assert summary["stopped_by"] == "budget"
+    assert summary["counts"] == {
+        "trials": 4, "complete": 0, "failed": 4, "reissued": 0, "in_flight": 0
+    }  # fmt: skip
+    records = [json.loads(x) for x in journal.read_text().splitlines()]
+    failed = [r for r in records if r["event"] == "failed"]
+    assert sorted(r["trial"] for r in failed) == [0, 1, 2, 3]
+    assert all("RuntimeError: no grasp at" in r["error"] for r in failed)
+    assert all(r["attempt"] == 0 for r in failed)
+
+
+def test_a_run_with_some_failed_trials_exits_zero(tmp_path: Path) -> None:
+    (tmp_path / "mod.py").write_text(RAISES)
+    out = run_graspbo(
+        "run", "--objective", "mod:half", "--max-trials", "8", "--workers", "1", "--stop-ei", "0",
+        "--no-record", "--quiet", "--json", cwd=tmp_path, timeout=60,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    counts = json.loads(out.stdout)["counts"]
+    assert counts["complete"] + counts["failed"] == 8 and counts["reissued"] == 0
+    assert counts["complete"] > 0 and counts["failed"] > 0
+
+
+def test_a_spent_budget_ends_the_run_while_every_worker_is_quarantined(tmp_path: Path) -> None:
+    """The only worker announces itself and never answers: three lost trials quarantine it
+    for 30 s, and with the budget of 3 spent the run ends at once all the same."""
+    import subprocess
+
+    import zenoh
+    from graspbo_common import keys
+    from graspbo_common.zenoh_config import session_config
+    from support import GRASPBO
+
+    from graspbo.launch import free_port
+
+    (tmp_path / "mod.py").write_text(RAISES)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = subprocess.Popen(
+        [GRASPBO, "router", "--listen", endpoint],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        time.sleep(0.5)
+        with zenoh.open(session_config("client", [endpoint])) as session:
+            ghost = session.liveliness().declare_token(keys.worker_alive("ghost"))
+            started = time.monotonic()
+            out = run_graspbo(
+                "optimizer", "--connect", endpoint, "--objective", "mod:half", "--max-trials",
+                "3", "--max-attempts", "1", "--no-record", "--json", "--quiet", "--out",
+                str(tmp_path / "runs"), cwd=tmp_path, timeout=60,
+            )  # fmt: skip
+            elapsed = time.monotonic() - started
+            ghost.undeclare()
+        assert "ghost failed 3 trials in a row: not used for 30 s" in out.stderr
+        assert elapsed < 20, f"{elapsed:.0f} s"
+        assert out.returncode == 2 and "every trial of run" in out.stderr.splitlines()[-1]
+        assert json.loads(out.stdout)["counts"]["failed"] == 3
+    finally:
+        router.terminate()
+        router.wait(timeout=10)
