@@ -28,11 +28,14 @@ def _load(out: Path, relative: str) -> dict[str, Any] | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def _count(summary: dict[str, Any], budget: int | str) -> str:
-    """``median [q25-q75]``; a quantile decided by runs that never got there is ``>budget``."""
+def _count(summary: dict[str, Any], budget: int | str | None) -> str:
+    """``median [q25-q75]``; a quantile decided by runs that never got there is ``>budget``,
+    or ``never`` when the runs end at the stop rule (``budget`` None)."""
 
     def one(v: float | None) -> str:
-        return f">{budget}" if v is None else f"{v:g}"
+        if v is None:
+            return "never" if budget is None else f">{budget}"
+        return f"{v:g}"
 
     median, q25, q75 = summary["median"], summary["q25"], summary["q75"]
     text = f"{one(median)} [{one(q25)}–{one(q75)}]"
@@ -209,7 +212,8 @@ def _section_definitions(grid: int, truth: dict[str, Any] | None) -> list[str]:
         "the palm-clear maximum in place of Q*." + _non_positive(truth),
         "* **Trials to p %**: the first k at which the incumbent is within p %. A run that never "
         "gets there counts as more than its length; a median or quartile that falls on such "
-        "runs is shown as `>N`. Counts are `median [25th–75th percentile]`, followed by "
+        "runs is shown as `>N` (in Table I, whose runs end at the stop rule, as `never`). "
+        "Counts are `median [25th–75th percentile]`, followed by "
         "`(r/n)` when only r of the n runs got there.",
         "* **BO better / worse than X**: a two-sided Mann-Whitney U test on the per-seed area "
         'under the incumbent curve (its mean over the trials), p < 0.05; otherwise "no clear '
@@ -355,7 +359,7 @@ def _section_table1(table1: dict[str, Any] | None) -> list[str]:
         paper = r["paper"]
         lines.append(
             f"| {o} | {_count(r['trials'], budget)} | {r['stopped_by_ei']}/{r['trials']['runs']} "
-            + "".join(f"| {_count(r[f't{p}'], budget)} " for p in PERCENTS)
+            + "".join(f"| {_count(r[f't{p}'], None)} " for p in PERCENTS)
             + f"| {paper['trials']} | {paper['t5']} | {paper['t10']} | {paper['t20']} |"
         )
     lines += ["", *_early_stops(table1)]
@@ -371,7 +375,7 @@ def _section_table1(table1: dict[str, Any] | None) -> list[str]:
         r = table1["objects"][o]
         lines.append(
             f"| {o} | {r['max_palm_clear']:.4f} "
-            + "".join(f"| {_count(r[f'clear_t{p}'], budget)} " for p in PERCENTS)
+            + "".join(f"| {_count(r[f'clear_t{p}'], None)} " for p in PERCENTS)
             + "|"
         )
     lines.append("")
