@@ -2,6 +2,7 @@
 
     uv run --group bench python bench/bench_optimizer.py            # everything
     uv run python bench/bench_optimizer.py --peers none             # graspbo only
+    uv run python bench/bench_optimizer.py --peers none --ubo --sizes 200,500 --dims 2
 
 For n = 50, 100, 200, 500 observations in d = 2 (Branin) and d = 6 (Hartmann-6) it prints:
 
@@ -44,17 +45,25 @@ def observations(objective: Objective, n: int, seed: int) -> tuple[np.ndarray, n
 
 
 def primed_optimizer(
-    objective: Objective, U: np.ndarray, y: np.ndarray, n: int, direct: str
+    objective: Objective, U: np.ndarray, y: np.ndarray, n: int, direct: str, strategy: str = "bo"
 ) -> Optimizer:
-    config = BOConfig(stop_ei=0.0, refit_every=10**9, refit_until=0, direct=direct)  # type: ignore[arg-type]
-    opt = Optimizer(objective.space, "bo", 0, config)
+    # UBO's input noise: 1 % of each parameter's range (2 mm of the grasp distance's 0.11 m).
+    noise = tuple(0.01 * (p.high - p.low) for p in objective.space.parameters)
+    config = BOConfig(
+        stop_ei=0.0,
+        refit_every=10**9,
+        refit_until=0,
+        direct=direct,  # type: ignore[arg-type]
+        input_noise=noise if strategy == "ubo" else None,
+    )
+    opt = Optimizer(objective.space, strategy, 0, config)  # type: ignore[arg-type]
     for u, v in zip(U[:n], y[:n], strict=True):
         opt.add_trial(objective.space.from_unit(u), float(v))
     return opt
 
 
 def bench_graspbo(
-    objective: Objective, n: int, repeats: int, direct: str
+    objective: Objective, n: int, repeats: int, direct: str, strategy: str = "bo"
 ) -> tuple[list[float], float, list[float]]:
     """Proposal latencies, one refit time, and the EI of each proposal (standardised units).
 
@@ -62,7 +71,7 @@ def bench_graspbo(
     implementation and peer sees the same data: n, n + 1, ..., n + repeats - 1 points.
     """
     U, y = observations(objective, n, seed=n)
-    opt = primed_optimizer(objective, U, y, n - 1, direct)
+    opt = primed_optimizer(objective, U, y, n - 1, direct, strategy)
     t = time.perf_counter()
     opt.config = BOConfig(**{**vars(opt.config), "refit_until": n})
     opt.add_trial(objective.space.from_unit(U[n - 1]), float(y[n - 1]))
@@ -151,6 +160,9 @@ def main() -> None:
     parser.add_argument("--dims", default="2,6")
     parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--peers", default="optuna,skopt", help="comma list or 'none'")
+    parser.add_argument(
+        "--ubo", action="store_true", help="also unscented BO's ask (2d + 1 sigma points)"
+    )
     args = parser.parse_args()
     peers = [] if args.peers == "none" else args.peers.split(",")
     objectives = {2: SYNTHETIC["branin"], 6: SYNTHETIC["hartmann6"]}
@@ -163,6 +175,7 @@ def main() -> None:
         f"{'scipy-DIRECT ms med/p90':>22}  {'EI batch/scipy':>14}"
         + "".join(f"  {p + ' ms med/p90':>22}" for p in peers)
         + "".join(f"  {p + '/graspbo':>14}" for p in peers)
+        + (f"  {'ubo ask ms med/p90':>22}  {'ubo/bo':>8}" if args.ubo else "")
     )
     print(header)
     for d in [int(v) for v in args.dims.split(",")]:
@@ -178,6 +191,11 @@ def main() -> None:
                 else float("nan")
             )
             results = {p: runners[p](objective, n, args.repeats) for p in peers}
+            ubo = ""
+            if args.ubo:
+                ubo_lat, _, _ = bench_graspbo(objective, n, args.repeats, "batch", "ubo")
+                ratio = statistics.median(ubo_lat) / statistics.median(ours)
+                ubo = f"  {fmt(ubo_lat)}  {ratio:7.2f}x"
             ratios = []
             for p in peers:
                 r = results[p]
@@ -190,7 +208,8 @@ def main() -> None:
                 f"{d:>2} {n:>4}  {fmt(ours)}  {refit * 1e3:9.1f}  "
                 f"{fmt(scipy_lat)}  {ratio_ei:14.3f}"
                 + "".join(f"  {fmt(results[p])}" for p in peers)
-                + "".join(ratios),
+                + "".join(ratios)
+                + ubo,
                 flush=True,
             )
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import logging
 import os
@@ -257,13 +258,24 @@ def settings_from(args: argparse.Namespace) -> Any:
         objective = ObjectiveSpec(args.objective, space_file=args.space)
         label = re.sub(r"[^A-Za-z0-9_-]+", "-", args.objective)
     run_id = args.run_id or default_run_id(label, args.seed)
+    bo_config = bo_config_from(args)
+    if args.strategy == "ubo" and bo_config.input_noise is None and args.objective == "grasp":
+        from graspbo_common.objects import executed_noise_sd
+
+        # UBO's input noise is the run's own pose noise unless --input-noise says otherwise.
+        sd = tuple(
+            executed_noise_sd(n, args.noise_position_m, args.noise_rotation_rad)
+            for n in space.names
+        )
+        if any(v > 0 for v in sd):
+            bo_config = dataclasses.replace(bo_config, input_noise=sd)
     return RunSettings(
         run_id=run_id,
         objective=objective,
         space=space,
         strategy=args.strategy,
         seed=args.seed,
-        bo_config=bo_config_from(args),
+        bo_config=bo_config,
         max_trials=max_trials,
         trial_timeout_s=args.trial_timeout,
         max_attempts=args.max_attempts,

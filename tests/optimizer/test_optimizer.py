@@ -132,7 +132,7 @@ def test_add_trial_replays_earlier_results() -> None:
 def test_bad_bounds_are_rejected_with_a_clear_message() -> None:
     with pytest.raises(ParameterError, match="low must be < high"):
         ParameterSpace.of([Parameter("distance_m", 0.1, 0.1, "m")])
-    with pytest.raises(OptimizerError, match="expected bo or random"):
+    with pytest.raises(OptimizerError, match="expected bo, ubo or random"):
         Optimizer(SYNTHETIC["branin"].space, "grid")  # type: ignore[arg-type]
 
 

@@ -67,6 +67,7 @@ __all__ = [
     "UnknownObjectError",
     "WineGlass",
     "describe",
+    "executed_noise_sd",
     "get_object",
     "grasp_space",
     "object_bounds",
@@ -451,3 +452,15 @@ def describe(spec: ObjectSpec) -> dict[str, Any]:
         "bounds_m": {"low": lo.round(6).tolist(), "high": hi.round(6).tolist()},
         "size_m": (hi - lo).round(6).tolist(),
     }
+
+
+def executed_noise_sd(name: str, position_m: float, rotation_rad: float) -> float:
+    """The standard deviation a grasp parameter gets from the executed pose's noise (the
+    palm moved by N(0, position_m) per axis, turned by N(0, rotation_rad) per axis): the
+    translations take the first, the orientations the second; the finger spread is set
+    exactly by the hand."""
+    if name.endswith("_m"):
+        return position_m
+    if name in ("azimuth_rad", "elevation_rad", "roll_rad"):
+        return rotation_rad
+    return 0.0

@@ -15,7 +15,23 @@ from graspbo_common.errors import GraspboError
 def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
     """The optimiser's options, shared by every command that runs an optimiser."""
     g = parser.add_argument_group("optimiser")
-    g.add_argument("--strategy", choices=["bo", "random"], default="bo")
+    g.add_argument(
+        "--strategy",
+        choices=["bo", "ubo", "random"],
+        default="bo",
+        help="bo: the paper's GP-EI; ubo: unscented BO, safe under input noise; random",
+    )
+    g.add_argument(
+        "--input-noise",
+        default=None,
+        metavar="SD,...",
+        help="ubo: the input noise, one standard deviation per parameter in its units "
+        "(grasp runs default to their pose noise)",
+    )
+    g.add_argument("--ubo-kappa", type=float, default=None, help="ubo: kappa (default 3 - d)")
+    g.add_argument(
+        "--ubo-alpha", type=float, default=None, help="ubo: weight of EI's spread (default 0)"
+    )
     g.add_argument(
         "--seed", type=int_at_least(0), default=0, help="seed of every random choice (default 0)"
     )
@@ -125,6 +141,12 @@ def bo_changes(args: argparse.Namespace) -> dict[str, Any]:
     ]:
         if getattr(args, arg) is not None:
             changes[key] = getattr(args, arg)
+    if getattr(args, "input_noise", None) is not None:
+        changes["input_noise"] = _input_noise(args.input_noise)
+    if getattr(args, "ubo_kappa", None) is not None:
+        changes["ubo_kappa"] = args.ubo_kappa
+    if getattr(args, "ubo_alpha", None) is not None:
+        changes["ubo_alpha"] = args.ubo_alpha
     for arg, key in [("lengthscale_prior", "lengthscale_prior"), ("noise_prior", "noise_prior")]:
         if getattr(args, arg) is not None:
             changes[key] = _prior_term(f"--{arg.replace('_', '-')}", getattr(args, arg))
@@ -135,6 +157,18 @@ def bo_changes(args: argparse.Namespace) -> dict[str, Any]:
     if args.fixed_hyperparameters:
         changes["fit_hyperparameters"] = False
     return changes
+
+
+def _input_noise(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        raise GraspboError(
+            f"--input-noise {text!r}: expected SD,... (one standard deviation per parameter)"
+        ) from None
+    if not all(math.isfinite(v) and v >= 0 for v in values):
+        raise GraspboError(f"--input-noise {text!r}: standard deviations must be finite and >= 0")
+    return values
 
 
 def _prior_term(flag: str, text: str) -> tuple[float, float]:

@@ -59,15 +59,22 @@ from graspbo_optimizer.hyperprior import (
 )
 from graspbo_optimizer.initial_design import InitialDesign, initial_points
 from graspbo_optimizer.marginal_likelihood import HyperparameterBounds, fit_hyperparameters
+from graspbo_optimizer.unscented import (
+    SigmaPoints,
+    sigma_points,
+    unscented_expected_improvement,
+    unscented_log_expected_improvement,
+    unscented_mean,
+)
 
 __all__ = ["BOConfig", "Optimizer", "OptimizerError", "Proposal", "Trial", "TrialRecord"]
 
 Array = NDArray[np.float64]
 log = logging.getLogger(__name__)
-Strategy = Literal["bo", "random"]
+Strategy = Literal["bo", "ubo", "random"]
 TrialState = Literal["pending", "complete", "failed"]
 StopReason = Literal["ei", "budget"]
-IncumbentRule = Literal["observed", "posterior_mean"]
+IncumbentRule = Literal["observed", "posterior_mean", "unscented_mean"]
 # Above this many parameters ARD's extra hyperparameters cost more than they tell within a
 # few dozen trials (Hartmann-6, 40 trials: median regret 1.7 with ARD, 0.05 without).
 ARD_MAX_DIM = 3
@@ -113,7 +120,12 @@ class BOConfig:
     noise_prior: tuple[float, float] | None = None
     # Which complete trial incumbent() reports: the best observation, or the observed point
     # with the best GP posterior mean (a lucky noisy observation does not win it).
-    incumbent: IncumbentRule = "observed"
+    incumbent: Literal["observed", "posterior_mean"] = "observed"
+    # UBO (--strategy ubo): the input noise, one standard deviation per parameter in its
+    # own units; kappa (None: 3 - d) and alpha of the unscented transform (unscented.py).
+    input_noise: tuple[float, ...] | None = None
+    ubo_kappa: float | None = None
+    ubo_alpha: float = 0.0
     min_distance: float = 1e-3
     blas_threads: int | None = 1
 
@@ -147,6 +159,14 @@ class BOConfig:
             raise OptimizerError(
                 f"unknown incumbent {self.incumbent!r}: expected observed or posterior_mean"
             )
+        if self.input_noise is not None and not all(
+            math.isfinite(v) and v >= 0 for v in self.input_noise
+        ):
+            raise OptimizerError(
+                f"input noise {self.input_noise!r}: expected finite standard deviations >= 0"
+            )
+        if not (math.isfinite(self.ubo_alpha) and 0.0 <= self.ubo_alpha <= 1.0):
+            raise OptimizerError(f"ubo_alpha must be in [0, 1], got {self.ubo_alpha}")
         if self.hyperprior not in HYPERPRIORS:
             raise OptimizerError(
                 f"unknown hyperprior {self.hyperprior!r}: expected one of {', '.join(HYPERPRIORS)}"
@@ -225,11 +245,12 @@ class Optimizer:
         seed: int | None = None,
         config: BOConfig | None = None,
     ) -> None:
-        if strategy not in ("bo", "random"):
-            raise OptimizerError(f"unknown strategy {strategy!r}: expected bo or random")
+        if strategy not in ("bo", "ubo", "random"):
+            raise OptimizerError(f"unknown strategy {strategy!r}: expected bo, ubo or random")
         self.space = space
         self.strategy: Strategy = strategy
         self.config = config or BOConfig()
+        self._sigma = self._unscented_points() if strategy == "ubo" else None
         self.seed = seed
         design_seq, fit_seq = np.random.SeedSequence(seed).spawn(2)
         self._rng = np.random.default_rng(design_seq)
@@ -297,15 +318,45 @@ class Optimizer:
         the best observation, or the complete trial with the highest posterior mean of the GP
         with the current hyperparameters (side-effect free: it neither refits nor keeps the
         model)."""
-        rule = rule or self.config.incumbent
-        if rule == "observed" or self.strategy != "bo" or self.n_complete < 2:
+        rule = rule or self._default_rule()
+        if rule == "observed" or self.strategy == "random" or self.n_complete < 2:
             return self._best
         F, _, _ = self.standardised()
         X = np.asarray(self._X)
         with blas_threads(self.config.blas_threads):
-            mean, _ = GaussianProcess.fit(X, F, self.hyperparameters).posterior(X)
+            gp = GaussianProcess.fit(X, F, self.hyperparameters)
+            if rule == "unscented_mean":
+                if self._sigma is None:
+                    raise OptimizerError("the unscented mean needs --strategy ubo")
+                mean = unscented_mean(gp.posterior, X, self._sigma)
+            else:
+                mean, _ = gp.posterior(X)
         best = max(range(len(F)), key=lambda i: (float(mean[i]), -i))
         return self._told[best]
+
+    def _default_rule(self) -> IncumbentRule:
+        # UBO reports the sample with the best unscented mean (Nogueira et al. 2016).
+        if self.strategy == "ubo":
+            return "unscented_mean"
+        return self.config.incumbent if self.strategy == "bo" else "observed"
+
+    def _unscented_points(self) -> SigmaPoints:
+        noise = self.config.input_noise
+        if noise is None:
+            raise OptimizerError(
+                "--strategy ubo needs the input noise: --input-noise SD,... (one per "
+                "parameter) or, for a grasp run, the run's pose noise (--noise-position-m)"
+            )
+        if len(noise) != self.space.dim:
+            raise OptimizerError(
+                f"input noise has {len(noise)} values, expected {self.space.dim} "
+                f"({', '.join(self.space.names)})"
+            )
+        sd_unit = np.asarray(noise, dtype=float) / (self.space.highs - self.space.lows)
+        try:
+            return sigma_points(np.diag(sd_unit**2), self.config.ubo_kappa)
+        except ValueError as exc:
+            raise OptimizerError(str(exc)) from None
 
     def reported(self) -> dict[str, Any] | None:
         """The ``incumbent`` entry of run outputs: the reported trial's ``{params, value,
@@ -313,8 +364,7 @@ class Optimizer:
         chosen = self.incumbent()
         if chosen is None:
             return None
-        rule = self.config.incumbent if self.strategy == "bo" else "observed"
-        return {**chosen.as_best(), "rule": rule}
+        return {**chosen.as_best(), "rule": self._default_rule()}
 
     # --------------------------------------------------------------- ask/tell
     def ask(self) -> Trial:
@@ -392,7 +442,7 @@ class Optimizer:
             return "budget"
         cfg = self.config
         minimum = max(cfg.min_trials, 2)
-        if self.strategy != "bo" or self.n_complete < minimum:
+        if self.strategy == "random" or self.n_complete < minimum:
             return None
         if cfg.stop_rule == "robust":
             minimum = max(minimum, cfg.min_trials_per_dim * self.space.dim)
@@ -456,7 +506,13 @@ class Optimizer:
             mean, _ = believer.posterior(x.reshape(1, -1))
             believer = believer.with_observation(x, float(mean[0]))
 
+        sigma, alpha = self._sigma, self.config.ubo_alpha
+
         def negative_log_ei(U: Array) -> Array:
+            if sigma is not None:
+                return -unscented_log_expected_improvement(
+                    believer.posterior, U, f_max, xi, sigma, alpha
+                )
             mean, var = believer.posterior(U)
             return -log_expected_improvement(mean, var, f_max, xi)
 
@@ -467,8 +523,14 @@ class Optimizer:
             maxfun=self.config.direct_maxfun_per_dim * self.space.dim,
         )
         unit = self._choose(result.X, result.f, pending + failed)
-        mean, var = believer.posterior(unit.reshape(1, -1))
-        max_ei = float(expected_improvement(mean, var, f_max, xi)[0])
+        if sigma is not None:
+            ueis = unscented_expected_improvement(
+                believer.posterior, unit.reshape(1, -1), f_max, xi, sigma, alpha
+            )
+            max_ei = float(ueis[0])
+        else:
+            mean, var = believer.posterior(unit.reshape(1, -1))
+            max_ei = float(expected_improvement(mean, var, f_max, xi)[0])
         return Proposal(
             unit=unit,
             max_ei=max_ei,
