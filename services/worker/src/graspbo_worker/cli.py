@@ -31,6 +31,14 @@ def register(sub: Any) -> None:
     evaluate.add_argument("--noise-rotation-rad", type=non_negative_float, default=0.0, metavar="S")
     evaluate.add_argument("--noise-output", type=non_negative_float, default=0.0, metavar="S")
     evaluate.add_argument("--seed", type=int_at_least(0), default=None)
+    evaluate.add_argument(
+        "--robust",
+        type=int_at_least(1),
+        default=None,
+        metavar="N",
+        help="also the grasp's quality over N executions with the pose noise (mean, 10th "
+        "percentile; the same N pose errors for every grasp with one --seed)",
+    )
     _grasping_arguments(evaluate)
     evaluate.add_argument("--assets", type=Path, default=None, help="assets directory")
     evaluate.add_argument("--full", action="store_true", help="include contacts and link poses")
@@ -113,6 +121,11 @@ def _evaluate(args: argparse.Namespace) -> int:
     check_touch(args.touch_tolerance_m)
     params = _parse_sets(args.set)
     noise = PoseNoise(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
+    if args.robust is not None and not (args.noise_position_m > 0 or args.noise_rotation_rad > 0):
+        raise ParameterError(
+            "--robust needs pose noise to execute the grasp with: --noise-position-m S "
+            "and/or --noise-rotation-rad S"
+        )
     with GraspSimulator(args.assets) as sim:
         outcome = sim.evaluate(
             args.object,
@@ -122,6 +135,20 @@ def _evaluate(args: argparse.Namespace) -> int:
             closure=args.closure,
             procedure=args.procedure,
             touch_m=args.touch_tolerance_m,
+        )
+        robust = (
+            None
+            if args.robust is None
+            else sim.robust_quality(
+                args.object,
+                params,
+                noise,
+                args.robust,
+                seed=args.seed or 0,
+                closure=args.closure,
+                procedure=args.procedure,
+                touch_m=args.touch_tolerance_m,
+            )
         )
     data = outcome.to_dict()
     summary = {
@@ -142,6 +169,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         "gap_m": data["gap_m"],
         "seconds": data["seconds"],
     }
+    if robust is not None:
+        summary["robust"] = robust.to_dict()
     if args.full:
         summary["outcome"] = data
     if args.json:

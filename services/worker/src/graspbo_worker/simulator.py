@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -148,11 +148,39 @@ class _Trial:
     finger_stops: dict[str, str]
 
 
+@dataclass(frozen=True)
+class RobustQuality:
+    """A commanded grasp's quality over N executions with pose noise."""
+
+    mean: float
+    p10: float  # the 10th percentile: how bad the worse executions are
+    sd: float
+    noise_free: float  # the commanded grasp itself
+    force_closure_share: float
+    executions: int
+    seed: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(vars(self))
+
+
 def _pose(centre: Vector, rotation: NDArray[np.float64]) -> Pose:
     return {
         "position": [float(x) for x in centre],
         "quaternion_xyzw": list(matrix_to_quaternion(rotation)),
     }
+
+
+def _checked(
+    object_name: str, params: Mapping[str, float], closure: str, procedure: str, touch_m: float
+) -> dict[str, float]:
+    """The grasp parameters, validated against the object's space, and the settings checked."""
+    check_closure(closure)
+    check_procedure(procedure)
+    check_touch(touch_m)
+    names = [n for n in PARAMETER_NAMES if n in params]
+    space = grasp_space(object_name, names + sorted(set(params) - set(names)))
+    return space.validate(params)
 
 
 _LINK_GEOMETRY = {name: geom.to_dict() for name, geom in hand.LINK_GEOMETRY.items()}
@@ -180,17 +208,10 @@ class GraspSimulator:
     ) -> GraspOutcome:
         """Run one grasp trial; ``params`` is any subset of
         :data:`graspbo_common.objects.PARAMETER_NAMES` (the rest default to 0)."""
-        import pybullet as pb
-
         start = time.perf_counter()
-        check_closure(closure)
-        check_procedure(procedure)
-        check_touch(touch_m)
-        names = [n for n in PARAMETER_NAMES if n in params]
-        space = grasp_space(object_name, names + sorted(set(params) - set(names)))
-        values = space.validate(params)
+        values = _checked(object_name, params, closure, procedure, touch_m)
         world = self._ensure_world()
-        try:
+        with self._failures(object_name, values):
             obj = world.object(object_name)
             centre, rotation = palm_pose(values, obj.vertices)
             spread = values.get("spread_rad", DEFAULTS["spread_rad"])
@@ -207,16 +228,6 @@ class GraspSimulator:
                 trial = self._trial(world, obj, centre, rotation, spread, *mode)
                 quality, quality_noise_free = trial.quality, None
             link_poses = self._link_poses(world)
-        except GraspFailedError as exc:
-            raise EvaluationError(
-                f"grasp of {object_name} at {dict(values)} cannot be completed: {exc}"
-            ) from None
-        except pb.error as exc:
-            self._recover()
-            raise EvaluationError(
-                f"PyBullet failed while evaluating {object_name} at {dict(values)} ({exc}); "
-                "the simulator has been reset and accepts the next evaluation"
-            ) from None
         placement = trial.placement
         return GraspOutcome(
             object_name=object_name,
@@ -241,6 +252,69 @@ class GraspSimulator:
             quality_noise_free=quality_noise_free,
             seconds=time.perf_counter() - start,
         )
+
+    def robust_quality(
+        self,
+        object_name: str,
+        params: Mapping[str, float],
+        noise: PoseNoise,
+        executions: int,
+        seed: int = 0,
+        closure: str = DEFAULT_CLOSURE,
+        procedure: str = DEFAULT_PROCEDURE,
+        touch_m: float = DEFAULT_TOUCH_M,
+    ) -> RobustQuality:
+        """The quality of a commanded grasp over ``executions`` executions with the pose
+        noise (its output noise is not applied: this is what the executed grasp is worth).
+        Execution j draws its pose error from ``(seed, j)`` alone, so grasps compared with
+        one seed see the same N errors (common random numbers)."""
+        if executions < 1:
+            raise EvaluationError(f"robust quality needs at least 1 execution, got {executions}")
+        values = _checked(object_name, params, closure, procedure, touch_m)
+        world = self._ensure_world()
+        pose_noise = PoseNoise(noise.position_sigma_m, noise.rotation_sigma_rad, 0.0)
+        with self._failures(object_name, values):
+            obj = world.object(object_name)
+            centre, rotation = palm_pose(values, obj.vertices)
+            spread = values.get("spread_rad", DEFAULTS["spread_rad"])
+            standoff = values.get("distance_m", DEFAULTS["distance_m"])
+            mode = (closure == "breakaway", procedure, standoff, touch_m)
+            clean = self._trial(world, obj, centre, rotation, spread, *mode)
+            qualities, closures = [], 0
+            for j in range(executions):
+                rng = np.random.default_rng([seed, j])
+                c, r, _ = apply_noise(centre, rotation, pose_noise, rng)
+                trial = self._trial(world, obj, c, r, spread, *mode)
+                qualities.append(trial.quality)
+                closures += bool(trial.force_closure)
+        q = np.asarray(qualities)
+        return RobustQuality(
+            mean=float(q.mean()),
+            p10=float(np.percentile(q, 10)),
+            sd=float(q.std(ddof=1)) if q.size > 1 else 0.0,
+            noise_free=float(clean.quality),
+            force_closure_share=closures / executions,
+            executions=executions,
+            seed=seed,
+        )
+
+    @contextlib.contextmanager
+    def _failures(self, object_name: str, values: Mapping[str, float]) -> Iterator[None]:
+        """A grasp that cannot be completed, or PyBullet failing, as an EvaluationError."""
+        import pybullet as pb
+
+        try:
+            yield
+        except GraspFailedError as exc:
+            raise EvaluationError(
+                f"grasp of {object_name} at {dict(values)} cannot be completed: {exc}"
+            ) from None
+        except pb.error as exc:
+            self._recover()
+            raise EvaluationError(
+                f"PyBullet failed while evaluating {object_name} at {dict(values)} ({exc}); "
+                "the simulator has been reset and accepts the next evaluation"
+            ) from None
 
     def close(self) -> None:
         if self._world is not None:

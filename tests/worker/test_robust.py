@@ -1,0 +1,70 @@
+"""The robust quality of a grasp: its quality over N executions with pose noise."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+
+import pytest
+from graspbo_worker.pose import PoseNoise
+from graspbo_worker.simulator import EvaluationError, GraspSimulator
+from support import run_graspbo
+
+PALM_ON_SPHERE = {"distance_m": 0.0, "offset_m": 0.0}
+NOISE = PoseNoise(0.002, 0.02, 0.01)
+
+
+@pytest.fixture(scope="module")
+def sim() -> Iterator[GraspSimulator]:
+    simulator = GraspSimulator()
+    yield simulator
+    simulator.close()
+
+
+def test_the_same_seed_gives_the_same_robust_value(sim: GraspSimulator) -> None:
+    a = sim.robust_quality("sphere", PALM_ON_SPHERE, NOISE, 24, seed=5)
+    b = sim.robust_quality("sphere", PALM_ON_SPHERE, NOISE, 24, seed=5)
+    c = sim.robust_quality("sphere", PALM_ON_SPHERE, NOISE, 24, seed=6)
+    assert a == b
+    assert a.mean != c.mean
+    assert a.noise_free == c.noise_free  # the commanded grasp itself has no noise
+
+
+def test_without_pose_error_every_execution_is_the_commanded_grasp(sim: GraspSimulator) -> None:
+    # Output noise alone: the executions are the commanded grasp, so mean = p10 = noise-free.
+    r = sim.robust_quality("mug", {"distance_m": 0.02, "offset_m": 0.01}, PoseNoise(0, 0, 0.5), 8)
+    assert r.mean == pytest.approx(r.noise_free) and r.p10 == pytest.approx(r.noise_free)
+    assert r.sd == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_palm_contact_grasp_is_worth_less_when_executed(sim: GraspSimulator) -> None:
+    # The palm-on-object grasp at distance 0 is the sphere's best commanded one, but 2 mm of
+    # pose error takes the palm off the object (or into it) about half the time.
+    r = sim.robust_quality("sphere", PALM_ON_SPHERE, NOISE, 32, seed=0)
+    assert r.p10 <= r.mean < r.noise_free
+    assert 0.0 < r.force_closure_share < 1.0
+    assert r.executions == 32 and r.seed == 0
+
+
+def test_robust_needs_at_least_one_execution(sim: GraspSimulator) -> None:
+    with pytest.raises(EvaluationError, match="at least 1 execution"):
+        sim.robust_quality("sphere", PALM_ON_SPHERE, NOISE, 0)
+
+
+def test_evaluate_robust_on_the_command_line() -> None:
+    args = ["evaluate", "--object", "mug", "--set", "distance_m=0.02", "--set", "offset_m=0.01"]
+    noisy = [*args, "--noise-position-m", "0.002", "--seed", "3", "--json"]
+    out = run_graspbo(*noisy, "--robust", "8", check=True)
+    robust = json.loads(out.stdout)["robust"]
+    assert set(robust) >= {"mean", "p10", "sd", "noise_free", "force_closure_share"}
+    assert robust["executions"] == 8 and robust["seed"] == 3
+    again = run_graspbo(*noisy, "--robust", "8", check=True)
+    assert json.loads(again.stdout)["robust"] == robust
+    for extra, message in [
+        (["--robust", "4"], "--robust needs pose noise"),
+        (["--robust", "0", "--noise-position-m", "0.002"], "expected an integer >= 1"),
+        (["--robust", "4", "--noise-position-m", "-1"], "--noise-position-m"),
+    ]:
+        done = run_graspbo(*args, *extra)
+        assert done.returncode == 2, done.stderr
+        assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1
