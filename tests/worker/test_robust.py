@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterator
+from pathlib import Path
 
+import numpy as np
 import pytest
 from graspbo_worker.pose import PoseNoise
 from graspbo_worker.simulator import EvaluationError, GraspSimulator
@@ -68,3 +70,23 @@ def test_evaluate_robust_on_the_command_line() -> None:
         done = run_graspbo(*args, *extra)
         assert done.returncode == 2, done.stderr
         assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1
+
+
+def test_a_robust_scan_keeps_both_maps_and_draws_them_side_by_side(tmp_path: Path) -> None:
+    out, png = tmp_path / "robust.npz", tmp_path / "robust.png"
+    args = ["scan", "--object", "sphere", "--grid", "5", "--workers", "2", "--out", str(out)]
+    noise = ["--robust", "4", "--noise-position-m", "0.002", "--noise-rotation-rad", "0.02"]
+    run_graspbo(*args, *noise, "--png", str(png), check=True)
+    data = dict(np.load(out))
+    assert data["robust_mean"].shape == data["robust_p10"].shape == data["quality"].shape == (5, 5)
+    assert np.all(data["robust_p10"] <= data["robust_mean"] + 1e-12)
+    assert int(data["robust_executions"]) == 4 and float(data["robust_noise_position_m"]) == 0.002
+    # The palm-contact column (distance 0) loses most under the noise.
+    loss = data["quality"] - data["robust_mean"]
+    assert loss[0].max() == pytest.approx(loss.max())
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    run_graspbo(*args, *noise, check=True)  # the same seed: the same maps
+    again = np.load(out)
+    assert np.array_equal(again["robust_mean"], data["robust_mean"])
+    done = run_graspbo(*args, "--robust", "4")
+    assert done.returncode == 2 and "--robust needs pose noise" in done.stderr

@@ -55,6 +55,16 @@ def register(sub: Any) -> None:
         "--workers", type=int_at_least(1), default=None, help="processes (default: all cores)"
     )
     scan.add_argument("--assets", type=Path, default=None)
+    scan.add_argument(
+        "--robust",
+        type=int_at_least(1),
+        default=None,
+        metavar="N",
+        help="also the robust quality at every point: N executions with the pose noise",
+    )
+    scan.add_argument("--noise-position-m", type=non_negative_float, default=0.0, metavar="S")
+    scan.add_argument("--noise-rotation-rad", type=non_negative_float, default=0.0, metavar="S")
+    scan.add_argument("--seed", type=int_at_least(0), default=0, help="robust: pose-error seed")
     _grasping_arguments(scan)
     scan.set_defaults(handler=_scan)
 
@@ -185,7 +195,7 @@ def _scan(args: argparse.Namespace) -> int:
     from graspbo_common.grasping import check_closure, check_procedure, check_touch
     from graspbo_common.objects import get_object
 
-    from graspbo_worker.scan import plot_scan, scan
+    from graspbo_worker.scan import RobustSettings, plot_scan, scan
 
     get_object(args.object)
     check_closure(args.closure)
@@ -198,6 +208,16 @@ def _scan(args: argparse.Namespace) -> int:
     check_writable_file(out, "--out")
     if args.png is not None:
         check_writable_file(args.png, "--png")
+    robust = None
+    if args.robust is not None:
+        if not (args.noise_position_m > 0 or args.noise_rotation_rad > 0):
+            raise ParameterError(
+                "--robust needs pose noise to execute the grasps with: --noise-position-m S "
+                "and/or --noise-rotation-rad S"
+            )
+        robust = RobustSettings(
+            args.robust, args.noise_position_m, args.noise_rotation_rad, args.seed
+        )
     result = scan(
         args.object,
         args.grid,
@@ -207,6 +227,7 @@ def _scan(args: argparse.Namespace) -> int:
         closure=args.closure,
         procedure=args.procedure,
         touch_m=args.touch_tolerance_m,
+        robust=robust,
     )
     result.save(out)
     if args.png is not None:

@@ -4,6 +4,10 @@ A scan evaluates every point of a regular grid over the 1-D or 2-D grasp space, 
 over worker processes started with the ``spawn`` context (PyBullet is not fork-safe), each
 with its own :class:`GraspSimulator`. Rows of the grid are handed out in chunks so the
 processes stay busy; the result keeps the grid axes next to the values.
+
+A robust scan (``robust`` = N executions) adds at every point the robust quality of the
+grasp (:meth:`GraspSimulator.robust_quality`: mean and 10th percentile over N executions
+with the pose noise, the same N pose errors at every point).
 """
 
 from __future__ import annotations
@@ -19,7 +23,27 @@ import numpy as np
 from graspbo_common.objects import grasp_space
 from numpy.typing import NDArray
 
-__all__ = ["ScanResult", "plot_scan", "scan"]
+__all__ = ["Robust", "RobustSettings", "ScanResult", "plot_scan", "scan"]
+
+
+@dataclass(frozen=True)
+class Robust:
+    """Robust quality maps (the shape of the scan) and how they were made."""
+
+    mean: NDArray[np.float64]
+    p10: NDArray[np.float64]
+    executions: int
+    position_m: float
+    rotation_rad: float
+    seed: int
+
+
+@dataclass(frozen=True)
+class RobustSettings:
+    executions: int
+    position_m: float
+    rotation_rad: float
+    seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -38,6 +62,7 @@ class ScanResult:
     closure: str = "rigid"
     procedure: str = "place"
     touch_m: float = 3e-4
+    robust: Robust | None = None
 
     def save(self, path: Path) -> None:
         arrays: dict[str, Any] = {
@@ -55,6 +80,16 @@ class ScanResult:
         }
         for name, axis in zip(self.names, self.axes, strict=True):
             arrays[f"axis_{name}"] = axis
+        if self.robust is not None:
+            r = self.robust
+            arrays |= {
+                "robust_mean": r.mean,
+                "robust_p10": r.p10,
+                "robust_executions": np.array(r.executions),
+                "robust_noise_position_m": np.array(r.position_m),
+                "robust_noise_rotation_rad": np.array(r.rotation_rad),
+                "robust_seed": np.array(r.seed),
+            }
         np.savez_compressed(path, **arrays)
 
 
@@ -69,15 +104,30 @@ def _init_worker(assets_dir: str | None) -> None:
 
 
 def _evaluate_chunk(
-    task: tuple[str, list[dict[str, float]], str, str, float],
-) -> list[tuple[float, bool, bool, int]]:
-    object_name, points, closure, procedure, touch_m = task
+    task: tuple[str, list[dict[str, float]], str, str, float, RobustSettings | None],
+) -> list[tuple[float, bool, bool, int, float, float]]:
+    from graspbo_worker.pose import PoseNoise
+
+    object_name, points, closure, procedure, touch_m, robust = task
     out = []
     for params in points:
         o = _SIMULATOR.evaluate(
             object_name, params, closure=closure, procedure=procedure, touch_m=touch_m
         )
-        out.append((o.quality, o.force_closure, o.collision, o.n_contacts))
+        mean = p10 = float("nan")
+        if robust is not None:
+            r = _SIMULATOR.robust_quality(
+                object_name,
+                params,
+                PoseNoise(robust.position_m, robust.rotation_rad, 0.0),
+                robust.executions,
+                seed=robust.seed,
+                closure=closure,
+                procedure=procedure,
+                touch_m=touch_m,
+            )
+            mean, p10 = r.mean, r.p10
+        out.append((o.quality, o.force_closure, o.collision, o.n_contacts, mean, p10))
     return out
 
 
@@ -90,8 +140,10 @@ def scan(
     closure: str = "rigid",
     procedure: str = "place",
     touch_m: float = 3e-4,
+    robust: RobustSettings | None = None,
 ) -> ScanResult:
-    """Evaluate ``grid`` (per axis) points spanning the bounds of ``grasp_space(obj, dims)``."""
+    """Evaluate ``grid`` (per axis) points spanning the bounds of ``grasp_space(obj, dims)``;
+    with ``robust``, also each point's robust quality."""
     space = grasp_space(object_name, dims)
     axes = tuple(np.linspace(p.low, p.high, grid) for p in space.parameters)
     mesh = np.meshgrid(*axes, indexing="ij")
@@ -102,7 +154,7 @@ def scan(
     workers = max(1, workers or os.cpu_count() or 1)
     chunk = max(1, min(grid, len(flat) // (8 * workers) or 1))
     tasks = [
-        (object_name, flat[i : i + chunk], closure, procedure, touch_m)
+        (object_name, flat[i : i + chunk], closure, procedure, touch_m, robust)
         for i in range(0, len(flat), chunk)
     ]
     start = time.perf_counter()
@@ -118,6 +170,16 @@ def scan(
     seconds = time.perf_counter() - start
     rows = [r for chunk_rows in results for r in chunk_rows]
     shape = mesh[0].shape
+    maps = None
+    if robust is not None:
+        maps = Robust(
+            mean=np.array([r[4] for r in rows]).reshape(shape),
+            p10=np.array([r[5] for r in rows]).reshape(shape),
+            executions=robust.executions,
+            position_m=robust.position_m,
+            rotation_rad=robust.rotation_rad,
+            seed=robust.seed,
+        )
     return ScanResult(
         object_name=object_name,
         names=space.names,
@@ -131,86 +193,112 @@ def scan(
         closure=closure,
         procedure=procedure,
         touch_m=touch_m,
+        robust=maps,
     )
 
 
 def plot_scan(result: ScanResult, path: Path) -> None:
-    """A heat map like the paper's Figs 7-9 (2-D) or a quality curve (1-D), as PNG."""
+    """A heat map like the paper's Figs 7-9 (2-D) or a quality curve (1-D), as PNG; a robust
+    scan draws its robust mean beside the noise-free map (2-D) or over the curve (1-D)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=110)
-    if len(result.names) == 1:
-        x = result.axes[0] * 1000
-        ax.plot(x, result.quality, color="tab:red", lw=1.5)
-        ax.set_xlabel(f"{result.names[0]} (mm)")
-        ax.set_ylabel("grasp quality")
-        ax.fill_between(
-            x,
-            result.quality.min(),
-            result.quality.max(),
-            where=result.force_closure,
-            color="tab:green",
-            alpha=0.15,
-            label="force closure",
-        )
-        ax.legend(loc="best")
-    else:
-        from graspbo_worker.quality import TOUCH_BOUND
-
-        x, y = result.axes[0] * 1000, result.axes[1] * 1000
-        extent = (x[0], x[-1], y[0], y[-1])
-        q = result.quality.T
-        touching = q >= -TOUCH_BOUND
-        missing = ~touching
-        style = {"origin": "lower", "extent": extent, "aspect": "auto", "interpolation": "nearest"}
-        # Touching grasps on a colour scale, grasps that touch nothing in greys (darker =
-        # farther); start poses that had to be backed off are outlined in red.
-        if missing.any():
-            ax.imshow(
-                np.ma.masked_where(~missing, q), cmap="Greys_r", vmin=-2.6, vmax=-1.2, **style
-            )
-        if touching.any():
-            from matplotlib.colors import TwoSlopeNorm
-
-            # Force closure (Q > 0) gets the upper half of the colour scale however small
-            # epsilon is next to the distances of the grasps that are not force closure.
-            low = float(q[touching].min())
-            high = max(float(q[touching].max()), 1e-3)
-            norm = TwoSlopeNorm(vcenter=0.0, vmin=min(low, -1e-3), vmax=high)
-            image = ax.imshow(np.ma.masked_where(~touching, q), cmap="viridis", norm=norm, **style)
-            fig.colorbar(image, ax=ax, label="quality (+ε force closure, −distance otherwise)")
-        if result.collision.any():
-            ax.contour(
-                x, y, result.collision.T.astype(float), levels=[0.5], colors="red", linewidths=0.8
-            )
-        if result.force_closure.any():
-            ax.contour(
-                x,
-                y,
-                result.force_closure.T.astype(float),
-                levels=[0.5],
-                colors="white",
-                linewidths=0.7,
-            )
-        ax.set_xlabel(f"{result.names[0]} (mm)")
-        ax.set_ylabel(f"{result.names[1]} (mm)")
-        ax.text(
-            0.99,
-            0.01,
-            "grey: no contact   red: start pose backed off   white: force-closure edge",
-            transform=ax.transAxes,
-            ha="right",
-            va="bottom",
-            fontsize=6.5,
-            color="black",
-            bbox={"facecolor": "white", "alpha": 0.7, "lw": 0},
-        )
-    ax.set_title(
+    title = (
         f"{result.object_name}: {result.quality.size} grasps ({result.procedure}, {result.closure})"
     )
+    robust = result.robust
+    if len(result.names) == 1:
+        fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=110)
+        _curve(ax, result)
+        ax.set_title(title)
+    elif robust is None:
+        fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=110)
+        _heat_map(fig, ax, result, result.quality)
+        ax.set_title(title)
+    else:
+        fig, (left, right) = plt.subplots(1, 2, figsize=(12.4, 4.8), dpi=110)
+        _heat_map(fig, left, result, result.quality)
+        left.set_title(f"{title}: noise-free")
+        _heat_map(fig, right, result, robust.mean)
+        right.set_title(f"robust: mean of {robust.executions} executions, {_noise_text(robust)}")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def _noise_text(robust: Robust) -> str:
+    return f"{robust.position_m * 1000:g} mm / {robust.rotation_rad:g} rad"
+
+
+def _curve(ax: Any, result: ScanResult) -> None:
+    x = result.axes[0] * 1000
+    ax.plot(x, result.quality, color="tab:red", lw=1.5, label="noise-free")
+    if result.robust is not None:
+        r = result.robust
+        ax.plot(x, r.mean, color="tab:blue", lw=1.2, label=f"robust mean ({_noise_text(r)})")
+        ax.plot(x, r.p10, color="tab:blue", lw=0.8, ls="--", label="robust 10th percentile")
+    ax.set_xlabel(f"{result.names[0]} (mm)")
+    ax.set_ylabel("grasp quality")
+    ax.fill_between(
+        x,
+        result.quality.min(),
+        result.quality.max(),
+        where=result.force_closure,
+        color="tab:green",
+        alpha=0.15,
+        label="force closure",
+    )
+    ax.legend(loc="best")
+
+
+def _heat_map(fig: Any, ax: Any, result: ScanResult, values: NDArray[np.float64]) -> None:
+    from graspbo_worker.quality import TOUCH_BOUND
+
+    x, y = result.axes[0] * 1000, result.axes[1] * 1000
+    extent = (x[0], x[-1], y[0], y[-1])
+    q = values.T
+    touching = q >= -TOUCH_BOUND
+    missing = ~touching
+    style = {"origin": "lower", "extent": extent, "aspect": "auto", "interpolation": "nearest"}
+    # Touching grasps on a colour scale, grasps that touch nothing in greys (darker =
+    # farther); start poses that had to be backed off are outlined in red.
+    if missing.any():
+        ax.imshow(np.ma.masked_where(~missing, q), cmap="Greys_r", vmin=-2.6, vmax=-1.2, **style)
+    if touching.any():
+        from matplotlib.colors import TwoSlopeNorm
+
+        # Force closure (Q > 0) gets the upper half of the colour scale however small
+        # epsilon is next to the distances of the grasps that are not force closure.
+        low = float(q[touching].min())
+        high = max(float(q[touching].max()), 1e-3)
+        norm = TwoSlopeNorm(vcenter=0.0, vmin=min(low, -1e-3), vmax=high)
+        image = ax.imshow(np.ma.masked_where(~touching, q), cmap="viridis", norm=norm, **style)
+        fig.colorbar(image, ax=ax, label="quality (+ε force closure, −distance otherwise)")
+    if result.collision.any():
+        ax.contour(
+            x, y, result.collision.T.astype(float), levels=[0.5], colors="red", linewidths=0.8
+        )
+    if result.force_closure.any():
+        ax.contour(
+            x,
+            y,
+            result.force_closure.T.astype(float),
+            levels=[0.5],
+            colors="white",
+            linewidths=0.7,
+        )
+    ax.set_xlabel(f"{result.names[0]} (mm)")
+    ax.set_ylabel(f"{result.names[1]} (mm)")
+    ax.text(
+        0.99,
+        0.01,
+        "grey: no contact   red: start pose backed off   white: force-closure edge",
+        transform=ax.transAxes,
+        ha="right",
+        va="bottom",
+        fontsize=6.5,
+        color="black",
+        bbox={"facecolor": "white", "alpha": 0.7, "lw": 0},
+    )
