@@ -77,6 +77,8 @@ CONFIGS: dict[str, tuple[str, BOConfig]] = {
     "bo defaults": ("bo", BOConfig()),
     "bo defaults incumbent=posterior_mean": ("bo", BOConfig(incumbent="posterior_mean")),
     "bo defaults isotropic": ("bo", BOConfig(ard=False)),
+    # The grasp spaces' translations under the experiments' 2 mm pose noise.
+    "ubo defaults": ("ubo", BOConfig(input_noise=(0.002, 0.002))),
     "bo defaults ard": ("bo", BOConfig(ard=True)),
     "bo defaults xi=0": ("bo", BOConfig(xi_mode="fixed", xi_fixed=0.0)),
     "bo defaults ard xi=0": ("bo", BOConfig(ard=True, xi_mode="fixed", xi_fixed=0.0)),
@@ -84,6 +86,7 @@ CONFIGS: dict[str, tuple[str, BOConfig]] = {
 GRASP_CONFIGS = "random,bo,bo prior=noise,bo prior=botorch,bo prior=botorch sobol5"
 
 _SIMULATOR: Any = None
+ROBUST_SEED = 20_16  # one set of pose errors for every reported grasp (common random numbers)
 
 
 def _init_grasp() -> None:
@@ -96,19 +99,26 @@ def _init_grasp() -> None:
 
 
 def _grasp_run(
-    task: tuple[str, str, int, int, bool],
-) -> tuple[str, str, np.ndarray, float, float]:
+    task: tuple[str, str, int, int, bool, int],
+) -> tuple[str, str, np.ndarray, float, float, float]:
     """Noise-free incumbent quality after each trial of one (config, object, seed) run, the
     share of its first 20 trials on a face of the unit box (a coordinate within 0.01) and
-    on the face distance_m = 0 alone (where the palm starts on the object)."""
+    on the face distance_m = 0 alone (where the palm starts on the object), and with
+    ``robust`` > 0 the robust quality of the grasp the run reports (mean over that many
+    executions with the experiments' pose noise, the same executions for every run)."""
     from graspbo_common.objects import grasp_space
     from graspbo_worker.simulator import PoseNoise
 
-    name, object_name, seed, trials, noisy = task
+    name, object_name, seed, trials, noisy, robust = task
     space = grasp_space(object_name, 2)
     noise = PoseNoise(0.002, 0.02, 0.01) if noisy else None
     if name in PEERS:
-        return name, object_name, *_peer_grasp_run(name, object_name, seed, trials, noise)
+        return (
+            name,
+            object_name,
+            *_peer_grasp_run(name, object_name, seed, trials, noise),
+            float("nan"),
+        )
     strategy, config = CONFIGS[name]
     opt = Optimizer(space, strategy, seed, config)  # type: ignore[arg-type]
     best_observed, incumbent, curve, on_face, on_near = -np.inf, -np.inf, [], 0, 0
@@ -126,14 +136,21 @@ def _grasp_run(
         )
         opt.tell(trial.trial, outcome.quality)
         clean_of[trial.trial] = clean
-        if config.incumbent == "observed":
+        if opt.incumbent_rule == "observed":
             if outcome.quality > best_observed:
                 best_observed, incumbent = outcome.quality, clean
         else:  # the optimiser's own pick among the observed trials
             chosen = opt.incumbent()
             incumbent = clean_of[chosen.trial] if chosen is not None else incumbent
         curve.append(incumbent)
-    return name, object_name, np.array(curve), on_face / min(20, trials), on_near / min(20, trials)
+    robust_mean = float("nan")
+    chosen = opt.incumbent()
+    if robust > 0 and chosen is not None:
+        robust_mean = _SIMULATOR.robust_quality(
+            object_name, chosen.params, PoseNoise(0.002, 0.02, 0.0), robust, seed=ROBUST_SEED
+        ).mean
+    share = min(20, trials)
+    return name, object_name, np.array(curve), on_face / share, on_near / share, robust_mean
 
 
 def _peer_grasp_run(
@@ -216,6 +233,45 @@ def _area_verdict(area: np.ndarray, reference: np.ndarray) -> str:
     return " +" if area.mean() > reference.mean() else " -"
 
 
+def _robust_table(
+    names: list[str],
+    robust_of: dict[tuple[str, str], list[float]],
+    robust: int,
+    width: int,
+    versus: str | None,
+) -> None:
+    """Median over seeds of the reported grasp's robust quality, vs random (and vs
+    ``versus``) by a two-sided Mann-Whitney test on the per-seed values."""
+    from graspbo_common.objects import OBJECT_NAMES
+
+    ours = [n for n in names if n not in PEERS]
+    print(
+        f"\nrobust quality of the reported grasp (mean of {robust} executions, 2 mm / 0.02 rad),"
+        " median over seeds; vs random" + (f" / vs {versus}" if versus else "")
+    )
+    print(f"{'object':15s}" + "".join(f"{n:>{width}s}" for n in ours))
+    for object_name in OBJECT_NAMES:
+        reference = np.array(robust_of[("random", object_name)])
+        cells = []
+        for name in ours:
+            values = np.array(robust_of[(name, object_name)])
+            cell = f"{np.median(values):.3f}"
+            if name != "random":
+                cell += _median_verdict(values, reference)
+            if versus is not None and name != versus:
+                cell += " /" + _median_verdict(values, np.array(robust_of[(versus, object_name)]))
+            cells.append(cell)
+        print(f"{object_name:15s}" + "".join(f"{x:>{width}s}" for x in cells))
+
+
+def _median_verdict(values: np.ndarray, reference: np.ndarray) -> str:
+    from scipy.stats import mannwhitneyu
+
+    if mannwhitneyu(values, reference, alternative="two-sided").pvalue >= 0.05:
+        return " ~"
+    return " +" if np.median(values) > np.median(reference) else " -"
+
+
 def grasp_table(
     names: list[str],
     seeds: int,
@@ -224,20 +280,25 @@ def grasp_table(
     processes: int,
     versus: str | None = None,
     save: str | None = None,
+    robust: int = 0,
 ) -> None:
     from graspbo_common.objects import OBJECT_NAMES
 
-    tasks = [(n, o, s, trials, noisy) for o in OBJECT_NAMES for n in names for s in range(seeds)]
+    tasks = [
+        (n, o, s, trials, noisy, robust) for o in OBJECT_NAMES for n in names for s in range(seeds)
+    ]
     started = time.perf_counter()
     with mp.get_context("spawn").Pool(processes, initializer=_init_grasp) as pool:
         results = pool.map(_grasp_run, tasks, chunksize=1)
     curves: dict[tuple[str, str], list[np.ndarray]] = {}
     faces: dict[str, list[float]] = {}
     near: dict[str, list[float]] = {}
-    for name, object_name, curve, face, near_face in results:
+    robust_of: dict[tuple[str, str], list[float]] = {}
+    for name, object_name, curve, face, near_face, robust_mean in results:
         curves.setdefault((name, object_name), []).append(curve)
         faces.setdefault(name, []).append(face)
         near.setdefault(name, []).append(near_face)
+        robust_of.setdefault((name, object_name), []).append(robust_mean)
     if save is not None:  # the incumbent curves, to look at again without rerunning
         np.savez_compressed(save, **{f"{n}/{o}": np.array(c) for (n, o), c in curves.items()})
     kind = "noisy (2 mm, 0.02 rad, 0.01)" if noisy else "noise-free"
@@ -263,6 +324,8 @@ def grasp_table(
     print(f"{'first 20 on a face':15s}" + "".join(f"{x:>{width}s}" for x in shares))
     shares = [f"{100 * float(np.mean(near[n])):.0f} %" for n in names]
     print(f"{'... distance 0':15s}" + "".join(f"{x:>{width}s}" for x in shares))
+    if robust > 0:
+        _robust_table(names, robust_of, robust, width, versus)
     if versus is None:
         return
     others = [n for n in names if n != versus]
@@ -293,6 +356,14 @@ def main() -> None:
     parser.add_argument("--processes", type=int, default=2)
     parser.add_argument("--versus", default=None, help="grasp: this config against each other")
     parser.add_argument("--save", default=None, help="grasp: write the curves to this .npz")
+    parser.add_argument(
+        "--robust",
+        type=int,
+        default=0,
+        metavar="N",
+        help="grasp: score the reported grasp's "
+        "robust quality over N executions (needs random among --configs)",
+    )
     args = parser.parse_args()
     names = (args.configs or (GRASP_CONFIGS if args.grasp else ",".join(CONFIGS))).split(",")
     _check_names(names)
@@ -307,6 +378,7 @@ def main() -> None:
             args.processes,
             args.versus,
             args.save,
+            args.robust,
         )
         return
     print(f"median simple regret after {args.trials} trials over {args.seeds} seeds")

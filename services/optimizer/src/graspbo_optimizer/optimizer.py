@@ -318,7 +318,7 @@ class Optimizer:
         the best observation, or the complete trial with the highest posterior mean of the GP
         with the current hyperparameters (side-effect free: it neither refits nor keeps the
         model)."""
-        rule = rule or self._default_rule()
+        rule = rule or self.incumbent_rule
         if rule == "observed" or self.strategy == "random" or self.n_complete < 2:
             return self._best
         F, _, _ = self.standardised()
@@ -334,7 +334,9 @@ class Optimizer:
         best = max(range(len(F)), key=lambda i: (float(mean[i]), -i))
         return self._told[best]
 
-    def _default_rule(self) -> IncumbentRule:
+    @property
+    def incumbent_rule(self) -> IncumbentRule:
+        """How this optimiser picks the grasp it reports."""
         # UBO reports the sample with the best unscented mean (Nogueira et al. 2016).
         if self.strategy == "ubo":
             return "unscented_mean"
@@ -364,7 +366,7 @@ class Optimizer:
         chosen = self.incumbent()
         if chosen is None:
             return None
-        return {**chosen.as_best(), "rule": self._default_rule()}
+        return {**chosen.as_best(), "rule": self.incumbent_rule}
 
     # --------------------------------------------------------------- ask/tell
     def ask(self) -> Trial:
