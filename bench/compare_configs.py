@@ -79,6 +79,8 @@ CONFIGS: dict[str, tuple[str, BOConfig]] = {
     "bo defaults isotropic": ("bo", BOConfig(ard=False)),
     # The grasp spaces' translations under the experiments' 2 mm pose noise.
     "ubo defaults": ("ubo", BOConfig(input_noise=(0.002, 0.002))),
+    "ubo alpha=0.5": ("ubo", BOConfig(input_noise=(0.002, 0.002), ubo_alpha=0.5)),
+    "ubo noise=4mm": ("ubo", BOConfig(input_noise=(0.004, 0.004))),
     "bo defaults ard": ("bo", BOConfig(ard=True)),
     "bo defaults xi=0": ("bo", BOConfig(xi_mode="fixed", xi_fixed=0.0)),
     "bo defaults ard xi=0": ("bo", BOConfig(ard=True, xi_mode="fixed", xi_fixed=0.0)),
