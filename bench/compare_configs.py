@@ -102,7 +102,7 @@ def _init_grasp() -> None:
 
 def _grasp_run(
     task: tuple[str, str, int, int, bool, int],
-) -> tuple[str, str, np.ndarray, float, float, float]:
+) -> tuple[str, str, np.ndarray, float, float, tuple[float, float]]:
     """Noise-free incumbent quality after each trial of one (config, object, seed) run, the
     share of its first 20 trials on a face of the unit box (a coordinate within 0.01) and
     on the face distance_m = 0 alone (where the palm starts on the object), and with
@@ -119,7 +119,7 @@ def _grasp_run(
             name,
             object_name,
             *_peer_grasp_run(name, object_name, seed, trials, noise),
-            float("nan"),
+            (float("nan"), float("nan")),
         )
     strategy, config = CONFIGS[name]
     opt = Optimizer(space, strategy, seed, config)  # type: ignore[arg-type]
@@ -145,14 +145,15 @@ def _grasp_run(
             chosen = opt.incumbent()
             incumbent = clean_of[chosen.trial] if chosen is not None else incumbent
         curve.append(incumbent)
-    robust_mean = float("nan")
+    robust_of = (float("nan"), float("nan"))
     chosen = opt.incumbent()
     if robust > 0 and chosen is not None:
-        robust_mean = _SIMULATOR.robust_quality(
+        r = _SIMULATOR.robust_quality(
             object_name, chosen.params, PoseNoise(0.002, 0.02, 0.0), robust, seed=ROBUST_SEED
-        ).mean
+        )
+        robust_of = (r.mean, r.p10)
     share = min(20, trials)
-    return name, object_name, np.array(curve), on_face / share, on_near / share, robust_mean
+    return name, object_name, np.array(curve), on_face / share, on_near / share, robust_of
 
 
 def _peer_grasp_run(
@@ -241,15 +242,17 @@ def _robust_table(
     robust: int,
     width: int,
     versus: str | None,
+    statistic: str,
 ) -> None:
-    """Median over seeds of the reported grasp's robust quality, vs random (and vs
-    ``versus``) by a two-sided Mann-Whitney test on the per-seed values."""
+    """Median over seeds of the reported grasp's robust quality (its mean or 10th
+    percentile over the executions), vs random (and vs ``versus``) by a two-sided
+    Mann-Whitney test on the per-seed values."""
     from graspbo_common.objects import OBJECT_NAMES
 
     ours = [n for n in names if n not in PEERS]
     print(
-        f"\nrobust quality of the reported grasp (mean of {robust} executions, 2 mm / 0.02 rad),"
-        " median over seeds; vs random" + (f" / vs {versus}" if versus else "")
+        f"\nrobust quality of the reported grasp ({statistic} of {robust} executions, 2 mm / "
+        "0.02 rad), median over seeds; vs random" + (f" / vs {versus}" if versus else "")
     )
     print(f"{'object':15s}" + "".join(f"{n:>{width}s}" for n in ours))
     for object_name in OBJECT_NAMES:
@@ -296,11 +299,13 @@ def grasp_table(
     faces: dict[str, list[float]] = {}
     near: dict[str, list[float]] = {}
     robust_of: dict[tuple[str, str], list[float]] = {}
-    for name, object_name, curve, face, near_face, robust_mean in results:
+    p10_of: dict[tuple[str, str], list[float]] = {}
+    for name, object_name, curve, face, near_face, (robust_mean, robust_p10) in results:
         curves.setdefault((name, object_name), []).append(curve)
         faces.setdefault(name, []).append(face)
         near.setdefault(name, []).append(near_face)
         robust_of.setdefault((name, object_name), []).append(robust_mean)
+        p10_of.setdefault((name, object_name), []).append(robust_p10)
     if save is not None:  # the incumbent curves, to look at again without rerunning
         np.savez_compressed(save, **{f"{n}/{o}": np.array(c) for (n, o), c in curves.items()})
     kind = "noisy (2 mm, 0.02 rad, 0.01)" if noisy else "noise-free"
@@ -327,7 +332,8 @@ def grasp_table(
     shares = [f"{100 * float(np.mean(near[n])):.0f} %" for n in names]
     print(f"{'... distance 0':15s}" + "".join(f"{x:>{width}s}" for x in shares))
     if robust > 0:
-        _robust_table(names, robust_of, robust, width, versus)
+        _robust_table(names, robust_of, robust, width, versus, "mean")
+        _robust_table(names, p10_of, robust, width, versus, "10th percentile")
     if versus is None:
         return
     others = [n for n in names if n != versus]
