@@ -183,6 +183,17 @@ def _checked(
     return space.validate(params)
 
 
+def _commanded(
+    obj: ObjectModel, values: Mapping[str, float], closure: str, procedure: str, touch_m: float
+) -> tuple[Vector, NDArray[np.float64], float, tuple[bool, str, float, float]]:
+    """The commanded palm pose, finger spread and closing mode of a grasp (``_trial``'s
+    arguments after the pose)."""
+    centre, rotation = palm_pose(values, obj.vertices)
+    spread = values.get("spread_rad", DEFAULTS["spread_rad"])
+    standoff = values.get("distance_m", DEFAULTS["distance_m"])
+    return centre, rotation, spread, (closure == "breakaway", procedure, standoff, touch_m)
+
+
 _LINK_GEOMETRY = {name: geom.to_dict() for name, geom in hand.LINK_GEOMETRY.items()}
 
 
@@ -213,10 +224,7 @@ class GraspSimulator:
         world = self._ensure_world()
         with self._failures(object_name, values):
             obj = world.object(object_name)
-            centre, rotation = palm_pose(values, obj.vertices)
-            spread = values.get("spread_rad", DEFAULTS["spread_rad"])
-            standoff = values.get("distance_m", DEFAULTS["distance_m"])
-            mode = (closure == "breakaway", procedure, standoff, touch_m)
+            centre, rotation, spread, mode = _commanded(obj, values, closure, procedure, touch_m)
             if noise is not None and not noise.is_zero:
                 rng = np.random.default_rng(seed)
                 exec_centre, exec_rotation, output_noise = apply_noise(centre, rotation, noise, rng)
@@ -275,10 +283,7 @@ class GraspSimulator:
         pose_noise = PoseNoise(noise.position_sigma_m, noise.rotation_sigma_rad, 0.0)
         with self._failures(object_name, values):
             obj = world.object(object_name)
-            centre, rotation = palm_pose(values, obj.vertices)
-            spread = values.get("spread_rad", DEFAULTS["spread_rad"])
-            standoff = values.get("distance_m", DEFAULTS["distance_m"])
-            mode = (closure == "breakaway", procedure, standoff, touch_m)
+            centre, rotation, spread, mode = _commanded(obj, values, closure, procedure, touch_m)
             clean = self._trial(world, obj, centre, rotation, spread, *mode)
             qualities, closures = [], 0
             for j in range(executions):
