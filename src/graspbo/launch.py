@@ -346,7 +346,8 @@ def _print_summary(summary: dict[str, Any], run_dir: Path, as_json: bool) -> Non
     if chosen is not None and best is not None and chosen["trial"] != best["trial"]:
         params = ", ".join(f"{k}={v:.5g}" for k, v in chosen["params"].items())
         print(
-            f"reported grasp (best posterior mean) quality {chosen['value']:.5g} at trial "
+            f"reported grasp (best {chosen['rule'].replace('_', ' ')}) quality "
+            f"{chosen['value']:.5g} at trial "
             f"{chosen['trial']}: {params}"
         )
     print(f"journal {run_dir / 'trials.jsonl'}, summary {run_dir / 'summary.json'}")

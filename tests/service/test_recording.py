@@ -203,15 +203,30 @@ def test_events_log_workers_and_the_stop_reason(run_1d: Run) -> None:
     assert any(t.startswith("run stopped by budget after 10 trials") for t in texts)
 
 
-def test_the_reported_grasp_is_drawn_and_named_at_the_end(run_1d: Run, run_2d: Run) -> None:
-    for run, which in ((run_1d, "best"), (run_2d, "reported")):
+@pytest.fixture(scope="module")
+def run_ubo(out: Path) -> Run:
+    args = ("--strategy", "ubo", "--noise-position-m", "0.002", "--max-trials", "10")
+    return start(out, "ubo", *SPHERE, "--dims", "2", *args)
+
+
+def test_the_reported_grasp_is_drawn_and_named_at_the_end(
+    run_1d: Run, run_2d: Run, run_ubo: Run
+) -> None:
+    for run, which, rule in (
+        (run_1d, "best", "observed"),
+        (run_2d, "reported", "posterior_mean"),
+        (run_ubo, "reported", "unscented_mean"),
+    ):
         chosen = run.summary["incumbent"]
-        assert chosen["rule"] == ("observed" if which == "best" else "posterior_mean")
+        assert chosen["rule"] == rule
         assert chosen["value"] == run.completed[chosen["trial"]]["value"]
         assert run.journal[-1]["incumbent"] == chosen
         texts = [v for _, v in rows(run.recording, "/events", "TextLog:text")]
         texts = [t[0] if isinstance(t, list) else t for t in texts]
         assert f"the scene shows the {which} grasp, trial {chosen['trial']}" in texts
+    # A UBO run ends with the model maps too, as a BO run does.
+    times = [t for t, _ in rows(run_ubo.recording, "/model/mean/map", "DepthImage:buffer")]
+    assert times and max(times) == 10
 
 
 def test_1d_model_has_mean_band_and_ei_along_the_parameter(run_1d: Run) -> None:

@@ -233,7 +233,8 @@ def _optimize(args: argparse.Namespace) -> int:
         if chosen is not None and best is not None and chosen["trial"] != best["trial"]:
             params = ", ".join(f"{k}={v:.6g}" for k, v in chosen["params"].items())
             print(
-                f"reported (best posterior mean) {chosen['value']:.6g} at trial "
+                f"reported (best {chosen['rule'].replace('_', ' ')}) {chosen['value']:.6g} "
+                f"at trial "
                 f"{chosen['trial']}: {params}"
             )
     return 0

@@ -164,8 +164,8 @@ class RerunRecorder(RunObserver):
         self.path: Path | None = None
         self._optimizer: Optimizer | None = None
         # The reported trial's grasp, redrawn when the run stops (the journal does not keep
-        # it): the best observation's, or every grasp when the posterior mean picks the trial
-        # at the end.
+        # it): the best observation's, or every grasp when a model (posterior or unscented
+        # mean) picks the trial at the end.
         self._grasps: dict[int, tuple[GraspData, bool]] = {}
         self._queue: queue.SimpleQueue[tuple[str, float, int | None, tuple[Any, ...]] | None] = (
             queue.SimpleQueue()
@@ -244,7 +244,7 @@ class RerunRecorder(RunObserver):
         if result.grasp is None:
             return
         force_closure = bool(result.diagnostics.get("force_closure"))
-        if optimizer.config.incumbent == "posterior_mean":
+        if optimizer.incumbent_rule != "observed":
             self._grasps[trial] = (result.grasp, force_closure)
         elif best is not None and best.trial == trial:
             self._grasps = {trial: (result.grasp, force_closure)}
@@ -256,7 +256,7 @@ class RerunRecorder(RunObserver):
         if self._optimizer is None:
             return
         n = len(self._optimizer.trials)
-        if self._maps and self._optimizer.strategy == "bo" and self._optimizer.n_complete >= 1:
+        if self._maps and self._optimizer.strategy != "random" and self._optimizer.n_complete >= 1:
             self._put("model", n, self._drawing(self._snapshot(n, None, None)))
         best, chosen = summary.get("best"), summary.get("incumbent") or summary.get("best")
         if chosen is not None and chosen["trial"] in self._grasps:
@@ -272,7 +272,8 @@ class RerunRecorder(RunObserver):
         if chosen is not None and best is not None and chosen["trial"] != best["trial"]:
             params = ", ".join(f"{k}={v:.5g}" for k, v in chosen["params"].items())
             told += (
-                f"; reported (best posterior mean) quality {chosen['value']:.5g} at trial "
+                f"; reported (best {chosen['rule'].replace('_', ' ')}) quality "
+                f"{chosen['value']:.5g} at trial "
                 f"{chosen['trial']} ({params})"
             )
         c = summary.get("counts", {})
