@@ -101,10 +101,47 @@ def test_peers_ran_or_say_what_is_missing(quick: Path):
             assert "bo_vs_peer" in record["objects"]["mug"][peer]
 
 
+def test_robust_experiment_scores_every_reported_grasp(quick: Path):
+    record = json.loads((quick / "robust" / "robust.json").read_text())
+    n, seeds = record["trials"], record["seeds"]
+    with np.load(quick / "robust" / "curves.npz") as curves:
+        for space, objects in (("2d", OBJECT_NAMES), ("3d", ("sphere",))):
+            assert set(record["spaces"][space]["objects"]) == set(objects)
+            for name in objects:
+                for method in ("random", "bo", "bo_posterior_mean", "ubo"):
+                    key = f"{space}/{method}/{name}"
+                    mean, p10 = curves[f"{key}/robust_mean"], curves[f"{key}/robust_p10"]
+                    assert mean.shape == p10.shape == (seeds, n)
+                    assert np.isfinite(mean).all() and (p10 <= mean + 1e-12).all()
+                    # After trial k the reported grasp is one of the first k+1 trials.
+                    reported = curves[f"{key}/reported_trial"]
+                    assert ((reported >= 0) & (reported <= np.arange(n))).all()
+                    assert curves[f"{key}/unit"].shape == (seeds, n, 2 if space == "2d" else 3)
+                # BO and its posterior-mean pick are the same runs, reported differently.
+                np.testing.assert_array_equal(
+                    curves[f"{space}/bo/{name}/unit"],
+                    curves[f"{space}/bo_posterior_mean/{name}/unit"],
+                )
+    sphere = record["spaces"]["2d"]["objects"]["sphere"]
+    assert sphere["ubo_vs_bo"]["mean"]["final"]["result"] in (
+        "better",
+        "worse",
+        "no clear difference",
+    )
+    with np.load(quick / "robust" / "maps" / "sphere.npz") as scan:
+        grid = record["map"]["grid"]
+        assert scan["robust_mean"].shape == (grid, grid)
+        assert int(scan["robust_executions"]) == record["map"]["executions"]
+    assert sphere["map"]["max_robust_mean"] <= sphere["map"]["max_noise_free"] + 1e-9
+    for figure in record["figures"].values():
+        assert (quick / figure).stat().st_size > 10_000
+
+
 def test_report_is_generated_with_links_that_resolve(quick: Path):
     doc = quick / "results.md"
     text = doc.read_text()
     assert "## 3. Table I" in text and "| sphere |" in text
+    assert "## 6. Grasps under pose noise" in text
     assert "Not run yet" not in text
     links = [part.split(")")[0] for part in text.split("](")[1:]]
     assert links

@@ -20,11 +20,11 @@ def test_json_has_no_infinity_and_a_censored_count_becomes_null(tmp_path: Path):
 
 def test_report_of_an_empty_results_folder_names_each_missing_experiment(tmp_path: Path):
     text = render_report(tmp_path, tmp_path / "results.md", QUICK)
-    for name in ("truth", "scan1d", "table1", "random", "peers"):
+    for name in ("truth", "scan1d", "table1", "random", "peers", "robust"):
         assert f"`graspbo experiment {name}`" in text
 
 
 def test_seeds_option_replaces_every_seed_count():
     plan = plan_for(quick=False, seeds=3)
-    assert plan.table1_seeds == plan.random_seeds == 3
+    assert plan.table1_seeds == plan.random_seeds == plan.robust_seeds == 3
     assert {n for _, n in plan.peer_seeds} == {3}

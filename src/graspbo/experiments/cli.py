@@ -1,4 +1,4 @@
-"""``graspbo experiment truth|scan1d|table1|random|peers|all|report``.
+"""``graspbo experiment truth|scan1d|table1|random|peers|robust|all|report``.
 
 Every experiment writes its data and figures under ``--out`` (default ``results/``) and
 its wall time to ``<out>/timing.json``; every run ends by regenerating the report
@@ -18,7 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-EXPERIMENTS = ("truth", "scan1d", "table1", "random", "peers")
+EXPERIMENTS = ("truth", "scan1d", "table1", "random", "peers", "robust")
 DEFAULT_OUT = Path("results")
 
 
@@ -67,9 +67,13 @@ def _runner(name: str) -> Callable[[Path, Any, str], Any]:
         from graspbo.experiments.bo_vs_random import run_bo_vs_random
 
         return run_bo_vs_random
-    from graspbo.experiments.peers import run_peers
+    if name == "peers":
+        from graspbo.experiments.peers import run_peers
 
-    return run_peers
+        return run_peers
+    from graspbo.experiments.robust import run_robust
+
+    return run_robust
 
 
 def cpu_seconds() -> float:

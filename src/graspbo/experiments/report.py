@@ -15,6 +15,8 @@ from typing import Any
 
 from graspbo_common.objects import OBJECT_NAMES
 
+from graspbo.experiments.markdown import header, tally, verdict_text
+from graspbo.experiments.report_robust import robust_summary, section_robust
 from graspbo.experiments.searchers import LABELS, PEERS
 from graspbo.experiments.settings import NOISE, Plan
 
@@ -44,10 +46,6 @@ def _count(summary: dict[str, Any], budget: int | str | None) -> str:
     return text
 
 
-def _header(*names: str) -> list[str]:
-    return ["| " + " | ".join(names) + " |", "|" + " --- |" * len(names)]
-
-
 def _mm(grasp: dict[str, float]) -> str:
     return f"({grasp['distance_m'] * 1000:.1f}, {grasp['offset_m'] * 1000:.1f}) mm"
 
@@ -74,6 +72,7 @@ def _section_commands(timing: dict[str, Any] | None) -> list[str]:
         "uv run graspbo experiment truth                      # one at a time: truth first, then",
         "uv run graspbo experiment scan1d | table1 | random   # (random before peers: peers reuse",
         "uv run --group bench graspbo experiment peers        #  its BO curves)",
+        "uv run graspbo experiment robust                     # UBO vs BO vs random, pose noise",
         "uv run graspbo experiment report                     # only this file, from results/",
         "```",
         "",
@@ -92,7 +91,7 @@ def _section_commands(timing: dict[str, Any] | None) -> list[str]:
             "| experiment | wall | CPU | load average | mode | commit (files edited on top) |",
             "| --- | --- | --- | --- | --- | --- |",
         ]
-        for name in ("truth", "scan1d", "table1", "random", "peers", "all"):
+        for name in ("truth", "scan1d", "table1", "random", "peers", "robust", "all"):
             t = timing.get(name)
             if t is None:
                 continue
@@ -233,7 +232,7 @@ def _section_truth(truth: dict[str, Any] | None, link: Callable[[str], str]) -> 
         f"{truth['grid']}`). Data: `results/truth/<object>.npz` (the worker's scan format plus "
         "the command).",
         "",
-        *_header(
+        *header(
             "object",
             "Q*",
             "at (distance, offset)",
@@ -258,7 +257,7 @@ def _section_truth(truth: dict[str, Any] | None, link: Callable[[str], str]) -> 
         "Shares of each map (`place`, the default procedure; `approach`, OpenRAVE's "
         "free-flying hand, on the same grid):",
         "",
-        *_header(
+        *header(
             "object",
             "force closure",
             "no contact",
@@ -341,7 +340,7 @@ def _section_table1(table1: dict[str, Any] | None) -> list[str]:
         "",
         "Against the global maximum Q* (the definition above):",
         "",
-        *_header(
+        *header(
             "object",
             "total (ours)",
             "stopped by EI",
@@ -429,18 +428,6 @@ def _early_stops(table1: dict[str, Any]) -> list[str]:
     return [text]
 
 
-def _verdict(v: dict[str, Any]) -> str:
-    return f"{v['result']} (p = {v['p']:.2g})"
-
-
-def _tally(verdicts: list[dict[str, Any]]) -> str:
-    counts = {k: sum(v["result"] == k for v in verdicts) for k in ("better", "worse")}
-    rest = len(verdicts) - counts["better"] - counts["worse"]
-    return (
-        f"better on {counts['better']}, worse on {counts['worse']}, no clear difference on {rest}"
-    )
-
-
 def _section_posterior_pick(random: dict[str, Any]) -> list[str]:
     """The same BO runs, scored by the grasp the posterior-mean rule would have reported."""
     objects = random["objects"]
@@ -453,7 +440,7 @@ def _section_posterior_pick(random: dict[str, Any]) -> list[str]:
         f"reported grasp's noise-free quality at trial {n}, against random search and against "
         "the best observation:",
         "",
-        *_header(
+        *header(
             "object",
             "posterior mean: area",
             "vs random (area)",
@@ -467,14 +454,14 @@ def _section_posterior_pick(random: dict[str, Any]) -> list[str]:
         pm, b = r["bo_posterior_mean"], r["bo"]
         lines.append(
             f"| {o} | {pm['area_mean']:.3f} ± {pm['area_sd']:.3f} | "
-            f"{_verdict(r['bo_posterior_mean_vs_random'])} | {pm['final_mean']:.3f} ± "
+            f"{verdict_text(r['bo_posterior_mean_vs_random'])} | {pm['final_mean']:.3f} ± "
             f"{pm['final_sd']:.3f} | {b['final_mean']:.3f} ± {b['final_sd']:.3f} | "
-            f"{_verdict(r['bo_posterior_mean_vs_observed'])} |"
+            f"{verdict_text(r['bo_posterior_mean_vs_observed'])} |"
         )
-    tally = _tally([objects[o]["bo_posterior_mean_vs_random"] for o in OBJECT_NAMES])
+    against = tally([objects[o]["bo_posterior_mean_vs_random"] for o in OBJECT_NAMES])
     lines += [
         "",
-        f"Reporting the best posterior mean, BO against random search is, by area, {tally} "
+        f"Reporting the best posterior mean, BO against random search is, by area, {against} "
         "objects. The runs report the best observation (the default, chosen on these numbers "
         "and those in `docs/optimizer.md`).",
         "",
@@ -496,7 +483,7 @@ def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -
         "",
         f"![BO vs random, all objects]({link(random['figures']['all'])})",
         "",
-        *_header(
+        *header(
             "object",
             "BO: area",
             "random: area",
@@ -511,17 +498,17 @@ def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -
         b, x, v = r["bo"], r["random"], r["bo_vs_random"]
         lines.append(
             f"| {o} | {b['area_mean']:.3f} ± {b['area_sd']:.3f} | "
-            f"{x['area_mean']:.3f} ± {x['area_sd']:.3f} | {_verdict(v)} | "
+            f"{x['area_mean']:.3f} ± {x['area_sd']:.3f} | {verdict_text(v)} | "
             f"{b['final_mean']:.3f} ± {b['final_sd']:.3f} | {x['final_mean']:.3f} ± "
-            f"{x['final_sd']:.3f} | {_verdict(v['final'])} |"
+            f"{x['final_sd']:.3f} | {verdict_text(v['final'])} |"
         )
     verdicts = [random["objects"][o]["bo_vs_random"] for o in OBJECT_NAMES]
     lines += [
         "",
         "Area = mean incumbent quality over the trials, mean ± sd over seeds (how early a "
         f"method gets somewhere); the trial-{n} columns say where it ends. Against random "
-        f"search BO is, by area, {_tally(verdicts)} objects; by the final incumbent, "
-        f"{_tally([v['final'] for v in verdicts])}.",
+        f"search BO is, by area, {tally(verdicts)} objects; by the final incumbent, "
+        f"{tally([v['final'] for v in verdicts])}.",
         "",
         *_section_posterior_pick(random),
         "Trials to within 5 % of the best grasp with the palm clear and of Q*, and the share of "
@@ -530,7 +517,7 @@ def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -
         "in brackets on the face distance = 0 alone, where the palm starts on the object's "
         "bounding plane and where the maps of five of the seven objects have their maximum:",
         "",
-        *_header(
+        *header(
             "object",
             "BO: palm clear",
             "random: palm clear",
@@ -601,8 +588,9 @@ def _section_peers(peers: dict[str, Any] | None, link: Callable[[str], str]) -> 
         r = peers["objects"][o]
         b = r["bo"]
         cells = [
-            f"{r[p]['area_mean']:.3f} ± {r[p]['area_sd']:.3f}; BO {_verdict(r[p]['bo_vs_peer'])}"
-            f", at trial {n} {_verdict(r[p]['bo_vs_peer']['final'])}"
+            f"{r[p]['area_mean']:.3f} ± {r[p]['area_sd']:.3f}; "
+            f"BO {verdict_text(r[p]['bo_vs_peer'])}"
+            f", at trial {n} {verdict_text(r[p]['bo_vs_peer']['final'])}"
             for p in ran
         ]
         lines.append(
@@ -612,8 +600,8 @@ def _section_peers(peers: dict[str, Any] | None, link: Callable[[str], str]) -> 
     for p in ran:
         verdicts = [peers["objects"][o][p]["bo_vs_peer"] for o in OBJECT_NAMES]
         lines.append(
-            f"* BO against {LABELS[p]}: by area {_tally(verdicts)} objects; by the final "
-            f"incumbent {_tally([v['final'] for v in verdicts])}."
+            f"* BO against {LABELS[p]}: by area {tally(verdicts)} objects; by the final "
+            f"incumbent {tally([v['final'] for v in verdicts])}."
         )
     lines += [
         "",
@@ -633,7 +621,7 @@ def _section_peers(peers: dict[str, Any] | None, link: Callable[[str], str]) -> 
         "",
         "Share of the first 20 trials on a face of the box:",
         "",
-        *_header("object", "BO", *(LABELS[p] for p in ran)),
+        *header("object", "BO", *(LABELS[p] for p in ran)),
     ]
     for o in OBJECT_NAMES:
         r = peers["objects"][o]
@@ -661,7 +649,10 @@ def _section_left_out(budget: int) -> list[str]:
 
 
 def _section_summary(
-    table1: dict[str, Any] | None, random: dict[str, Any] | None, peers: dict[str, Any] | None
+    table1: dict[str, Any] | None,
+    random: dict[str, Any] | None,
+    peers: dict[str, Any] | None,
+    robust: dict[str, Any] | None,
 ) -> list[str]:
     lines = ["## Summary", ""]
     if table1 is not None:
@@ -681,8 +672,8 @@ def _section_summary(
         verdicts = [random["objects"][o]["bo_vs_random"] for o in OBJECT_NAMES]
         lines.append(
             f"* BO against random search ({random['trials']} trials, {random['seeds']} seeds): "
-            f"by area {_tally(verdicts)} objects; by the incumbent at trial "
-            f"{random['trials']} {_tally([v['final'] for v in verdicts])}."
+            f"by area {tally(verdicts)} objects; by the incumbent at trial "
+            f"{random['trials']} {tally([v['final'] for v in verdicts])}."
         )
     if peers is not None:
         for p in PEERS:
@@ -692,9 +683,11 @@ def _section_summary(
             verdicts = [peers["objects"][o][p]["bo_vs_peer"] for o in OBJECT_NAMES]
             lines.append(
                 f"* BO against {LABELS[p]} ({peers['seeds'][p]} seeds): by area "
-                f"{_tally(verdicts)} objects; at trial {peers['trials']} "
-                f"{_tally([v['final'] for v in verdicts])}."
+                f"{tally(verdicts)} objects; at trial {peers['trials']} "
+                f"{tally([v['final'] for v in verdicts])}."
             )
+    if robust is not None:
+        lines += robust_summary(robust)
     return [*lines, ""] if len(lines) > 2 else []
 
 
@@ -709,6 +702,7 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
     table1 = _load(out, "table1/table1.json")
     random = _load(out, "random/random.json")
     peers = _load(out, "peers/peers.json")
+    robust = _load(out, "robust/robust.json")
     # What the results were made with, where they say it; the plan otherwise.
     budget = table1["max_trials"] if table1 else plan.table1_max_trials
     grid = truth["grid"] if truth else plan.truth_grid
@@ -719,7 +713,7 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
         f"`{Path(os.path.relpath(out, doc_dir)).as_posix()}/`; do not edit by hand. Paper: "
         "Veiga and Bernardino, *Active Tactile Exploration for Grasping* (ICRA 2013 workshop).",
         "",
-        *_section_summary(table1, random, peers),
+        *_section_summary(table1, random, peers, robust),
         *_section_commands(_load(out, "timing.json")),
         *_section_differences(budget, truth),
         *_section_definitions(grid, truth),
@@ -728,6 +722,7 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
         *_section_table1(table1),
         *_section_random(random, link),
         *_section_peers(peers, link),
+        *section_robust(robust, link),
         *_section_left_out(budget),
     ]
     return "\n".join(lines).rstrip() + "\n"

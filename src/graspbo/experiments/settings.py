@@ -44,6 +44,12 @@ class Plan:
     random_seeds: int  # seeds of BO and of random search
     peer_seeds: tuple[tuple[str, int], ...]  # seeds of each peer (the GP peers are slow)
     processes: int  # in-process runs at once (one simulator each)
+    robust_seeds: int  # seeds of each method in the robust experiment
+    robust_trials: int  # trials of every robust-experiment run
+    robust_executions: int  # executions that score a reported grasp's robust quality
+    robust_map_grid: int  # per axis of the robust scan (each point costs N + 1 closings)
+    robust_map_executions: int
+    robust_3d_objects: tuple[str, ...]  # objects of the 3-D space
 
     def peer_seed_count(self, peer: str) -> int:
         return dict(self.peer_seeds)[peer]
@@ -61,6 +67,12 @@ FULL = Plan(
     random_seeds=20,
     peer_seeds=(("skopt_gp", 20), ("optuna_tpe", 20), ("optuna_gp", 20)),
     processes=2,
+    robust_seeds=20,
+    robust_trials=60,
+    robust_executions=64,
+    robust_map_grid=41,
+    robust_map_executions=32,
+    robust_3d_objects=("sphere", "mug", "star_prism"),
 )
 
 QUICK = Plan(
@@ -75,6 +87,12 @@ QUICK = Plan(
     random_seeds=2,
     peer_seeds=(("skopt_gp", 1), ("optuna_tpe", 2), ("optuna_gp", 1)),
     processes=2,
+    robust_seeds=2,
+    robust_trials=12,
+    robust_executions=8,
+    robust_map_grid=9,
+    robust_map_executions=4,
+    robust_3d_objects=("sphere",),
 )
 
 
@@ -87,5 +105,6 @@ def plan_for(quick: bool, seeds: int | None = None) -> Plan:
         plan,
         table1_seeds=seeds,
         random_seeds=seeds,
+        robust_seeds=seeds,
         peer_seeds=tuple((name, seeds) for name, _ in plan.peer_seeds),
     )

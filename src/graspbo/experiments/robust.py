@@ -1,0 +1,374 @@
+"""Experiment 6, grasps under pose noise: unscented BO against BO and random search.
+
+Every run makes ``robust_trials`` (60) trials on the noisy objective of Table I (the
+executed palm pose moved by N(0, 2 mm) per axis and turned by N(0, 0.02 rad) per axis,
+N(0, 0.01) on the measured quality; trial k of seed s draws from ``noise_seed(s, k)``), in
+the 2-D space (``distance_m``, ``offset_m``) of the seven objects and in a 3-D space
+(``distance_m``, ``offset_m``, ``roll_rad``) of the paper's Figs 10-12 objects. After each
+trial the grasp the run would report is scored by its **robust quality**: the mean and the
+10th percentile of its quality over ``robust_executions`` (64) executions with the same pose
+noise (no output noise), execution j's pose error drawn from ``(ROBUST_SEED, j)`` for every
+grasp (common random numbers, :meth:`GraspSimulator.robust_quality`).
+
+The methods, each seeded like the other experiments and with its EI stop rule off:
+
+* ``random``: uniform in the box; reports its best observation;
+* ``bo``: graspbo's BO (default BOConfig); reports its best observation (its default);
+* ``bo_posterior_mean``: the same BO runs, reporting the observed point with the best GP
+  posterior mean (``--incumbent posterior_mean``): a model-based pick without UBO;
+* ``ubo``: unscented BO (``--strategy ubo``, alpha = 0, kappa = 3 - d) with the input noise
+  each parameter gets from the executed pose (2 mm for a translation, 0.02 rad for the roll,
+  :func:`graspbo_common.objects.executed_noise_sd`); reports the sample with the best
+  unscented mean.
+
+``robust/maps/<object>.npz`` holds a robust scan of each 2-D space (``graspbo scan --robust``
+on a coarser grid than the truth scan: every point costs ``robust_map_executions`` + 1
+closings), which the figures draw with the grasps the runs reported.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from graspbo_common.objects import OBJECT_NAMES, executed_noise_sd, grasp_space
+from numpy.typing import NDArray
+
+from graspbo.experiments.comparison import verdict
+from graspbo.experiments.files import write_json
+from graspbo.experiments.settings import NOISE, Plan, noise_seed
+
+__all__ = [
+    "METHODS",
+    "ROBUST_DIR",
+    "ROBUST_SEED",
+    "SPACES",
+    "RobustRun",
+    "robust_map_command",
+    "run_robust",
+]
+
+ROBUST_DIR = "robust"
+ROBUST_SEED = 2016  # one set of pose errors for every grasp scored (common random numbers)
+METHODS = ("random", "bo", "bo_posterior_mean", "ubo")
+_STRATEGY = {"random": "random", "bo": "bo", "ubo": "ubo"}
+# The spaces: the paper's 2-D one, and a 3-D one with the hand's roll about the approach.
+SPACES = {
+    "2d": ("distance_m", "offset_m"),
+    "3d": ("distance_m", "offset_m", "roll_rad"),
+}
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class RobustRun:
+    strategy: str  # random, bo or ubo (a bo run also yields bo_posterior_mean)
+    space: str  # a key of SPACES
+    object_name: str
+    seed: int
+    n_trials: int
+    executions: int
+
+
+_SIMULATOR: Any = None
+
+
+def _init() -> None:
+    global _SIMULATOR
+    from graspbo_worker.simulator import GraspSimulator
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+    _SIMULATOR = GraspSimulator()
+
+
+def input_noise(names: Sequence[str]) -> tuple[float, ...]:
+    """UBO's input noise in the experiment: what each parameter gets from the pose noise."""
+    return tuple(executed_noise_sd(n, NOISE.position_m, NOISE.rotation_rad) for n in names)
+
+
+def _run(run: RobustRun) -> tuple[RobustRun, dict[str, Array]]:
+    from graspbo_optimizer.optimizer import BOConfig, Optimizer, TrialRecord
+    from graspbo_worker.simulator import PoseNoise
+
+    names = SPACES[run.space]
+    space = grasp_space(run.object_name, list(names))
+    config = BOConfig(
+        stop_ei=0.0, input_noise=input_noise(names) if run.strategy == "ubo" else None
+    )
+    opt = Optimizer(space, run.strategy, run.seed, config)  # type: ignore[arg-type]
+    observation_noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, NOISE.output)
+    execution_noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, 0.0)
+    scored: dict[int, tuple[float, float]] = {}
+
+    def robust(record: TrialRecord | None) -> tuple[float, float]:
+        if record is None:
+            return float("nan"), float("nan")
+        if record.trial not in scored:
+            r = _SIMULATOR.robust_quality(
+                run.object_name, record.params, execution_noise, run.executions, seed=ROBUST_SEED
+            )
+            scored[record.trial] = (r.mean, r.p10)
+        return scored[record.trial]
+
+    started = time.perf_counter()
+    observed, noise_free, units, reported = [], [], [], {"": [], "posterior_mean": []}
+    for k in range(run.n_trials):
+        trial = opt.ask()
+        outcome = _SIMULATOR.evaluate(
+            run.object_name, trial.params, noise=observation_noise, seed=noise_seed(run.seed, k)
+        )
+        opt.tell(trial.trial, outcome.quality)
+        observed.append(outcome.quality)
+        clean = outcome.quality_noise_free
+        noise_free.append(outcome.quality if clean is None else clean)
+        units.append(trial.unit)
+        reported[""].append(opt.incumbent())
+        if run.strategy == "bo":
+            reported["posterior_mean"].append(opt.incumbent("posterior_mean"))
+    seconds = time.perf_counter() - started
+    fields: dict[str, Array] = {
+        "observed": np.array(observed),
+        "noise_free": np.array(noise_free),
+        "unit": np.array(units),
+        "seconds": np.array(seconds),
+    }
+    for rule, records in reported.items():
+        if not records:
+            continue
+        prefix = f"{rule}_" if rule else ""
+        values = np.array([robust(r) for r in records])
+        fields[f"{prefix}robust_mean"] = values[:, 0]
+        fields[f"{prefix}robust_p10"] = values[:, 1]
+        fields[f"{prefix}reported_trial"] = np.array(
+            [-1 if r is None else r.trial for r in records]
+        )
+    return run, fields
+
+
+# Slowest first, so that the last runs in the pool are short ones.
+_COST = {"ubo": 0, "bo": 1, "random": 2}
+
+
+def run_robust_runs(runs: Sequence[RobustRun], processes: int) -> dict[str, dict[str, Array]]:
+    """Every run's fields stacked over seeds, keyed ``<space>/<method>/<object>``."""
+    ordered = sorted(runs, key=lambda r: (_COST[r.strategy], r.space, r.object_name, r.seed))
+    if processes <= 1:
+        _init()
+        results = [_run(r) for r in ordered]
+    else:
+        with mp.get_context("spawn").Pool(processes, initializer=_init) as pool:
+            results = list(pool.imap_unordered(_run, ordered, chunksize=1))
+    grouped: dict[str, dict[str, list[Array]]] = {}
+    for run, fields in sorted(results, key=lambda r: r[0].seed):
+        for method, prefix in _methods_of(run.strategy):
+            g = grouped.setdefault(f"{run.space}/{method}/{run.object_name}", {"seeds": []})
+            g["seeds"].append(np.array(run.seed))
+            for name in ("observed", "noise_free", "unit", "seconds"):
+                g.setdefault(name, []).append(fields[name])
+            for name in ("robust_mean", "robust_p10", "reported_trial"):
+                g.setdefault(name, []).append(fields[prefix + name])
+    return {key: {k: np.stack(v) for k, v in g.items()} for key, g in grouped.items()}
+
+
+def _methods_of(strategy: str) -> list[tuple[str, str]]:
+    if strategy == "bo":
+        return [("bo", ""), ("bo_posterior_mean", "posterior_mean_")]
+    return [(strategy, "")]
+
+
+def save_robust_curves(path: Path, curves: dict[str, dict[str, Array]]) -> None:
+    arrays = {f"{key}/{field}": value for key, g in curves.items() for field, value in g.items()}
+    np.savez_compressed(path, **arrays)
+
+
+def load_robust_curves(path: Path) -> dict[str, dict[str, Array]]:
+    curves: dict[str, dict[str, Array]] = {}
+    with np.load(path) as data:
+        for name in data.files:
+            space, method, object_name, field = name.split("/")
+            curves.setdefault(f"{space}/{method}/{object_name}", {})[field] = data[name]
+    return curves
+
+
+def robust_map_command(object_name: str, grid: int, executions: int, out: Path) -> str:
+    """The stand-alone command that makes the same robust scan."""
+    return (
+        f"graspbo scan --object {object_name} --dims 2 --grid {grid} --robust {executions} "
+        f"--noise-position-m {NOISE.position_m:g} --noise-rotation-rad {NOISE.rotation_rad:g} "
+        f"--seed {ROBUST_SEED} --out {out / ROBUST_DIR / 'maps' / object_name}.npz"
+    )
+
+
+def _robust_maps(out: Path, plan: Plan) -> dict[str, Any]:
+    """A robust scan of every object's 2-D space (reused when its settings match)."""
+    import os
+
+    from graspbo_worker.scan import RobustSettings, scan
+
+    folder = out / ROBUST_DIR / "maps"
+    folder.mkdir(parents=True, exist_ok=True)
+    settings = RobustSettings(
+        plan.robust_map_executions, NOISE.position_m, NOISE.rotation_rad, ROBUST_SEED
+    )
+    maps: dict[str, Any] = {}
+    for name in OBJECT_NAMES:
+        npz = folder / f"{name}.npz"
+        if not _map_matches(npz, plan.robust_map_grid, settings):
+            workers = os.cpu_count() or 1 if plan.robust_map_grid > 15 else 1
+            scan(name, grid=plan.robust_map_grid, dims=2, workers=workers, robust=settings).save(
+                npz
+            )
+        with np.load(npz) as data:
+            maps[name] = {k: data[k] for k in data.files}
+    return maps
+
+
+def _map_matches(npz: Path, grid: int, settings: Any) -> bool:
+    if not npz.exists():
+        return False
+    with np.load(npz) as data:
+        return (
+            "robust_mean" in data.files
+            and data["robust_mean"].shape == (grid, grid)
+            and int(data["robust_executions"]) == settings.executions
+            and int(data["robust_seed"]) == settings.seed
+            and float(data["robust_noise_position_m"]) == settings.position_m
+            and float(data["robust_noise_rotation_rad"]) == settings.rotation_rad
+        )
+
+
+def map_summary(data: dict[str, Any]) -> dict[str, Any]:
+    """The best robust grasp of a map and the robust value of the noise-free best."""
+    axes = (data["axis_distance_m"], data["axis_offset_m"])
+    quality, mean = data["quality"], data["robust_mean"]
+    best_clean = np.unravel_index(int(np.argmax(quality)), quality.shape)
+    best_robust = np.unravel_index(int(np.argmax(mean)), mean.shape)
+
+    def at(index: tuple[Any, ...]) -> dict[str, float]:
+        return {"distance_m": float(axes[0][index[0]]), "offset_m": float(axes[1][index[1]])}
+
+    return {
+        "max_noise_free": float(quality.max()),
+        "argmax_noise_free": at(best_clean),
+        "robust_at_noise_free_max": float(mean[best_clean]),
+        "max_robust_mean": float(mean.max()),
+        "argmax_robust_mean": at(best_robust),
+        "max_robust_p10": float(data["robust_p10"].max()),
+        "noise_free_at_robust_max": float(quality[best_robust]),
+    }
+
+
+def _summarise(g: dict[str, Array]) -> dict[str, Any]:
+    final_mean, final_p10 = g["robust_mean"][:, -1], g["robust_p10"][:, -1]
+    distance_zero = g["unit"][np.arange(len(final_mean)), g["reported_trial"][:, -1], 0] < 1e-3
+    return {
+        "seeds": len(final_mean),
+        "median_robust_mean": float(np.median(final_mean)),
+        "median_robust_p10": float(np.median(final_p10)),
+        "mean_robust_mean": float(final_mean.mean()),
+        "area_robust_mean": float(g["robust_mean"].mean()),
+        # Reported grasps commanded with the palm on the object (distance_m = 0).
+        "reported_at_distance_zero": float(distance_zero.mean()),
+        "run_seconds": float(g["seconds"].mean()),
+    }
+
+
+def _verdicts(a: dict[str, Array], b: dict[str, Array]) -> dict[str, Any]:
+    return {
+        "mean": verdict(a["robust_mean"], b["robust_mean"]),
+        "p10": verdict(a["robust_p10"], b["robust_p10"]),
+    }
+
+
+PAIRS = (("ubo", "bo"), ("ubo", "random"), ("ubo", "bo_posterior_mean"), ("bo", "random"))
+
+
+def run_robust(out: Path, plan: Plan, command: str) -> dict[str, Any]:
+    from graspbo.experiments.robust_plots import plot_maps, plot_robust_curves
+
+    folder = out / ROBUST_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    maps = _robust_maps(out, plan)
+    objects_of = {"2d": OBJECT_NAMES, "3d": plan.robust_3d_objects}
+    runs = [
+        RobustRun(strategy, space, o, s, plan.robust_trials, plan.robust_executions)
+        for space, objects in objects_of.items()
+        for strategy in _STRATEGY
+        for o in objects
+        for s in range(plan.robust_seeds)
+    ]
+    curves = run_robust_runs(runs, plan.processes)
+    save_robust_curves(folder / "curves.npz", curves)
+    spaces: dict[str, Any] = {}
+    for space, objects in objects_of.items():
+        entries: dict[str, Any] = {}
+        for o in objects:
+            g = {m: curves[f"{space}/{m}/{o}"] for m in METHODS}
+            entries[o] = {
+                **{m: _summarise(g[m]) for m in METHODS},
+                **{f"{a}_vs_{b}": _verdicts(g[a], g[b]) for a, b in PAIRS},
+            }
+            if space == "2d":
+                entries[o]["map"] = map_summary(maps[o])
+        spaces[space] = {"parameters": list(SPACES[space]), "objects": entries}
+    figures = {
+        "curves_2d": f"{ROBUST_DIR}/robust_2d.png",
+        "curves_3d": f"{ROBUST_DIR}/robust_3d.png",
+        "maps": f"{ROBUST_DIR}/maps.png",
+    }
+    references = {o: spaces["2d"]["objects"][o]["map"]["max_robust_mean"] for o in OBJECT_NAMES}
+    for space, parameters in SPACES.items():
+        plot_robust_curves(
+            {
+                o: {m: curves[f"{space}/{m}/{o}"]["robust_mean"] for m in METHODS}
+                for o in objects_of[space]
+            },
+            references if space == "2d" else {},
+            out / figures[f"curves_{space}"],
+            f"{space.upper()} ({', '.join(parameters)}): robust quality of the reported grasp "
+            f"(mean of {plan.robust_executions} executions), "
+            f"mean ± sd over {plan.robust_seeds} seeds",
+        )
+    plot_maps(
+        maps,
+        {
+            m: {o: _final_reported(curves[f"2d/{m}/{o}"]) for o in OBJECT_NAMES}
+            for m in ("bo", "ubo")
+        },
+        out / figures["maps"],
+        f"noise-free quality (top) and robust mean of {plan.robust_map_executions} executions "
+        "(bottom), with each run's reported grasp at the last trial",
+    )
+    record = {
+        "command": command,
+        "seeds": plan.robust_seeds,
+        "trials": plan.robust_trials,
+        "executions": plan.robust_executions,
+        "robust_seed": ROBUST_SEED,
+        "noise": vars(NOISE),
+        "ubo_input_noise": {s: list(input_noise(SPACES[s])) for s in SPACES},
+        "map": {
+            "grid": plan.robust_map_grid,
+            "executions": plan.robust_map_executions,
+            "commands": {
+                o: robust_map_command(o, plan.robust_map_grid, plan.robust_map_executions, out)
+                for o in OBJECT_NAMES
+            },
+        },
+        "figures": figures,
+        "spaces": spaces,
+    }
+    write_json(folder / "robust.json", record)
+    return record
+
+
+def _final_reported(g: dict[str, Array]) -> Array:
+    """The unit point each seed reports after its last trial, (seeds, d)."""
+    rows = np.arange(g["unit"].shape[0])
+    return g["unit"][rows, g["reported_trial"][:, -1]]
