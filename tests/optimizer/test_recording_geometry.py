@@ -102,6 +102,39 @@ def test_model_map_ei_is_what_the_optimizer_maximised() -> None:
     assert np.all(maps.sd >= 0)
 
 
+def test_ubo_model_map_shows_the_unscented_ei_it_maximised_and_the_mean_it_reports_by() -> None:
+    objective = SYNTHETIC["branin"]
+    config = BOConfig(stop_ei=0.0, input_noise=(0.4, 0.3))
+    opt = Optimizer(objective.space, "ubo", 0, config)
+    for _ in range(7):
+        trial = opt.ask()
+        opt.tell(trial.trial, objective.function(trial.params))
+    pending = opt.ask()
+    proposed = opt.ask()
+    proposal = opt.trials[proposed.trial].proposal
+    assert proposal is not None and proposal.source == "ei"
+    done = [r for r in opt.trials if r.state == "complete"]
+    X = np.array([r.unit for r in done])
+    y = np.array([r.value for r in done])
+    _, y_mean, y_sd = opt.standardised()
+    grid = np.vstack([proposed.unit, X])
+    sigma = opt.sigma_points
+    assert sigma is not None
+    maps = model_map(
+        X, y, y_mean, y_sd, opt.hyperparameters, proposal.xi, grid, pending.unit[None], sigma
+    )
+    assert maps.unscented_ei is not None and maps.unscented_mean is not None
+    assert maps.unscented_ei[0] == pytest.approx(y_sd * proposal.max_ei, rel=1e-6)
+    # The reported grasp is the sample with the best unscented mean on the map.
+    reported = opt.incumbent()
+    assert reported is not None
+    best = int(np.argmax(maps.unscented_mean[1:]))
+    assert done[best].trial == reported.trial
+    # Without sigma points a map has no unscented layers.
+    plain = model_map(X, y, y_mean, y_sd, opt.hyperparameters, proposal.xi, grid)
+    assert plain.unscented_mean is None and plain.unscented_ei is None
+
+
 def test_model_map_is_in_quality_units() -> None:
     space = ParameterSpace.of([Parameter("x", 0.0, 2.0)])
     opt = Optimizer(space, "bo", 1, BOConfig(stop_ei=0.0, fit_hyperparameters=False))

@@ -229,6 +229,16 @@ def test_the_reported_grasp_is_drawn_and_named_at_the_end(
     assert times and max(times) == 10
 
 
+def test_a_ubo_run_draws_its_unscented_mean_and_ei_beside_the_gp_maps(
+    run_2d: Run, run_ubo: Run
+) -> None:
+    gp_times = [t for t, _ in rows(run_ubo.recording, "/model/mean/map", "DepthImage:buffer")]
+    for key in ("unscented_mean", "unscented_ei"):
+        maps = rows(run_ubo.recording, f"/model/{key}/map", "DepthImage:buffer")
+        assert [t for t, _ in maps] == gp_times, key
+        assert not rows(run_2d.recording, f"/model/{key}/map", "DepthImage:buffer"), key
+
+
 def test_1d_model_has_mean_band_and_ei_along_the_parameter(run_1d: Run) -> None:
     curves = rows(run_1d.recording, "/model/curves", "LineStrips2D:strips")
     band = rows(run_1d.recording, "/model/band", "LineStrips2D:strips")

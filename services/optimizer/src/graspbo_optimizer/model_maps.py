@@ -13,6 +13,11 @@ Back in quality units::
 
     mean = y_bar + s mu,     sd = s sigma,     EI = s EI_xi.
 
+A UBO run (``sigma`` given: its sigma points, :mod:`graspbo_optimizer.unscented`) also
+gets the unscented mean (the weighted GP mean over each point's sigma points, what it
+reports its best by) and the unscented EI that its DIRECT maximised, ``y_sd`` times the
+criterion on the standardised scale.
+
 The maps are drawn with the optimiser's current hyperparameters and never refit them, so
 drawing them does not change the run.
 """
@@ -30,6 +35,7 @@ from graspbo_optimizer.expected_improvement import (
     exploration_margin,
 )
 from graspbo_optimizer.gaussian_process import GaussianProcess, Hyperparameters
+from graspbo_optimizer.unscented import SigmaPoints, unscented_expected_improvement, unscented_mean
 
 __all__ = [
     "GRID_1D",
@@ -65,15 +71,20 @@ class ModelSnapshot:
     hyperparameters: Hyperparameters
     xi: float | None
     chosen: Array | None
+    sigma: SigmaPoints | None = None  # a UBO run's sigma points (unit cube)
+    alpha: float = 0.0  # and its spread penalty
 
 
 @dataclass(frozen=True)
 class ModelMap:
-    """Mean, standard deviation and EI on the grid points (quality units), shapes (m,)."""
+    """Mean, standard deviation and EI on the grid points (quality units), shapes (m,);
+    a UBO run's unscented mean and unscented EI too."""
 
     mean: Array
     sd: Array
     ei: Array
+    unscented_mean: Array | None = None
+    unscented_ei: Array | None = None
 
 
 def unit_grid(d: int, per_axis: int) -> Array:
@@ -97,8 +108,11 @@ def model_map(
     xi: float,
     grid: Array,
     pending: Array | None = None,
+    sigma: SigmaPoints | None = None,
+    alpha: float = 0.0,
 ) -> ModelMap:
-    """The posterior and EI of the GP on ``(X, (y - y_mean) / y_sd)`` at ``grid``."""
+    """The posterior and EI of the GP on ``(X, (y - y_mean) / y_sd)`` at ``grid``; with
+    ``sigma``, the unscented mean and EI as well."""
     F = (np.asarray(y, dtype=float) - y_mean) / y_sd
     gp = GaussianProcess.fit(np.asarray(X, dtype=float), F, hyperparameters)
     f_max = float(F.max())
@@ -113,7 +127,18 @@ def model_map(
         believer_var = var
     # The believer keeps the mean (it observes its own mean) and only shrinks the variance.
     ei = expected_improvement(mean, believer_var, f_max, xi)
-    return ModelMap(mean=y_mean + y_sd * mean, sd=y_sd * np.sqrt(var), ei=y_sd * ei)
+    maps = ModelMap(mean=y_mean + y_sd * mean, sd=y_sd * np.sqrt(var), ei=y_sd * ei)
+    if sigma is None:
+        return maps
+    u_mean = unscented_mean(gp.posterior, grid, sigma)
+    u_ei = unscented_expected_improvement(believer.posterior, grid, f_max, xi, sigma, alpha)
+    return ModelMap(
+        mean=maps.mean,
+        sd=maps.sd,
+        ei=maps.ei,
+        unscented_mean=y_mean + y_sd * u_mean,
+        unscented_ei=y_sd * u_ei,
+    )
 
 
 def snapshot_map(snap: ModelSnapshot, xi_mode: XiMode, xi_fixed: float) -> tuple[Array, ModelMap]:
@@ -125,5 +150,16 @@ def snapshot_map(snap: ModelSnapshot, xi_mode: XiMode, xi_fixed: float) -> tuple
         gp = GaussianProcess.fit(snap.X, (snap.y - snap.y_mean) / snap.y_sd, snap.hyperparameters)
         xi = exploration_margin(xi_mode, gp.quadratic_form(), gp.n, xi_fixed)
     grid = unit_grid(d, GRID_1D if d == 1 else GRID_2D)
-    maps = model_map(snap.X, snap.y, snap.y_mean, snap.y_sd, snap.hyperparameters, xi, grid, snap.P)
+    maps = model_map(
+        snap.X,
+        snap.y,
+        snap.y_mean,
+        snap.y_sd,
+        snap.hyperparameters,
+        xi,
+        grid,
+        snap.P,
+        snap.sigma,
+        snap.alpha,
+    )
     return grid, maps

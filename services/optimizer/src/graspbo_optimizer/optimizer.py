@@ -335,6 +335,11 @@ class Optimizer:
         return self._told[best]
 
     @property
+    def sigma_points(self) -> SigmaPoints | None:
+        """A UBO run's sigma points of the input noise (unit cube); None for bo and random."""
+        return self._sigma
+
+    @property
     def incumbent_rule(self) -> IncumbentRule:
         """How this optimiser picks the grasp it reports."""
         # UBO reports the sample with the best unscented mean (Nogueira et al. 2016).

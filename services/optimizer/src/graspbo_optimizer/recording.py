@@ -31,6 +31,10 @@ Entity paths (object frame, metres)::
     model/{mean,sd,ei}/map, model/points
                                    2-D runs: heat maps of mean, sigma and EI with the observed
                                    (white), pending (grey) and next (red) points (Figs 7-9)
+    model/{unscented_mean,unscented_ei}/map
+                                   UBO runs (2-D): the unscented mean it reports its best by
+                                   and the unscented EI its DIRECT maximised (1-D runs: both
+                                   as curves in model/curves, orange and cyan)
     events                         text log: run started or resumed, workers joined and lost,
                                    re-issued and failed trials, completions, stop and reason
 
@@ -202,6 +206,7 @@ class RerunRecorder(RunObserver):
             "xi_fixed": config.xi_fixed,
             "blas_threads": config.blas_threads,
             "ard": config.uses_ard(settings.space.dim),
+            "unscented": optimizer.sigma_points is not None,
             "grid_2d": GRID_2D,
         }
         self._put("start", trials, self.path, run, settings.space, self.connect_url, self.assets)
@@ -336,6 +341,8 @@ class RerunRecorder(RunObserver):
             hyperparameters=opt.hyperparameters,
             xi=xi,
             chosen=None if chosen is None else np.array(chosen, dtype=float),
+            sigma=opt.sigma_points,
+            alpha=opt.config.ubo_alpha,
         )
 
     def _drawing(self, snap: ModelSnapshot) -> dict[str, Any]:
@@ -344,11 +351,15 @@ class RerunRecorder(RunObserver):
         # One BLAS thread, as the optimiser: more only fight over the workers' cores.
         with blas_threads(config.blas_threads):
             grid, maps = snapshot_map(snap, config.xi_mode, config.xi_fixed)
+        unscented = {}
+        if maps.unscented_mean is not None:
+            unscented = {"unscented_mean": maps.unscented_mean, "unscented_ei": maps.unscented_ei}
         return {
             "n": round(len(grid) ** (1 / grid.shape[1])),
             "mean": maps.mean,
             "sd": maps.sd,
             "ei": maps.ei,
+            **unscented,
             "X": snap.X,
             "y": snap.y,
             "P": snap.P,

@@ -48,6 +48,8 @@ EI_H = 110.0
 
 RED = (214, 39, 40)
 BLUE = (31, 119, 180)
+ORANGE = (255, 127, 14)
+CYAN = (23, 190, 207)
 GREEN = (44, 160, 44)
 ORANGE = (255, 127, 14)
 GREY = (150, 150, 150)
@@ -83,7 +85,7 @@ class RerunWriter:
         if space.dim == 1:
             self._log_axes_1d()
         if space.dim == 2:
-            for key in ("mean", "sd", "ei"):
+            for key, _, _ in self._map_kinds():
                 self._log_map_ticks(key, space)
         if run.get("object") is not None:
             self._log_scene(run["object"])
@@ -215,7 +217,7 @@ class RerunWriter:
                         origin=f"model/{key}",
                         contents=["$origin/**", "/model/points"],
                     )
-                    for key, title in (("mean", "GP mean"), ("sd", "GP σ"), ("ei", "EI"))
+                    for key, title, _ in self._map_kinds()
                 )
             )
         else:
@@ -229,6 +231,17 @@ class RerunWriter:
             rrb.TimePanel(timeline="trial", state="collapsed"),
             collapse_panels=True,
         )
+
+    def _map_kinds(self) -> list[tuple[str, str, str]]:
+        """The 2-D heat maps (entity, view title, colour map): a UBO run adds what it
+        reports by and what its DIRECT maximises."""
+        kinds = [("mean", "GP mean", "viridis"), ("sd", "GP σ", "magma"), ("ei", "EI", "turbo")]
+        if self.run.get("unscented"):
+            kinds += [
+                ("unscented_mean", "unscented mean", "viridis"),
+                ("unscented_ei", "unscented EI", "turbo"),
+            ]
+        return kinds
 
     def _static_styles(self) -> None:
         rec = self._rec
@@ -414,7 +427,8 @@ class RerunWriter:
         def qy(q: NDArray[np.float64]) -> NDArray[np.float64]:
             return PLOT_H * (hi - q) / (hi - lo)
 
-        ei_max = float(ei.max())
+        u_mean, u_ei = maps.get("unscented_mean"), maps.get("unscented_ei")
+        ei_max = float(ei.max() if u_ei is None else max(ei.max(), u_ei.max()))
         ei_scale = EI_H / ei_max if ei_max > 0 else 0.0
         x = PLOT_W * u
         rec.log(
@@ -432,6 +446,15 @@ class RerunWriter:
             np.column_stack([x, EI_TOP + EI_H - ei_scale * ei]),
         ]
         colours = [RED, BLUE]
+        labels = ["mean", "EI"]
+        if u_mean is not None and u_ei is not None:
+            # A UBO run: what it reports by and what its DIRECT maximised, on the same axes.
+            strips += [
+                np.column_stack([x, qy(u_mean)]),
+                np.column_stack([x, EI_TOP + EI_H - ei_scale * u_ei]),
+            ]
+            colours += [ORANGE, CYAN]
+            labels += ["unscented mean", "unscented EI"]
         if chosen is not None:
             strips.append(
                 np.array(
@@ -439,13 +462,14 @@ class RerunWriter:
                 )
             )
             colours.append((20, 20, 20))
+            labels.append("next")
         rec.log(
             "model/curves",
             rr.LineStrips2D(
                 strips,
-                radii=[1.2, 1.2, 0.8][: len(strips)],
+                radii=[1.2] * (len(strips) - (chosen is not None)) + [0.8] * (chosen is not None),
                 colors=colours,
-                labels=["mean", "EI", "next"][: len(strips)],
+                labels=labels,
                 show_labels=False,
                 draw_order=3.0,
             ),
@@ -518,7 +542,7 @@ class RerunWriter:
         """Figs 7-9: heat maps (x: first parameter, y: second, growing upwards)."""
         rec = self._rec
         n = int(maps["n"])
-        for key, colormap in (("mean", "viridis"), ("sd", "magma"), ("ei", "turbo")):
+        for key, _, colormap in self._map_kinds():
             values = maps[key]
             image = values.reshape(n, n)[::-1].astype(np.float32)
             lo, hi = float(values.min()), float(values.max())
