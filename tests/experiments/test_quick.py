@@ -105,24 +105,35 @@ def test_robust_experiment_scores_every_reported_grasp(quick: Path):
     record = json.loads((quick / "robust" / "robust.json").read_text())
     n, seeds = record["trials"], record["seeds"]
     with np.load(quick / "robust" / "curves.npz") as curves:
-        for space, objects in (("2d", OBJECT_NAMES), ("3d", ("sphere",))):
-            assert set(record["spaces"][space]["objects"]) == set(objects)
+        for setting, objects in (
+            ("2d", OBJECT_NAMES),
+            ("2d_exact", OBJECT_NAMES),
+            ("3d", ("sphere",)),
+        ):
+            assert set(record["settings"][setting]["objects"]) == set(objects)
             for name in objects:
                 for method in ("random", "bo", "bo_posterior_mean", "ubo"):
-                    key = f"{space}/{method}/{name}"
+                    key = f"{setting}/{method}/{name}"
                     mean, p10 = curves[f"{key}/robust_mean"], curves[f"{key}/robust_p10"]
                     assert mean.shape == p10.shape == (seeds, n)
                     assert np.isfinite(mean).all() and (p10 <= mean + 1e-12).all()
                     # After trial k the reported grasp is one of the first k+1 trials.
                     reported = curves[f"{key}/reported_trial"]
                     assert ((reported >= 0) & (reported <= np.arange(n))).all()
-                    assert curves[f"{key}/unit"].shape == (seeds, n, 2 if space == "2d" else 3)
+                    d = 3 if setting == "3d" else 2
+                    assert curves[f"{key}/unit"].shape == (seeds, n, d)
                 # BO and its posterior-mean pick are the same runs, reported differently.
                 np.testing.assert_array_equal(
-                    curves[f"{space}/bo/{name}/unit"],
-                    curves[f"{space}/bo_posterior_mean/{name}/unit"],
+                    curves[f"{setting}/bo/{name}/unit"],
+                    curves[f"{setting}/bo_posterior_mean/{name}/unit"],
                 )
-    sphere = record["spaces"]["2d"]["objects"]["sphere"]
+        # Exact executions: what was observed is the noise-free quality.
+        exact = curves["2d_exact/ubo/sphere/observed"]
+        np.testing.assert_array_equal(exact, curves["2d_exact/ubo/sphere/noise_free"])
+        assert not np.array_equal(
+            curves["2d/ubo/sphere/observed"], curves["2d/ubo/sphere/noise_free"]
+        )
+    sphere = record["settings"]["2d"]["objects"]["sphere"]
     assert sphere["ubo_vs_bo"]["mean"]["final"]["result"] in (
         "better",
         "worse",

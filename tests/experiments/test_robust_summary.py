@@ -50,13 +50,14 @@ def test_summary_counts_higher_medians_and_significant_wins_apart():
         "trials": 60,
         "seeds": 20,
         "executions": 64,
-        "spaces": {
+        "settings": {
             "2d": {
+                "title": "2-D, the paper's noise",
                 "objects": {
                     "a": _entry(0.2, 0.1, "better"),
                     "b": _entry(0.2, 0.1, "no clear difference"),
                     "c": _entry(0.05, 0.1, "no clear difference"),
-                }
+                },
             }
         },
     }

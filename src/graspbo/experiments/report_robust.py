@@ -31,7 +31,7 @@ def robust_summary(robust: dict[str, Any]) -> list[str]:
     """The summary's bullet: the issue's measures in one line per space."""
     lines = []
     n = robust["trials"]
-    for space, entry in robust["spaces"].items():
+    for entry in robust["settings"].values():
         objects = entry["objects"]
         parts = []
         for b in ("bo", "random"):
@@ -42,7 +42,7 @@ def robust_summary(robust: dict[str, Any]) -> list[str]:
                 f"10th percentile above on {p[0]} ({p[1]} significantly)"
             )
         lines.append(
-            f"* Robust quality of the reported grasp at trial {n} ({space.upper()}, "
+            f"* Robust quality of the reported grasp at trial {n} ({entry['title']}, "
             f"{robust['seeds']} seeds, {robust['executions']} executions each): UBO's median "
             + "; ".join(parts)
             + "."
@@ -133,25 +133,27 @@ def section_robust(robust: dict[str, Any] | None, link: Callable[[str], str]) ->
         "with the best GP mean; UBO (`--strategy ubo`, alpha = 0, kappa = 3 - d) reports the "
         "sample with the best unscented mean, its input noise the pose noise of each "
         f"parameter ({', '.join(f'{v:g}' for v in inputs['2d'])} in 2-D, "
-        f"{', '.join(f'{v:g}' for v in inputs['3d'])} in 3-D). Verdicts: two-sided "
+        f"{', '.join(f'{v:g}' for v in inputs['3d'])} in 3-D). The control *trials executed "
+        "exactly* learns from the commanded grasps themselves (no pose or output noise while "
+        "learning, as a simulator would; UBO's paper's set-up) and is scored the same way. "
+        "Verdicts: two-sided "
         f"Mann-Whitney on the per-seed values at trial {n}, p < 0.05. Made by "
         f"`{robust['command']}`.",
         "",
-        f"![robust quality, 2-D]({link(robust['figures']['curves_2d'])})",
-        "",
     ]
-    for space, entry in robust["spaces"].items():
+    for name, entry in robust["settings"].items():
         lines += [
-            f"**{space.upper()}** ({', '.join(entry['parameters'])}): median over seeds of the "
-            f"reported grasp's robust mean at trial {n}:",
+            f"**{entry['title']}** ({', '.join(entry['parameters'])}): median over seeds of "
+            f"the reported grasp's robust mean at trial {n}:",
             "",
             *_space_table(entry, n, "mean"),
             "Its 10th percentile (the worse executions):",
             "",
             *_space_table(entry, n, "p10"),
         ]
+        if f"curves_{name}" in robust["figures"]:
+            lines += [f"![robust quality, {name}]({link(robust['figures'][f'curves_{name}'])})", ""]
     lines += [*robust_summary(robust), ""]
-    two = robust["spaces"]["2d"]
     m = robust["map"]
     lines += [
         f"The maps: noise-free and robust mean ({m['grid']}×{m['grid']} grid, "
@@ -160,12 +162,23 @@ def section_robust(robust: dict[str, Any] | None, link: Callable[[str], str]) ->
         f"`{next(iter(m['commands'].values()))}`), with the grasp every BO and UBO run "
         f"reported at trial {n}:",
         "",
-        f"![maps]({link(robust['figures']['maps'])})",
-        "",
-        *_map_table(two),
     ]
-    misses = _no_win(two)
-    if misses:
-        lines += ["Where UBO is not significantly above BO (2-D):", "", *misses, ""]
-    lines += [f"![robust quality, 3-D]({link(robust['figures']['curves_3d'])})", ""]
+    for name, entry in robust["settings"].items():
+        if f"maps_{name}" not in robust["figures"]:
+            continue
+        lines += [
+            f"{entry['title']}:",
+            "",
+            f"![maps, {name}]({link(robust['figures'][f'maps_{name}'])})",
+            "",
+            *_map_table(entry),
+        ]
+        misses = _no_win(entry)
+        if misses:
+            lines += [
+                f"Where UBO is not significantly above BO ({entry['title']}):",
+                "",
+                *misses,
+                "",
+            ]
     return lines

@@ -4,7 +4,9 @@ Every run makes ``robust_trials`` (60) trials on the noisy objective of Table I 
 executed palm pose moved by N(0, 2 mm) per axis and turned by N(0, 0.02 rad) per axis,
 N(0, 0.01) on the measured quality; trial k of seed s draws from ``noise_seed(s, k)``), in
 the 2-D space (``distance_m``, ``offset_m``) of the seven objects and in a 3-D space
-(``distance_m``, ``offset_m``, ``roll_rad``) of the paper's Figs 10-12 objects. After each
+(``distance_m``, ``offset_m``, ``roll_rad``) of the paper's Figs 10-12 objects; and, as a
+control, in the 2-D space with every trial executed exactly as commanded (a simulator's
+view, the set-up of UBO's paper), scored the same way. After each
 trial the grasp the run would report is scored by its **robust quality**: the mean and the
 10th percentile of its quality over ``robust_executions`` (64) executions with the same pose
 noise (no output noise), execution j's pose error drawn from ``(ROBUST_SEED, j)`` for every
@@ -47,7 +49,7 @@ __all__ = [
     "METHODS",
     "ROBUST_DIR",
     "ROBUST_SEED",
-    "SPACES",
+    "SETTINGS",
     "RobustRun",
     "robust_map_command",
     "run_robust",
@@ -57,10 +59,23 @@ ROBUST_DIR = "robust"
 ROBUST_SEED = 2016  # one set of pose errors for every grasp scored (common random numbers)
 METHODS = ("random", "bo", "bo_posterior_mean", "ubo")
 _STRATEGY = {"random": "random", "bo": "bo", "ubo": "ubo"}
-# The spaces: the paper's 2-D one, and a 3-D one with the hand's roll about the approach.
-SPACES = {
-    "2d": ("distance_m", "offset_m"),
-    "3d": ("distance_m", "offset_m", "roll_rad"),
+
+
+@dataclass(frozen=True)
+class Setting:
+    parameters: tuple[str, ...]
+    noisy: bool  # trials observed with the pose and output noise (else executed exactly)
+    title: str
+
+
+TWO_D = ("distance_m", "offset_m")
+# The paper's 2-D space with its noise; the same space learnt from exact executions (a
+# simulator that runs the commanded grasp, UBO's paper's set-up), scored the same way; and a
+# 3-D space with the hand's roll about the approach.
+SETTINGS = {
+    "2d": Setting(TWO_D, True, "2-D, the paper's noise"),
+    "2d_exact": Setting(TWO_D, False, "2-D, trials executed exactly"),
+    "3d": Setting((*TWO_D, "roll_rad"), True, "3-D (with roll), the paper's noise"),
 }
 Array = NDArray[np.float64]
 
@@ -68,7 +83,7 @@ Array = NDArray[np.float64]
 @dataclass(frozen=True)
 class RobustRun:
     strategy: str  # random, bo or ubo (a bo run also yields bo_posterior_mean)
-    space: str  # a key of SPACES
+    setting: str  # a key of SETTINGS
     object_name: str
     seed: int
     n_trials: int
@@ -96,13 +111,16 @@ def _run(run: RobustRun) -> tuple[RobustRun, dict[str, Array]]:
     from graspbo_optimizer.optimizer import BOConfig, Optimizer, TrialRecord
     from graspbo_worker.simulator import PoseNoise
 
-    names = SPACES[run.space]
+    setting = SETTINGS[run.setting]
+    names = setting.parameters
     space = grasp_space(run.object_name, list(names))
     config = BOConfig(
         stop_ei=0.0, input_noise=input_noise(names) if run.strategy == "ubo" else None
     )
     opt = Optimizer(space, run.strategy, run.seed, config)  # type: ignore[arg-type]
-    observation_noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, NOISE.output)
+    observation_noise = (
+        PoseNoise(NOISE.position_m, NOISE.rotation_rad, NOISE.output) if setting.noisy else None
+    )
     execution_noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, 0.0)
     scored: dict[int, tuple[float, float]] = {}
 
@@ -156,8 +174,8 @@ _COST = {"ubo": 0, "bo": 1, "random": 2}
 
 
 def run_robust_runs(runs: Sequence[RobustRun], processes: int) -> dict[str, dict[str, Array]]:
-    """Every run's fields stacked over seeds, keyed ``<space>/<method>/<object>``."""
-    ordered = sorted(runs, key=lambda r: (_COST[r.strategy], r.space, r.object_name, r.seed))
+    """Every run's fields stacked over seeds, keyed ``<setting>/<method>/<object>``."""
+    ordered = sorted(runs, key=lambda r: (_COST[r.strategy], r.setting, r.object_name, r.seed))
     if processes <= 1:
         _init()
         results = [_run(r) for r in ordered]
@@ -167,7 +185,7 @@ def run_robust_runs(runs: Sequence[RobustRun], processes: int) -> dict[str, dict
     grouped: dict[str, dict[str, list[Array]]] = {}
     for run, fields in sorted(results, key=lambda r: r[0].seed):
         for method, prefix in _methods_of(run.strategy):
-            g = grouped.setdefault(f"{run.space}/{method}/{run.object_name}", {"seeds": []})
+            g = grouped.setdefault(f"{run.setting}/{method}/{run.object_name}", {"seeds": []})
             g["seeds"].append(np.array(run.seed))
             for name in ("observed", "noise_free", "unit", "seconds"):
                 g.setdefault(name, []).append(fields[name])
@@ -191,8 +209,8 @@ def load_robust_curves(path: Path) -> dict[str, dict[str, Array]]:
     curves: dict[str, dict[str, Array]] = {}
     with np.load(path) as data:
         for name in data.files:
-            space, method, object_name, field = name.split("/")
-            curves.setdefault(f"{space}/{method}/{object_name}", {})[field] = data[name]
+            setting, method, object_name, field = name.split("/")
+            curves.setdefault(f"{setting}/{method}/{object_name}", {})[field] = data[name]
     return curves
 
 
@@ -295,56 +313,64 @@ def run_robust(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     folder = out / ROBUST_DIR
     folder.mkdir(parents=True, exist_ok=True)
     maps = _robust_maps(out, plan)
-    objects_of = {"2d": OBJECT_NAMES, "3d": plan.robust_3d_objects}
+    objects_of = {
+        name: OBJECT_NAMES if len(setting.parameters) == 2 else plan.robust_3d_objects
+        for name, setting in SETTINGS.items()
+    }
     runs = [
-        RobustRun(strategy, space, o, s, plan.robust_trials, plan.robust_executions)
-        for space, objects in objects_of.items()
+        RobustRun(strategy, name, o, s, plan.robust_trials, plan.robust_executions)
+        for name, objects in objects_of.items()
         for strategy in _STRATEGY
         for o in objects
         for s in range(plan.robust_seeds)
     ]
     curves = run_robust_runs(runs, plan.processes)
     save_robust_curves(folder / "curves.npz", curves)
-    spaces: dict[str, Any] = {}
-    for space, objects in objects_of.items():
+    settings: dict[str, Any] = {}
+    for name, objects in objects_of.items():
+        setting = SETTINGS[name]
         entries: dict[str, Any] = {}
         for o in objects:
-            g = {m: curves[f"{space}/{m}/{o}"] for m in METHODS}
+            g = {m: curves[f"{name}/{m}/{o}"] for m in METHODS}
             entries[o] = {
                 **{m: _summarise(g[m]) for m in METHODS},
                 **{f"{a}_vs_{b}": _verdicts(g[a], g[b]) for a, b in PAIRS},
             }
-            if space == "2d":
+            if len(setting.parameters) == 2:
                 entries[o]["map"] = map_summary(maps[o])
-        spaces[space] = {"parameters": list(SPACES[space]), "objects": entries}
-    figures = {
-        "curves_2d": f"{ROBUST_DIR}/robust_2d.png",
-        "curves_3d": f"{ROBUST_DIR}/robust_3d.png",
-        "maps": f"{ROBUST_DIR}/maps.png",
-    }
-    references = {o: spaces["2d"]["objects"][o]["map"]["max_robust_mean"] for o in OBJECT_NAMES}
-    for space, parameters in SPACES.items():
+        settings[name] = {
+            "title": setting.title,
+            "parameters": list(setting.parameters),
+            "noisy": setting.noisy,
+            "objects": entries,
+        }
+    figures = {f"curves_{name}": f"{ROBUST_DIR}/robust_{name}.png" for name in SETTINGS}
+    figures |= {f"maps_{name}": f"{ROBUST_DIR}/maps_{name}.png" for name in ("2d", "2d_exact")}
+    references = {o: map_summary(maps[o])["max_robust_mean"] for o in OBJECT_NAMES}
+    for name, setting in SETTINGS.items():
         plot_robust_curves(
             {
-                o: {m: curves[f"{space}/{m}/{o}"]["robust_mean"] for m in METHODS}
-                for o in objects_of[space]
+                o: {m: curves[f"{name}/{m}/{o}"]["robust_mean"] for m in METHODS}
+                for o in objects_of[name]
             },
-            references if space == "2d" else {},
-            out / figures[f"curves_{space}"],
-            f"{space.upper()} ({', '.join(parameters)}): robust quality of the reported grasp "
-            f"(mean of {plan.robust_executions} executions), "
-            f"mean ± sd over {plan.robust_seeds} seeds",
+            references if len(setting.parameters) == 2 else {},
+            out / figures[f"curves_{name}"],
+            f"{setting.title} ({', '.join(setting.parameters)}): robust quality of the reported "
+            f"grasp (mean of {plan.robust_executions} executions), mean ± sd over "
+            f"{plan.robust_seeds} seeds",
         )
-    plot_maps(
-        maps,
-        {
-            m: {o: _final_reported(curves[f"2d/{m}/{o}"]) for o in OBJECT_NAMES}
-            for m in ("bo", "ubo")
-        },
-        out / figures["maps"],
-        f"noise-free quality (top) and robust mean of {plan.robust_map_executions} executions "
-        "(bottom), with each run's reported grasp at the last trial",
-    )
+    for name in ("2d", "2d_exact"):
+        plot_maps(
+            maps,
+            {
+                m: {o: _final_reported(curves[f"{name}/{m}/{o}"]) for o in OBJECT_NAMES}
+                for m in ("bo", "ubo")
+            },
+            out / figures[f"maps_{name}"],
+            f"{SETTINGS[name].title}: noise-free quality (top) and robust mean of "
+            f"{plan.robust_map_executions} executions (bottom), with each run's reported grasp "
+            f"at trial {plan.robust_trials}",
+        )
     record = {
         "command": command,
         "seeds": plan.robust_seeds,
@@ -352,7 +378,7 @@ def run_robust(out: Path, plan: Plan, command: str) -> dict[str, Any]:
         "executions": plan.robust_executions,
         "robust_seed": ROBUST_SEED,
         "noise": vars(NOISE),
-        "ubo_input_noise": {s: list(input_noise(SPACES[s])) for s in SPACES},
+        "ubo_input_noise": {n: list(input_noise(s.parameters)) for n, s in SETTINGS.items()},
         "map": {
             "grid": plan.robust_map_grid,
             "executions": plan.robust_map_executions,
@@ -362,7 +388,7 @@ def run_robust(out: Path, plan: Plan, command: str) -> dict[str, Any]:
             },
         },
         "figures": figures,
-        "spaces": spaces,
+        "settings": settings,
     }
     write_json(folder / "robust.json", record)
     return record
