@@ -91,6 +91,10 @@ def _map_table(entry: dict[str, Any]) -> list[str]:
     return [*lines, ""]
 
 
+def _values(values: list[float]) -> str:
+    return ", ".join(f"{v:.3g}" for v in values)
+
+
 def _mm(grasp: dict[str, float]) -> str:
     return f"({grasp['distance_m'] * 1000:.0f}, {grasp['offset_m'] * 1000:.0f}) mm"
 
@@ -135,7 +139,7 @@ def section_robust(robust: dict[str, Any] | None, link: Callable[[str], str]) ->
         f"parameter ({', '.join(f'{v:g}' for v in inputs['2d'])} in 2-D, "
         f"{', '.join(f'{v:g}' for v in inputs['3d'])} in 3-D). The control *trials executed "
         "exactly* learns from the commanded grasps themselves (no pose or output noise while "
-        "learning, as a simulator would; UBO's paper's set-up) and is scored the same way. "
+        "learning, as a simulator would) and is scored the same way. "
         "Verdicts: two-sided "
         f"Mann-Whitney on the per-seed values at trial {n}, p < 0.05. Made by "
         f"`{robust['command']}`.",
@@ -151,6 +155,20 @@ def section_robust(robust: dict[str, Any] | None, link: Callable[[str], str]) ->
             "",
             *_space_table(entry, n, "p10"),
         ]
+        lines += [
+            "UBO's input noise against its GP's length scales at the last trial (median over "
+            "seeds), both on the unit box, per parameter (the sigma points lie "
+            "sqrt(d + kappa) input-noise sds from the point):",
+            "",
+            *header("object", "input noise", "UBO's length scales", "BO's length scales"),
+        ]
+        for o, r in entry["objects"].items():
+            lines.append(
+                f"| {o} | {_values(r['input_noise_unit'])} | "
+                f"{_values(r['ubo']['median_lengthscale'])} | "
+                f"{_values(r['bo']['median_lengthscale'])} |"
+            )
+        lines.append("")
         if f"curves_{name}" in robust["figures"]:
             lines += [f"![robust quality, {name}]({link(robust['figures'][f'curves_{name}'])})", ""]
     lines += [*robust_summary(robust), ""]

@@ -6,7 +6,7 @@ N(0, 0.01) on the measured quality; trial k of seed s draws from ``noise_seed(s,
 the 2-D space (``distance_m``, ``offset_m``) of the seven objects and in a 3-D space
 (``distance_m``, ``offset_m``, ``roll_rad``) of the paper's Figs 10-12 objects; and, as a
 control, in the 2-D space with every trial executed exactly as commanded (a simulator's
-view, the set-up of UBO's paper), scored the same way. After each
+view, as a simulator would run the commanded grasp), scored the same way. After each
 trial the grasp the run would report is scored by its **robust quality**: the mean and the
 10th percentile of its quality over ``robust_executions`` (64) executions with the same pose
 noise (no output noise), execution j's pose error drawn from ``(ROBUST_SEED, j)`` for every
@@ -70,7 +70,7 @@ class Setting:
 
 TWO_D = ("distance_m", "offset_m")
 # The paper's 2-D space with its noise; the same space learnt from exact executions (a
-# simulator that runs the commanded grasp, UBO's paper's set-up), scored the same way; and a
+# simulator that runs the commanded grasp), scored the same way; and a
 # 3-D space with the hand's roll about the approach.
 SETTINGS = {
     "2d": Setting(TWO_D, True, "2-D, the paper's noise"),
@@ -155,6 +155,9 @@ def _run(run: RobustRun) -> tuple[RobustRun, dict[str, Array]]:
         "noise_free": np.array(noise_free),
         "unit": np.array(units),
         "seconds": np.array(seconds),
+        # The final GP's length scales (unit box; random: its never-fitted defaults): UBO's
+        # sigma points matter where they are not small against the input noise.
+        "lengthscale": opt.hyperparameters.per_axis(len(names)).copy(),
     }
     for rule, records in reported.items():
         if not records:
@@ -187,7 +190,7 @@ def run_robust_runs(runs: Sequence[RobustRun], processes: int) -> dict[str, dict
         for method, prefix in _methods_of(run.strategy):
             g = grouped.setdefault(f"{run.setting}/{method}/{run.object_name}", {"seeds": []})
             g["seeds"].append(np.array(run.seed))
-            for name in ("observed", "noise_free", "unit", "seconds"):
+            for name in ("observed", "noise_free", "unit", "seconds", "lengthscale"):
                 g.setdefault(name, []).append(fields[name])
             for name in ("robust_mean", "robust_p10", "reported_trial"):
                 g.setdefault(name, []).append(fields[prefix + name])
@@ -294,6 +297,7 @@ def _summarise(g: dict[str, Array]) -> dict[str, Any]:
         # Reported grasps commanded with the palm on the object (distance_m = 0).
         "reported_at_distance_zero": float(distance_zero.mean()),
         "run_seconds": float(g["seconds"].mean()),
+        "median_lengthscale": np.median(g["lengthscale"], axis=0).tolist(),
     }
 
 
@@ -336,6 +340,12 @@ def run_robust(out: Path, plan: Plan, command: str) -> dict[str, Any]:
                 **{m: _summarise(g[m]) for m in METHODS},
                 **{f"{a}_vs_{b}": _verdicts(g[a], g[b]) for a, b in PAIRS},
             }
+            space = grasp_space(o, list(setting.parameters))
+            widths = np.array([p.high - p.low for p in space.parameters])
+            # UBO's input noise on the unit box, to set beside the GP's length scales.
+            entries[o]["input_noise_unit"] = (
+                np.array(input_noise(setting.parameters)) / widths
+            ).tolist()
             if len(setting.parameters) == 2:
                 entries[o]["map"] = map_summary(maps[o])
         settings[name] = {
