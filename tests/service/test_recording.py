@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -113,6 +114,27 @@ def test_recording_passes_rerun_verify(run_1d: Run, run_2d: Run) -> None:
         assert done.returncode == 0, done.stderr
 
 
+def test_a_finished_recording_is_compacted(run_2d: Run) -> None:
+    done = subprocess.run(
+        [RERUN, "rrd", "stats", str(run_2d.recording)], capture_output=True, text=True, check=True
+    )
+    text = done.stdout + done.stderr
+    bound = int(re.search(r"theoretical lower bound:\s+(\d+)", text).group(1))  # type: ignore[union-attr]
+    effective = int(re.search(r"effective:\s+(\d+)", text).group(1))  # type: ignore[union-attr]
+    assert effective <= 2 * bound, text
+
+
+def test_compaction_that_fails_leaves_the_file_as_written(tmp_path: Path) -> None:
+    from graspbo_optimizer.rerun_writer import optimize_file
+
+    path = tmp_path / "recording.rrd"
+    path.write_bytes(b"not a recording")
+    problem = optimize_file(path)
+    assert problem is not None and "rerun rrd optimize" in problem
+    assert path.read_bytes() == b"not a recording"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["recording.rrd"]
+
+
 def test_recording_id_is_the_run_id(run_1d: Run) -> None:
     (store,) = rr_chunk.RrdReader(run_1d.recording).recordings()
     assert (store.application_id, store.recording_id) == ("graspbo", "one-d")
@@ -146,7 +168,8 @@ def test_the_scene_the_series_the_model_and_the_events_are_recorded(run_1d: Run)
         "/model/band",
         "/model/observations",
         "/events",
-        *(f"/metrics/evaluation_s/{w}" for w in workers),
+        # Launched workers are named <run id>-w<k>: the recording calls them w<k>.
+        *(f"/metrics/evaluation_s/{w.removeprefix('one-d-')}" for w in workers),
     }
     assert expected <= entity_paths(run_1d.recording)
 
@@ -199,8 +222,17 @@ def test_events_log_workers_and_the_stop_reason(run_1d: Run) -> None:
     texts = [v for _, v in rows(run_1d.recording, "/events", "TextLog:text")]
     texts = [t[0] if isinstance(t, list) else t for t in texts]
     for worker in run_1d.summary["workers_seen"]:
-        assert f"worker {worker} joined" in texts
+        assert f"worker {worker.removeprefix('one-d-')} ({worker}) joined" in texts
     assert any(t.startswith("run stopped by budget after 10 trials") for t in texts)
+    # Each completion at INFO, quality and force closure first, the short worker name last.
+    levels = [v for _, v in rows(run_1d.recording, "/events", "TextLog:level")]
+    level_of = dict(zip(texts, [v[0] if isinstance(v, list) else v for v in levels], strict=True))
+    for trial, record in run_1d.completed.items():
+        (line,) = [t for t in texts if t.startswith(f"trial {trial}: quality ")]
+        assert level_of[line] == "INFO"
+        assert "force closure" in line.split(",")[1]
+        assert line.endswith(" s)") and f"({record['worker'].removeprefix('one-d-')}, " in line
+        assert "one-d-" not in line
 
 
 @pytest.fixture(scope="module")

@@ -182,6 +182,7 @@ class RerunRecorder(RunObserver):
         self._on_writer_started = on_writer_started
         self._config: Any = None
         self._maps = False
+        self._run_id: str | None = None
         # The writer starts when the first worker has joined: its import of Rerun (about
         # half a second of CPU) then never competes with the workers' own start-up.
         # (Started before the launcher's own imports instead, it measured no faster.)
@@ -192,6 +193,7 @@ class RerunRecorder(RunObserver):
     # ------------------------------------------------------------------ hooks
     def run_started(self, settings: Any, optimizer: Optimizer) -> None:
         self._optimizer = optimizer
+        self._run_id = settings.run_id
         # Maps along one parameter or over two; higher-dimensional runs get none.
         self._maps = settings.space.dim <= 2
         self.path = recording_path(self.run_dir)
@@ -216,11 +218,13 @@ class RerunRecorder(RunObserver):
 
     def worker_joined(self, worker: str) -> None:
         self._go.set()
-        self._put("event", None, "INFO", f"worker {worker} joined")
+        short = self._short(worker)
+        named = worker if short == worker else f"{short} ({worker})"
+        self._put("event", None, "INFO", f"worker {named} joined")
 
     def worker_lost(self, worker: str, trial: int | None) -> None:
         busy = "" if trial is None else f" while running trial {trial}"
-        self._put("event", None, "WARN", f"worker {worker} lost{busy}")
+        self._put("event", None, "WARN", f"worker {self._short(worker)} lost{busy}")
 
     def trial_issued(
         self, trial: int, attempt: int, worker: str, reissue_reason: str | None
@@ -228,7 +232,10 @@ class RerunRecorder(RunObserver):
         if self._optimizer is None:
             return
         if reissue_reason is not None:
-            text = f"trial {trial} re-issued to {worker} (attempt {attempt}): {reissue_reason}"
+            text = (
+                f"trial {trial} re-issued to {self._short(worker)} (attempt {attempt}): "
+                f"{reissue_reason}"
+            )
             self._put("event", trial, "WARN", text)
             return
         record = self._optimizer.record(trial)
@@ -245,7 +252,14 @@ class RerunRecorder(RunObserver):
 
     def trial_completed(self, trial: int, result: TrialResult, optimizer: Optimizer) -> None:
         best = optimizer.best
-        self._put("completed", trial, trial, result, None if best is None else best.value)
+        self._put(
+            "completed",
+            trial,
+            trial,
+            result,
+            None if best is None else best.value,
+            self._short(result.worker_id),
+        )
         if result.grasp is None:
             return
         force_closure = bool(result.diagnostics.get("force_closure"))
@@ -321,6 +335,11 @@ class RerunRecorder(RunObserver):
         if not self._closed and not self._failed.is_set():
             self._queue.put((what, time.time(), trial, args))
 
+    def _short(self, worker: str) -> str:
+        """A worker's name without the run id that launched workers carry (``<run>-w1`` is
+        ``w1``), so that event lines keep to what differs."""
+        return short_worker_name(worker, self._run_id)
+
     def _snapshot(self, trial: int, xi: float | None, chosen: Any) -> ModelSnapshot:
         """Copies of what the GP knew when ``trial`` was proposed: the optimiser moves on."""
         opt = self._optimizer
@@ -391,6 +410,14 @@ class RerunRecorder(RunObserver):
         finally:
             with contextlib.suppress(OSError):
                 pipe.close()
+
+
+def short_worker_name(worker: str, run_id: str | None) -> str:
+    """``w1`` for a worker id ``<a suffix of the run id>-w1``; any other id unchanged."""
+    prefix, dash, tail = worker.rpartition("-")
+    if dash and prefix and tail and run_id and run_id.endswith(prefix):
+        return tail
+    return worker
 
 
 def _start_text(settings: Any, path: Path, resumed: int, complete: int) -> str:

@@ -10,11 +10,14 @@ flushes the file. Entity paths and timelines are documented in
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
+import os
 import pickle
 import signal
+import subprocess
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -48,7 +51,6 @@ EI_H = 110.0
 
 RED = (214, 39, 40)
 BLUE = (31, 119, 180)
-ORANGE = (255, 127, 14)
 CYAN = (23, 190, 207)
 GREEN = (44, 160, 44)
 ORANGE = (255, 127, 14)
@@ -100,8 +102,12 @@ class RerunWriter:
     def event(self, level: str, text: str) -> None:
         self._rec.log("events", rr.TextLog(text, level=level))
 
-    def completed(self, trial: int, result: TrialResult, best: float | None) -> None:
+    def completed(
+        self, trial: int, result: TrialResult, best: float | None, worker: str | None = None
+    ) -> None:
+        """One completed trial; ``worker``: the worker's short name (its id without the run's)."""
         rec = self._rec
+        worker = worker or result.worker_id
         rec.log("metrics/quality", rr.Scalars(result.value))
         # Without noise the worker's noise-free value is the value itself: draw it once.
         if result.value_noise_free is not None and result.value_noise_free != result.value:
@@ -109,20 +115,20 @@ class RerunWriter:
         if best is not None:
             rec.log("metrics/best_so_far", rr.Scalars(best))
         rec.log(
-            f"metrics/evaluation_s/{rr.escape_entity_path_part(result.worker_id)}",
+            f"metrics/evaluation_s/{rr.escape_entity_path_part(worker)}",
             rr.Scalars(result.seconds),
         )
         d = result.diagnostics
         detail = ""
         if d:
             closure = "force closure" if d.get("force_closure") else "no force closure"
-            detail = f", {d.get('n_contacts', 0)} contacts, {closure}"
+            detail = f", {closure}, {d.get('n_contacts', 0)} contacts"
             if d.get("collision"):
                 detail += f", start pose backed off {1000 * float(d.get('backoff_m', 0.0)):.1f} mm"
+        # What a reader scans for first: the trial, its quality and whether it held.
         self.event(
-            "DEBUG",
-            f"trial {trial} on {result.worker_id}: quality {result.value:.5g}{detail} "
-            f"({result.seconds:.3f} s)",
+            "INFO",
+            f"trial {trial}: quality {result.value:.4g}{detail} ({worker}, {result.seconds:.3f} s)",
         )
         if result.grasp is not None:
             self.grasp(result.grasp, bool(d.get("force_closure")))
@@ -172,6 +178,11 @@ class RerunWriter:
                 log.error("the recording %s is incomplete: %s", self.path, exc)
                 complete = False
         self._rec.disconnect()
+        if complete:
+            problem = optimize_file(self.path)
+            if problem is not None:
+                # The file as written is whole: only slower to open.
+                log.warning("kept %s as written, not compacted: %s", self.path, problem)
         return complete
 
     # ---------------------------------------------------------------- drawing
@@ -592,6 +603,42 @@ class RerunWriter:
             rr.Points2D(positions, radii=0.05, labels=labels, show_labels=True),
             static=True,
         )
+
+
+def rerun_binary() -> Path:
+    """The viewer/CLI binary that rerun-sdk ships (the ``rerun`` script only forwards to it)."""
+    import rerun_cli
+
+    binary = Path(rerun_cli.__file__).with_name("rerun")
+    return binary if binary.is_file() else Path(sys.executable).with_name("rerun")
+
+
+def optimize_file(path: Path, timeout_s: float = 120.0) -> str | None:
+    """Rewrite a finished recording with compacted chunks (``rerun rrd optimize``); None when
+    done, else why not (the original is then left untouched).
+
+    During a run the SDK's micro-batcher flushes every 0.2 s, so each entity gets a chunk per
+    flush: hundreds of small chunks, which a viewer ingests one at a time (slowly, and showing
+    a mixture of trials while they arrive). Compacted, each entity is a chunk or a few."""
+    tmp = path.with_name(path.name + ".compacting")
+    try:
+        done = subprocess.run(
+            [str(rerun_binary()), "rrd", "optimize", str(path), "-o", str(tmp)],
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+            check=False,
+        )
+        if done.returncode != 0 or not tmp.is_file() or tmp.stat().st_size == 0:
+            lines = (done.stderr or done.stdout or "no output").strip().splitlines()
+            return f"rerun rrd optimize exited {done.returncode}: {lines[-1] if lines else ''}"
+        os.replace(tmp, path)
+        return None
+    except (OSError, subprocess.SubprocessError) as exc:
+        return str(exc)
+    finally:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
 
 
 def _log10(value: float) -> float:
