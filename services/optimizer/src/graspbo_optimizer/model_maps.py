@@ -73,6 +73,8 @@ class ModelSnapshot:
     chosen: Array | None
     sigma: SigmaPoints | None = None  # a UBO run's sigma points (unit cube)
     alpha: float = 0.0  # and its spread penalty
+    trials: tuple[int, ...] = ()  # the trial number of each row of X
+    degenerate: str | None = None  # why the fit is degenerate (a bound, all noise), or None
 
 
 @dataclass(frozen=True)

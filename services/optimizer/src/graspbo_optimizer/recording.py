@@ -23,7 +23,7 @@ Entity paths (object frame, metres)::
     metrics/best_so_far            best observed quality when the trial completed
     metrics/acquisition            log10 of the proposal's max EI, of its margin xi and of the
                                    stop rule's bar (standardised units)
-    metrics/hyperparameters        GP length scale(s), signal and noise variance
+    metrics/hyperparameters        log10 of the GP length scale(s), signal and noise variance
     metrics/evaluation_s/<worker>  seconds the worker spent on the trial
     model/{band,curves,observations,axes/...}
                                    1-D runs: GP mean, +-2 sigma band, EI and the next trial
@@ -362,6 +362,8 @@ class RerunRecorder(RunObserver):
             chosen=None if chosen is None else np.array(chosen, dtype=float),
             sigma=opt.sigma_points,
             alpha=opt.config.ubo_alpha,
+            trials=tuple(r.trial for r in done),
+            degenerate=opt.degenerate,
         )
 
     def _drawing(self, snap: ModelSnapshot) -> dict[str, Any]:
@@ -381,6 +383,9 @@ class RerunRecorder(RunObserver):
             **unscented,
             "X": snap.X,
             "y": snap.y,
+            "trials": snap.trials,
+            # A fit on a bound (or all noise) draws flat, meaningless maps: the view says so.
+            "degenerate": snap.degenerate,
             "P": snap.P,
             "chosen": snap.chosen,
         }

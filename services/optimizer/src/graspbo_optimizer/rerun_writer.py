@@ -40,8 +40,20 @@ log = logging.getLogger("graspbo.recording")
 
 APPLICATION_ID = "graspbo"
 AXIS_LENGTH_M = 0.03
-NORMAL_LENGTH_M = 0.02
-CONE_LENGTH_M = 0.015
+# Contact glyphs in units of the object's size (its largest vertex distance from the
+# origin): seen from the default camera, which frames the object, whatever its size.
+NORMAL_LENGTH = 0.45
+NORMAL_RADIUS = 0.025
+CONE_LENGTH = 0.3
+CONE_RADIUS = 0.012
+POINT_RADIUS = 0.06
+DEFAULT_SIZE_M = 0.05  # a scene without an object mesh
+
+# 2-D heat maps (in grid cells): colour bar beside each map, ticks along both axes.
+LEGEND_GAP = 1.5
+LEGEND_W = 1.5
+LEGEND_STEPS = 32
+TICKS = 5
 
 # 1-D model canvas (Spatial2DView units; y grows downwards as in an image).
 PLOT_W = 600.0
@@ -75,6 +87,7 @@ class RerunWriter:
         self.run = run
         self.assets = assets
         self._hand: list[grasp_scene.HandPrimitive] = []
+        self._object_size = DEFAULT_SIZE_M
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=run["run_id"])
         sinks: list[Any] = [rr.FileSink(str(path))]
         if connect_url:
@@ -87,8 +100,9 @@ class RerunWriter:
         if space.dim == 1:
             self._log_axes_1d()
         if space.dim == 2:
-            for key, _, _ in self._map_kinds():
+            for key, _, colormap in self._map_kinds():
                 self._log_map_ticks(key, space)
+                self._log_map_legend(key, colormap)
         if run.get("object") is not None:
             self._log_scene(run["object"])
 
@@ -146,12 +160,10 @@ class RerunWriter:
         if hp:
             lengthscale = hp.get("lengthscale", math.nan)
             ls = lengthscale if isinstance(lengthscale, list) else [lengthscale]
-            self._rec.log(
-                "metrics/hyperparameters",
-                rr.Scalars(
-                    [*ls, hp.get("signal_variance", math.nan), hp.get("noise_variance", math.nan)]
-                ),
-            )
+            # log10: the length scales (~0.1-10), signal (~1-100) and noise variance (1e-6 and
+            # up) on one linear axis would flatten all but the largest.
+            values = [*ls, hp.get("signal_variance", math.nan), hp.get("noise_variance", math.nan)]
+            self._rec.log("metrics/hyperparameters", rr.Scalars([_log10(v) for v in values]))
 
     def model(self, drawing: dict[str, Any]) -> None:
         """The GP's maps (Figs 5-9), computed by the recorder: ``mean``, ``sd`` and ``ei`` on
@@ -196,6 +208,8 @@ class RerunWriter:
                 position=(0.06, -0.26, 0.14), look_target=(-0.03, 0.0, 0.0), eye_up=(0.0, 0.0, 1.0)
             ),
         )
+        # Legends in the corner the data leave free most often: quality climbs to the
+        # right, EI falls to the right, the variances sit apart from the length scales.
         series = rrb.Vertical(
             rrb.TimeSeriesView(
                 name="quality",
@@ -205,11 +219,24 @@ class RerunWriter:
                     "metrics/quality_noise_free",
                     "metrics/best_so_far",
                 ],
+                plot_legend=rrb.PlotLegend(corner="RightBottom"),
             ),
             rrb.Tabs(
-                rrb.TimeSeriesView(name="acquisition (log10)", origin="metrics/acquisition"),
-                rrb.TimeSeriesView(name="hyperparameters", origin="metrics/hyperparameters"),
-                rrb.TimeSeriesView(name="evaluation time (s)", origin="metrics/evaluation_s"),
+                rrb.TimeSeriesView(
+                    name="acquisition (log10)",
+                    origin="metrics/acquisition",
+                    plot_legend=rrb.PlotLegend(corner="LeftBottom"),
+                ),
+                rrb.TimeSeriesView(
+                    name="hyperparameters (log10)",
+                    origin="metrics/hyperparameters",
+                    plot_legend=rrb.PlotLegend(corner="RightTop"),
+                ),
+                rrb.TimeSeriesView(
+                    name="evaluation time (s)",
+                    origin="metrics/evaluation_s",
+                    plot_legend=rrb.PlotLegend(corner="RightTop"),
+                ),
             ),
         )
         if dim == 1:
@@ -226,7 +253,7 @@ class RerunWriter:
                     rrb.Spatial2DView(
                         name=title,
                         origin=f"model/{key}",
-                        contents=["$origin/**", "/model/points"],
+                        contents=["$origin/**", "/model/points/**"],
                     )
                     for key, title, _ in self._map_kinds()
                 )
@@ -246,11 +273,11 @@ class RerunWriter:
     def _map_kinds(self) -> list[tuple[str, str, str]]:
         """The 2-D heat maps (entity, view title, colour map): a UBO run adds what it
         reports by and what its DIRECT maximises."""
-        kinds = [("mean", "GP mean", "viridis"), ("sd", "GP σ", "magma"), ("ei", "EI", "turbo")]
+        kinds = [("mean", "GP mean", "viridis"), ("sd", "GP σ", "magma"), ("ei", "EI", "plasma")]
         if self.run.get("unscented"):
             kinds += [
                 ("unscented_mean", "unscented mean", "viridis"),
-                ("unscented_ei", "unscented EI", "turbo"),
+                ("unscented_ei", "unscented EI", "plasma"),
             ]
         return kinds
 
@@ -282,15 +309,15 @@ class RerunWriter:
             static=True,
         )
         names = (
-            [f"lengthscale {n}" for n in self.space.names]
+            [f"log10 length scale {n}" for n in self.space.names]
             if self.run.get("ard")
-            else ["lengthscale"]
+            else ["log10 length scale"]
         )
         rec.log(
             "metrics/hyperparameters",
             rr.SeriesLines(
-                colors=[*([GREEN] * len(names)), RED, GREY],
-                names=[*names, "signal variance", "noise variance"],
+                colors=[*_shades(GREEN, len(names)), RED, GREY],
+                names=[*names, "log10 signal variance", "log10 noise variance"],
             ),
             static=True,
         )
@@ -305,6 +332,7 @@ class RerunWriter:
         except (OSError, KeyError, ValueError) as exc:
             self.event("WARN", f"no 3-D scene: cannot read the assets in {root} ({exc})")
             return
+        self._object_size = float(np.linalg.norm(vertices, axis=1).max()) or DEFAULT_SIZE_M
         self._rec.log(
             "world/object",
             rr.Mesh3D(
@@ -357,12 +385,13 @@ class RerunWriter:
             )
         points = np.asarray(grasp.contact_points, dtype=float).reshape(-1, 3)
         normals = np.asarray(grasp.contact_normals, dtype=float).reshape(-1, 3)
+        size = self._object_size
         colour = GREEN if force_closure else ORANGE
         rec.log(
             "world/contacts/points",
             rr.Points3D(
                 points,
-                radii=0.0025,
+                radii=POINT_RADIUS * size,
                 colors=[colour],
                 labels=list(grasp.contact_links),
                 show_labels=False,
@@ -371,15 +400,15 @@ class RerunWriter:
         rec.log(
             "world/contacts/normals",
             rr.Arrows3D(
-                origins=points - NORMAL_LENGTH_M * normals,
-                vectors=NORMAL_LENGTH_M * normals,
-                radii=0.0008,
+                origins=points - NORMAL_LENGTH * size * normals,
+                vectors=NORMAL_LENGTH * size * normals,
+                radii=NORMAL_RADIUS * size,
                 colors=[colour],
             ),
         )
         edges = grasp_scene.friction_cone_edges(normals, grasp.mu)
         if len(points):
-            ends = points[:, None, :] - CONE_LENGTH_M * edges / np.linalg.norm(
+            ends = points[:, None, :] - CONE_LENGTH * size * edges / np.linalg.norm(
                 edges, axis=2, keepdims=True
             )
             spokes = np.stack([np.repeat(points[:, None, :], edges.shape[1], 1), ends], axis=2)
@@ -388,7 +417,7 @@ class RerunWriter:
             strips = []
         rec.log(
             "world/contacts/friction_cones",
-            rr.LineStrips3D(strips, radii=0.0003, colors=[(230, 200, 60)]),
+            rr.LineStrips3D(strips, radii=CONE_RADIUS * size, colors=[(230, 200, 60)]),
         )
         # Commanded (faint) and executed palm axes in one entity: x red, y green, z blue.
         origins, vectors, colours, radii, labels = [], [], [], [], []
@@ -496,9 +525,31 @@ class RerunWriter:
                 ),
                 radii=[3.5] * len(x_obs) + [4.0] * len(x_pending),
                 colors=[(150, 0, 0)] * len(x_obs) + [GREY] * len(x_pending),
+                labels=[
+                    f"{_trial_name(t)}{self._where(np.array([u]))}, quality {v:.4g}"
+                    for t, u, v in zip(
+                        list(maps.get("trials") or [None] * len(x_obs)), x_obs, y_obs, strict=True
+                    )
+                ]
+                + [f"in flight{self._where(np.array([u]))}" for u in x_pending],
+                show_labels=False,
                 draw_order=4.0,
             ),
         )
+        degenerate = maps.get("degenerate")
+        if degenerate:
+            rec.log(
+                "model/notice",
+                rr.Points2D(
+                    [(PLOT_W / 2, -12.0)],
+                    radii=0.1,
+                    colors=[RED],
+                    labels=[f"degenerate model: {degenerate}"],
+                    show_labels=True,
+                ),
+            )
+        else:
+            rec.log("model/notice", rr.Clear(recursive=False))
         # Ticks follow the quality axis, which rescales with the data.
         x_ticks = np.linspace(0.0, 1.0, 5)
         q_ticks = np.linspace(lo + pad, hi - pad, 4)
@@ -550,7 +601,8 @@ class RerunWriter:
         P: NDArray[np.float64],
         chosen: NDArray[np.float64] | None,
     ) -> None:
-        """Figs 7-9: heat maps (x: first parameter, y: second, growing upwards)."""
+        """Figs 7-9: heat maps (x: first parameter, y: second, growing upwards), each with
+        its colour legend, and the trials on them."""
         rec = self._rec
         n = int(maps["n"])
         for key, _, colormap in self._map_kinds():
@@ -561,48 +613,186 @@ class RerunWriter:
                 hi = lo + 1e-12
             rec.log(
                 f"model/{key}/map",
-                rr.DepthImage(image, meter=1.0, colormap=colormap, depth_range=(lo, hi)),
+                rr.DepthImage(
+                    image,
+                    meter=1.0,
+                    colormap=colormap,
+                    depth_range=(lo, hi),
+                    magnification_filter="linear",
+                ),
             )
-        # One set of points (observed white, pending grey, next red) drawn in all three views.
+            # The legend's values: the colour range changes with the model, so say it.
+            rec.log(
+                f"model/{key}/legend/values",
+                rr.Points2D(
+                    [(n + LEGEND_GAP + 2 * LEGEND_W, y) for y in (0.5, n / 2, n - 0.5)],
+                    radii=0.05,
+                    labels=[f"{hi:.3g}", f"{(lo + hi) / 2:.3g}", f"{lo:.3g}"],
+                    show_labels=True,
+                ),
+            )
         U = np.vstack([X, P, np.zeros((0, 2)) if chosen is None else chosen.reshape(1, 2)])
         pixels = np.column_stack([U[:, 0] * (n - 1) + 0.5, (1.0 - U[:, 1]) * (n - 1) + 0.5])
         k = 0 if chosen is None else 1
+        y = maps["y"]
+        trials = list(maps.get("trials") or [None] * len(X))
+        labels = [
+            f"{_trial_name(t)}{self._where(u)}, quality {v:.4g}"
+            for t, u, v in zip(trials, X, y, strict=True)
+        ]
+        labels += [f"in flight{self._where(u)}" for u in P]
+        labels += [f"next trial{self._where(u)}" for u in U[len(X) + len(P) :]]
+        # One set of points (observed white, in flight grey, next red) in every map view;
+        # hover one for its trial, its parameters and its quality.
         rec.log(
             "model/points",
             rr.Points2D(
                 pixels,
                 radii=[0.6] * (len(X) + len(P)) + [0.9] * k,
                 colors=[(255, 255, 255)] * len(X) + [GREY] * len(P) + [RED] * k,
+                labels=labels,
+                show_labels=False,
                 draw_order=10.0,
             ),
         )
+        degenerate = maps.get("degenerate")
+        if degenerate:
+            rec.log(
+                "model/notice",
+                rr.TextDocument(
+                    f"The model is degenerate here ({degenerate}): its maps say little."
+                ),
+            )
+            rec.log(
+                "model/points/notice",
+                rr.Points2D(
+                    [(n / 2, -4.0)],
+                    radii=0.05,
+                    colors=[RED],
+                    labels=[f"degenerate model: {degenerate}"],
+                    show_labels=True,
+                ),
+            )
+        else:
+            rec.log("model/points/notice", rr.Clear(recursive=False))
+
+    def _where(self, unit: NDArray[np.float64]) -> str:
+        """``: distance 12.3 mm, offset -4 mm``: a unit-cube point in the parameters' terms."""
+        params = self.space.from_unit(np.clip(unit, 0.0, 1.0))
+        return ": " + ", ".join(
+            physical_text(p.name, params[p.name], p.unit) for p in self.space.parameters
+        )
+
+    def _log_map_legend(self, key: str, colormap: str) -> None:
+        """A heat map's colour bar (static), in the colour map's own colours."""
+        n = float(self.run["grid_2d"])
+        t = (np.arange(LEGEND_STEPS) + 0.5) / LEGEND_STEPS
+        step = n / LEGEND_STEPS
+        x0 = n + LEGEND_GAP
+        # Boxes2D draws outlines only: the bands are short strips as thick as one step.
+        bands = [
+            [(x0, n - (i + 0.5) * step), (x0 + LEGEND_W, n - (i + 0.5) * step)]
+            for i in range(LEGEND_STEPS)
+        ]
+        self._rec.log(
+            f"model/{key}/legend/bar",
+            rr.LineStrips2D(bands, radii=step / 2, colors=colormap_srgb(colormap, t)),
+            static=True,
+        )
 
     def _log_map_ticks(self, key: str, space: Any) -> None:
-        """Axis labels of a heat map (static): the parameters' bounds at the image's edges."""
+        """Axis ticks and titles of a heat map (static), in the parameters' units (mm for a
+        length), and what the points mean."""
         p, q = space.parameters[:2]
         n = float(self.run["grid_2d"])
-        # Label boxes keep their screen size: keep them clear of the image and of each other.
-        positions = [
-            (2.0, n + 4.0),
-            (n - 2.0, n + 4.0),
-            (n / 2, n + 9.0),
-            (-9.0, n - 2.0),
-            (-9.0, 2.0),
-            (-9.0, n / 2),
-        ]
-        labels = [
-            f"{p.low:.3g}",
-            f"{p.high:.3g}",
-            f"x: {p.name}",
-            f"{q.low:.3g}",
-            f"{q.high:.3g}",
-            f"y: {q.name}",
-        ]
+        ticks = np.linspace(0.0, 1.0, TICKS)
+        positions = [(0.5 + t * (n - 1), n + 3.0) for t in ticks]
+        labels = [_number(p.name, p.low + t * (p.high - p.low), p.unit) for t in ticks]
+        positions += [(-6.0, 0.5 + (1 - t) * (n - 1)) for t in ticks]
+        labels += [_number(q.name, q.low + t * (q.high - q.low), q.unit) for t in ticks]
+        positions += [(n / 2, n + 8.0), (-6.0, -3.0)]
+        labels += [axis_title(p.name, p.unit), axis_title(q.name, q.unit)]
         self._rec.log(
             f"model/{key}/axes",
             rr.Points2D(positions, radii=0.05, labels=labels, show_labels=True),
             static=True,
         )
+        self._rec.log(
+            f"model/{key}/axes/key",
+            rr.Points2D(
+                [(n * 0.05, n + 13.0), (n * 0.4, n + 13.0), (n * 0.75, n + 13.0)],
+                radii=0.6,
+                colors=[(255, 255, 255), GREY, RED],
+                labels=["observed", "in flight", "next trial"],
+                show_labels=True,
+            ),
+            static=True,
+        )
+
+
+def _trial_name(trial: int | None) -> str:
+    return "observed" if trial is None else f"trial {trial}"
+
+
+def _number(name: str, value: float, unit: str) -> str:
+    """A tick label in display units: millimetres for a length, degrees for an angle."""
+    if unit == "m":
+        return f"{1000 * value:.3g}"
+    if unit == "rad":
+        return f"{math.degrees(value):.3g}"
+    return f"{value:.3g}"
+
+
+def axis_title(name: str, unit: str) -> str:
+    base = name.removesuffix("_m").removesuffix("_rad").replace("_", " ")
+    shown = {"m": "mm", "rad": "deg"}.get(unit, unit)
+    return f"{base} ({shown})" if shown else base
+
+
+def physical_text(name: str, value: float, unit: str) -> str:
+    base = name.removesuffix("_m").removesuffix("_rad").replace("_", " ")
+    shown = {"m": " mm", "rad": " deg"}.get(unit, f" {unit}" if unit else "")
+    return f"{base} {_number(name, value, unit)}{shown}"
+
+
+# Rerun's colour maps are these polynomial fits of matplotlib's (CC0, shadertoy WlfXRN),
+# evaluated here so that the legend's colours are the map's: c(t) = sum_k C[k] t^k.
+_POLYNOMIALS = {
+    "viridis": (
+        (0.2777273272234177, 0.005407344544966578, 0.3340998053353061),
+        (0.1050930431085774, 1.404613529898575, 1.384590162594685),
+        (-0.3308618287255563, 0.214847559468213, 0.09509516302823659),
+        (-4.634230498983486, -5.799100973351585, -19.33244095627987),
+        (6.228269936347081, 14.17993336680509, 56.69055260068105),
+        (4.776384997670288, -13.74514537774601, -65.35303263337234),
+        (-5.435455855934631, 4.645852612178535, 26.3124352495832),
+    ),
+    "plasma": (
+        (0.05873234392399702, 0.02333670892565664, 0.5433401826748754),
+        (2.176514634195958, 0.2383834171260182, 0.7539604599784036),
+        (-2.689460476458034, -7.455851135738909, 3.110799939717086),
+        (6.130348345893603, 42.3461881477227, -28.51885465332158),
+        (-11.10743619062271, -82.66631109428045, 60.13984767418263),
+        (10.02306557647065, 71.41361770095349, -54.07218655560067),
+        (-3.658713842777788, -22.93153465461149, 18.19190778539828),
+    ),
+    "magma": (
+        (-0.002136485053939582, -0.000749655052795221, -0.005386127855323933),
+        (0.2516605407371642, 0.6775232436837668, 2.494026599312351),
+        (8.353717279216625, -3.577719514958484, 0.3144679030132573),
+        (-27.66873308576866, 14.26473078096533, -13.64921318813922),
+        (52.17613981234068, -27.94360607168351, 12.94416944238394),
+        (-50.76852536473588, 29.04658282127291, 4.23415299384598),
+        (18.65570506591883, -11.48977351997711, -5.601961508734096),
+    ),
+}
+
+
+def colormap_srgb(name: str, t: NDArray[np.float64]) -> NDArray[np.uint8]:
+    """sRGB colours (m, 3) of the colour map ``name`` at ``t`` in [0, 1]."""
+    C = np.asarray(_POLYNOMIALS[name])
+    powers = np.clip(t, 0.0, 1.0)[:, None] ** np.arange(C.shape[0])[None, :]
+    return (np.clip(powers @ C, 0.0, 1.0) * 255).astype(np.uint8)
 
 
 def rerun_binary() -> Path:
@@ -639,6 +829,16 @@ def optimize_file(path: Path, timeout_s: float = 120.0) -> str | None:
     finally:
         with contextlib.suppress(OSError):
             tmp.unlink()
+
+
+def _shades(colour: tuple[int, int, int], n: int) -> list[tuple[int, int, int]]:
+    """``n`` shades of one colour, darker to lighter (one per length scale)."""
+    if n == 1:
+        return [colour]
+    return [
+        tuple(int(c + (255 - c) * 0.6 * k / (n - 1)) for c in colour)  # type: ignore[misc]
+        for k in range(n)
+    ]
 
 
 def _log10(value: float) -> float:
