@@ -41,9 +41,10 @@ That is why the recording goes over HTTP and not through the gRPC message proxy 
 ``rerun FILE --web-viewer`` and docs/recording.md's SSH-tunnel recipe use: a proxy is an
 endless stream (anyone may log more into it), so Rerun does not list it in ``loading`` at all
 and the viewer can never say it is done; nor does the network say it, as the proxy's
-streaming response never ends. The viewer ingests the same messages either way. (Measured
-once on the 1-D recording of ``graspbo run --dims 1 --max-trials 20``: about 13 s over
-either route on a busy 2-core machine.)
+streaming response never ends. The viewer ingests the same messages either way; a probe on a
+busy 2-core machine had the 20-trial 1-D recording complete after about 13 s by either route,
+and the 60-trial 2-D one after 18-19 s over HTTP and about 25 s over the proxy (where it
+arrives in batches and only the time panel reaching the last trial shows it is all there).
 
 The wait polls with ``page.evaluate``, which cannot run while the wasm thread is inside a long
 frame (ingesting a batch of chunks), so the arrival time is accurate to the length of the
