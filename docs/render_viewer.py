@@ -32,7 +32,8 @@ Rerun documents for exactly this question (viewer_control.proto: "What the viewe
 loading, empty once everything has arrived ... Poll until this list is empty before concluding
 that a load finished, and prefer that over a screenshot"); the second half guards the moment
 before the source is registered, which the proto also calls out ("a recording with no
-timelines yet means still arriving"). It is trustworthy because it is the viewer's
+timelines yet means still arriving"; so a recording of static data only never counts as
+arrived). It is trustworthy because it is the viewer's
 bookkeeping of its own data source, not a guess from the outside: no fixed sleep, no
 "screenshots stopped changing" (a viewer busy ingesting paints no frames, so pictures stall
 exactly when data is still coming in).
@@ -89,6 +90,7 @@ CHROMIUM_ARGS = [
 
 RECORDING_PATH = "/__render_viewer/recording.rrd"
 POLL_S = 0.5
+_SERVERS: list[subprocess.Popen[bytes]] = []  # for the watchdog
 
 # window._handle is the viewer's WebHandle, set by the bundled index.html once the app started.
 STATE_JS = """() => {
@@ -268,6 +270,7 @@ def _start_server(web_port: int, grpc_port: int) -> subprocess.Popen[bytes]:
         stdin=subprocess.DEVNULL,
         start_new_session=True,
     )
+    _SERVERS.append(server)
     deadline = time.monotonic() + 30.0
     while time.monotonic() < deadline:
         if server.poll() is not None:
@@ -442,6 +445,9 @@ def _watchdog(seconds: float) -> None:
 
     def fire() -> None:
         print(f"render_viewer: error: gave up after {seconds:g} s", file=sys.stderr, flush=True)
+        for server in _SERVERS:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(server.pid, signal.SIGKILL)
         os._exit(4)  # the Playwright driver sees its pipe close and ends the browser
 
     timer = threading.Timer(seconds, fire)
