@@ -26,6 +26,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import NDArray
+from rerun.blueprint.encodings import TextLogColumn, TimelineColumn
 
 from graspbo_optimizer import grasp_scene
 
@@ -248,24 +249,44 @@ class RerunWriter:
                 ),
             )
         elif dim == 2:
-            model = rrb.Horizontal(
-                *(
-                    rrb.Spatial2DView(
-                        name=title,
-                        origin=f"model/{key}",
-                        contents=["$origin/**", "/model/points/**"],
-                    )
-                    for key, title, _ in self._map_kinds()
+            grid = float(self.run["grid_2d"])
+            views = [
+                rrb.Spatial2DView(
+                    name=title,
+                    origin=f"model/{key}",
+                    contents=["$origin/**", "/model/points/**"],
+                    # The map, its ticks, colour bar and key, and no more.
+                    visual_bounds=rrb.VisualBounds2D(
+                        x_range=(-9.0, grid + 8.0), y_range=(-5.0, grid + 15.0)
+                    ),
                 )
-            )
+                for key, title, _ in self._map_kinds()
+            ]
+            # UBO's five maps in two rows, each still wide enough to read.
+            model = rrb.Horizontal(*views) if len(views) <= 3 else rrb.Grid(*views, grid_columns=3)
         else:
             model = None
-        right = rrb.Vertical(series, model, row_shares=[1, 1]) if model is not None else series
+        right = rrb.Vertical(series, model, row_shares=[2, 3]) if model is not None else series
         left = rrb.Vertical(
-            scene, rrb.TextLogView(name="events", origin="events"), row_shares=[3, 1]
+            scene,
+            rrb.TextLogView(
+                name="events",
+                origin="events",
+                # Every line is /events and completions name their trial: the body gets
+                # the width.
+                columns=rrb.TextLogColumns(
+                    timeline_columns=[TimelineColumn("trial", visible=False)],
+                    text_log_columns=[
+                        TextLogColumn("EntityPath", visible=False),
+                        TextLogColumn("LogLevel"),
+                        TextLogColumn("Body"),
+                    ],
+                ),
+            ),
+            row_shares=[3, 1],
         )
         return rrb.Blueprint(
-            rrb.Horizontal(left, right, column_shares=[1, 1]),
+            rrb.Horizontal(left, right, column_shares=[4, 5]),
             rrb.TimePanel(timeline="trial", state="collapsed"),
             collapse_panels=True,
         )
@@ -339,7 +360,8 @@ class RerunWriter:
                 vertex_positions=vertices.astype(np.float32),
                 triangle_indices=faces.astype(np.uint32),
                 vertex_normals=grasp_scene.vertex_normals(vertices, faces).astype(np.float32),
-                albedo_factor=(120, 170, 220, 255),
+                # See-through: the contact normals and friction cones point into it.
+                albedo_factor=(120, 170, 220, 110),
             ),
             static=True,
         )
@@ -400,7 +422,7 @@ class RerunWriter:
         rec.log(
             "world/contacts/normals",
             rr.Arrows3D(
-                origins=points - NORMAL_LENGTH * size * normals,
+                origins=points,
                 vectors=NORMAL_LENGTH * size * normals,
                 radii=NORMAL_RADIUS * size,
                 colors=[colour],
@@ -408,7 +430,7 @@ class RerunWriter:
         )
         edges = grasp_scene.friction_cone_edges(normals, grasp.mu)
         if len(points):
-            ends = points[:, None, :] - CONE_LENGTH * size * edges / np.linalg.norm(
+            ends = points[:, None, :] + CONE_LENGTH * size * edges / np.linalg.norm(
                 edges, axis=2, keepdims=True
             )
             spokes = np.stack([np.repeat(points[:, None, :], edges.shape[1], 1), ends], axis=2)
@@ -557,7 +579,7 @@ class RerunWriter:
         tick_xy = [(PLOT_W * t, EI_TOP + EI_H + 14.0) for t in x_ticks]
         tick_xy += [(-34.0, float(qy(np.array([q]))[0])) for q in q_ticks]
         tick_xy += [(-34.0, EI_TOP), (-34.0, EI_TOP + EI_H)]
-        labels = [f"{p.low + t * (p.high - p.low):.3g}" for t in x_ticks]
+        labels = [_number(p.name, p.low + t * (p.high - p.low), p.unit) for t in x_ticks]
         labels += [f"{q:.3g}" for q in q_ticks]
         labels += [f"EI {ei_max:.2g}", "EI 0"]
         rec.log(
@@ -588,7 +610,7 @@ class RerunWriter:
             rr.Points2D(
                 [(PLOT_W / 2, EI_TOP + EI_H + 32.0)],
                 radii=0.1,
-                labels=[f"{p.name} ({p.unit})" if p.unit else p.name],
+                labels=[axis_title(p.name, p.unit)],
                 show_labels=True,
             ),
             static=True,
@@ -627,7 +649,7 @@ class RerunWriter:
                 rr.Points2D(
                     [(n + LEGEND_GAP + 2 * LEGEND_W, y) for y in (0.5, n / 2, n - 0.5)],
                     radii=0.05,
-                    labels=[f"{hi:.3g}", f"{(lo + hi) / 2:.3g}", f"{lo:.3g}"],
+                    labels=[_value(v, hi - lo) for v in (hi, (lo + hi) / 2, lo)],
                     show_labels=True,
                 ),
             )
@@ -710,24 +732,31 @@ class RerunWriter:
         labels = [_number(p.name, p.low + t * (p.high - p.low), p.unit) for t in ticks]
         positions += [(-6.0, 0.5 + (1 - t) * (n - 1)) for t in ticks]
         labels += [_number(q.name, q.low + t * (q.high - q.low), q.unit) for t in ticks]
-        positions += [(n / 2, n + 8.0), (-6.0, -3.0)]
+        positions += [(n / 2, n + 7.0), (2.0, -3.0)]
         labels += [axis_title(p.name, p.unit), axis_title(q.name, q.unit)]
         self._rec.log(
             f"model/{key}/axes",
             rr.Points2D(positions, radii=0.05, labels=labels, show_labels=True),
             static=True,
         )
+        # Labels take their point's colour: the key is one dark label, readable on the
+        # label's light box.
         self._rec.log(
             f"model/{key}/axes/key",
             rr.Points2D(
-                [(n * 0.05, n + 13.0), (n * 0.4, n + 13.0), (n * 0.75, n + 13.0)],
-                radii=0.6,
-                colors=[(255, 255, 255), GREY, RED],
-                labels=["observed", "in flight", "next trial"],
+                [(n / 2, n + 11.5)],
+                radii=0.05,
+                colors=[(40, 40, 40)],
+                labels=["points: white observed, grey in flight, red next trial"],
                 show_labels=True,
             ),
             static=True,
         )
+
+
+def _value(value: float, span: float) -> str:
+    """A legend value; one lost in the range's rounding (EI's 1e-300 floor) is 0."""
+    return "0" if abs(value) < 1e-9 * max(abs(span), 1e-300) else f"{value:.3g}"
 
 
 def _trial_name(trial: int | None) -> str:
