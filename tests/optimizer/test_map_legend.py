@@ -3,10 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
-
-pytest.importorskip("rerun")
-
 from graspbo_optimizer.rerun_writer import (
     axis_title,
     colormap_srgb,

@@ -9,13 +9,12 @@ from typing import Any
 
 import numpy as np
 import pytest
-
-rr_chunk = pytest.importorskip("rerun.chunk")
-
-from graspbo_common.protocol import TrialResult  # noqa: E402
-from graspbo_common.space import Parameter, ParameterSpace  # noqa: E402
-from graspbo_optimizer.recording import assets_dir  # noqa: E402
-from graspbo_optimizer.rerun_writer import RerunWriter  # noqa: E402
+import rerun.chunk as rr_chunk
+from graspbo_common.protocol import TrialResult
+from graspbo_common.space import Parameter, ParameterSpace
+from graspbo_optimizer.recording import assets_dir
+from graspbo_optimizer.recording_messages import RunInfo
+from graspbo_optimizer.rerun_writer import RerunWriter
 
 SPACE = ParameterSpace.of(
     [Parameter("distance_m", 0.0, 0.1, "m"), Parameter("offset_m", -0.05, 0.05, "m")]
@@ -23,8 +22,8 @@ SPACE = ParameterSpace.of(
 N = 5
 
 
-def _run() -> dict[str, Any]:
-    return {"run_id": "synthetic", "object": None, "stop_ei": 1e-4, "ard": True, "grid_2d": N}
+def _run() -> RunInfo:
+    return RunInfo("synthetic", None, stop_ei=1e-4, ard=True, grid_2d=N, unscented=False)
 
 
 def _drawing(degenerate: str | None) -> dict[str, Any]:

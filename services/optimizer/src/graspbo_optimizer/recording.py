@@ -82,6 +82,17 @@ import numpy as np
 from graspbo_optimizer.blas import blas_threads
 from graspbo_optimizer.model_maps import GRID_2D, ModelSnapshot, snapshot_map
 from graspbo_optimizer.observer import RunObserver
+from graspbo_optimizer.recording_messages import (
+    Acquisition,
+    Completed,
+    Entry,
+    Event,
+    Grasp,
+    Message,
+    Model,
+    RunInfo,
+    Start,
+)
 from graspbo_optimizer.writer_process import start_writer
 
 if TYPE_CHECKING:
@@ -171,9 +182,7 @@ class RerunRecorder(RunObserver):
         # it): the best observation's, or every grasp when a model (posterior or unscented
         # mean) picks the trial at the end.
         self._grasps: dict[int, tuple[GraspData, bool]] = {}
-        self._queue: queue.SimpleQueue[tuple[str, float, int | None, tuple[Any, ...]] | None] = (
-            queue.SimpleQueue()
-        )
+        self._queue: queue.SimpleQueue[Entry | None] = queue.SimpleQueue()
         self._failed = threading.Event()
         self._closed = False
         # Why the recording is not whole, once closed (None: it is, or there is none).
@@ -200,31 +209,28 @@ class RerunRecorder(RunObserver):
         trials = len(optimizer.trials)
         config = self._config = optimizer.config
         objective = settings.objective
-        run = {
-            "run_id": settings.run_id,
-            "object": objective.object if objective.name == "grasp" else None,
-            "stop_ei": config.stop_ei,
-            "xi_mode": config.xi_mode,
-            "xi_fixed": config.xi_fixed,
-            "blas_threads": config.blas_threads,
-            "ard": config.uses_ard(settings.space.dim),
-            "unscented": optimizer.sigma_points is not None,
-            "grid_2d": GRID_2D,
-        }
-        self._put("start", trials, self.path, run, settings.space, self.connect_url, self.assets)
+        run = RunInfo(
+            run_id=settings.run_id,
+            object=objective.object if objective.name == "grasp" else None,
+            stop_ei=config.stop_ei,
+            ard=config.uses_ard(settings.space.dim),
+            grid_2d=GRID_2D,
+            unscented=optimizer.sigma_points is not None,
+        )
+        self._put(trials, Start(self.path, run, settings.space, self.connect_url, self.assets))
         self._put(
-            "event", trials, "INFO", _start_text(settings, self.path, trials, optimizer.n_complete)
+            trials, Event("INFO", _start_text(settings, self.path, trials, optimizer.n_complete))
         )
 
     def worker_joined(self, worker: str) -> None:
         self._go.set()
         short = self._short(worker)
         named = worker if short == worker else f"{short} ({worker})"
-        self._put("event", None, "INFO", f"worker {named} joined")
+        self._put(None, Event("INFO", f"worker {named} joined"))
 
     def worker_lost(self, worker: str, trial: int | None) -> None:
         busy = "" if trial is None else f" while running trial {trial}"
-        self._put("event", None, "WARN", f"worker {self._short(worker)} lost{busy}")
+        self._put(None, Event("WARN", f"worker {self._short(worker)} lost{busy}"))
 
     def trial_issued(
         self, trial: int, attempt: int, worker: str, reissue_reason: str | None
@@ -236,29 +242,23 @@ class RerunRecorder(RunObserver):
                 f"trial {trial} re-issued to {self._short(worker)} (attempt {attempt}): "
                 f"{reissue_reason}"
             )
-            self._put("event", trial, "WARN", text)
+            self._put(trial, Event("WARN", text))
             return
         record = self._optimizer.record(trial)
         proposal = record.proposal
         if proposal is None or proposal.source != "ei":
             return
-        self._put(
-            "acquisition", trial, proposal.max_ei, proposal.xi, proposal.hyperparameters or {}
-        )
+        self._put(trial, Acquisition(proposal.max_ei, proposal.xi, proposal.hyperparameters or {}))
         if self._maps and trial % self.model_every == 0:
-            self._put(
-                "model", trial, self._drawing(self._snapshot(trial, proposal.xi, record.unit))
-            )
+            self._put(trial, Model(self._drawing(self._snapshot(trial, proposal.xi, record.unit))))
 
     def trial_completed(self, trial: int, result: TrialResult, optimizer: Optimizer) -> None:
         best = optimizer.best
         self._put(
-            "completed",
             trial,
-            trial,
-            result,
-            None if best is None else best.value,
-            self._short(result.worker_id),
+            Completed(
+                trial, result, None if best is None else best.value, self._short(result.worker_id)
+            ),
         )
         if result.grasp is None:
             return
@@ -269,21 +269,21 @@ class RerunRecorder(RunObserver):
             self._grasps = {trial: (result.grasp, force_closure)}
 
     def trial_failed(self, trial: int, error: str, optimizer: Optimizer) -> None:
-        self._put("event", trial, "ERROR", f"trial {trial} failed: {error}")
+        self._put(trial, Event("ERROR", f"trial {trial} failed: {error}"))
 
     def run_stopped(self, reason: str, summary: dict[str, Any]) -> None:
         if self._optimizer is None:
             return
         n = len(self._optimizer.trials)
         if self._maps and self._optimizer.strategy != "random" and self._optimizer.n_complete >= 1:
-            self._put("model", n, self._drawing(self._snapshot(n, None, None)))
+            self._put(n, Model(self._drawing(self._snapshot(n, None, None))))
         best, chosen = summary.get("best"), summary.get("incumbent") or summary.get("best")
         if chosen is not None and chosen["trial"] in self._grasps:
             grasp, force_closure = self._grasps[chosen["trial"]]
-            self._put("grasp", n, grasp, force_closure)
+            self._put(n, Grasp(grasp, force_closure))
             which = "best" if chosen.get("rule", "observed") == "observed" else "reported"
             text = f"the scene shows the {which} grasp, trial {chosen['trial']}"
-            self._put("event", n, "INFO", text)
+            self._put(n, Event("INFO", text))
         told = ""
         if best is not None:
             params = ", ".join(f"{k}={v:.5g}" for k, v in best["params"].items())
@@ -301,7 +301,7 @@ class RerunRecorder(RunObserver):
             f"({c.get('complete', 0)} complete, {c.get('failed', 0)} failed, "
             f"{c.get('reissued', 0)} re-issued){told}"
         )
-        self._put("event", n, "INFO", text)
+        self._put(n, Event("INFO", text))
 
     def close(self) -> None:
         """Write out everything queued (waits for it) and end the writer process."""
@@ -331,9 +331,9 @@ class RerunRecorder(RunObserver):
             self.failure = f"the recording {self.path} is incomplete (its writer failed)"
 
     # ---------------------------------------------------------------- helpers
-    def _put(self, what: str, trial: int | None, *args: Any) -> None:
+    def _put(self, trial: int | None, message: Message) -> None:
         if not self._closed and not self._failed.is_set():
-            self._queue.put((what, time.time(), trial, args))
+            self._queue.put(Entry(message, time.time(), trial))
 
     def _short(self, worker: str) -> str:
         """A worker's name without the run id that launched workers carry (``<run>-w1`` is

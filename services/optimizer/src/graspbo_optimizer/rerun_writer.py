@@ -3,7 +3,7 @@
 :class:`RerunWriter` turns what the recorder's hooks captured (plain values and arrays,
 never the live optimiser) into Rerun archetypes. It runs in its own process,
 ``python -m graspbo_optimizer.rerun_writer``, started by the recorder: :func:`main` reads
-pickled entries ``(what, wall time, trial, args)`` from stdin until the pipe closes, then
+pickled :class:`~.recording_messages.Entry` objects from stdin until the pipe closes, then
 flushes the file. Entity paths and timelines are documented in
 :mod:`graspbo_optimizer.recording`.
 """
@@ -29,6 +29,16 @@ from numpy.typing import NDArray
 from rerun.blueprint.encodings import TextLogColumn, TimelineColumn
 
 from graspbo_optimizer import grasp_scene
+from graspbo_optimizer.recording_messages import (
+    Acquisition,
+    Completed,
+    Entry,
+    Event,
+    Grasp,
+    Model,
+    RunInfo,
+    Start,
+)
 
 if TYPE_CHECKING:
     from graspbo_common.protocol import GraspData, TrialResult
@@ -76,26 +86,24 @@ class RerunWriter:
     def __init__(
         self,
         path: Path,
-        run: dict[str, Any],
+        run: RunInfo,
         space: ParameterSpace,
         connect_url: str | None,
         assets: Path,
     ) -> None:
-        """``run``: run_id, object (None: not a grasp run), stop_ei, xi_mode, xi_fixed and
-        blas_threads, as plain values (unpickling the optimiser's classes would import it)."""
         self.path = path
         self.space = space
         self.run = run
         self.assets = assets
         self._hand: list[grasp_scene.HandPrimitive] = []
         self._object_size = DEFAULT_SIZE_M
-        rec = rr.RecordingStream(APPLICATION_ID, recording_id=run["run_id"])
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=run.run_id)
         sinks: list[Any] = [rr.FileSink(str(path))]
         if connect_url:
             sinks.append(rr.GrpcSink(connect_url))
         self._live = bool(connect_url)
         rec.set_sinks(*sinks, default_blueprint=self._blueprint(space))
-        rec.send_recording_name(run["run_id"])
+        rec.send_recording_name(run.run_id)
         self._rec = rec
         self._static_styles()
         if space.dim == 1:
@@ -104,8 +112,8 @@ class RerunWriter:
             for key, _, colormap in self._map_kinds():
                 self._log_map_ticks(key, space)
                 self._log_map_legend(key, colormap)
-        if run.get("object") is not None:
-            self._log_scene(run["object"])
+        if run.object is not None:
+            self._log_scene(run.object)
 
     # ----------------------------------------------------------------- entries
     def at(self, trial: int | None, wall: float) -> None:
@@ -117,12 +125,9 @@ class RerunWriter:
     def event(self, level: str, text: str) -> None:
         self._rec.log("events", rr.TextLog(text, level=level))
 
-    def completed(
-        self, trial: int, result: TrialResult, best: float | None, worker: str | None = None
-    ) -> None:
+    def completed(self, trial: int, result: TrialResult, best: float | None, worker: str) -> None:
         """One completed trial; ``worker``: the worker's short name (its id without the run's)."""
         rec = self._rec
-        worker = worker or result.worker_id
         rec.log("metrics/quality", rr.Scalars(result.value))
         # Without noise the worker's noise-free value is the value itself: draw it once.
         if result.value_noise_free is not None and result.value_noise_free != result.value:
@@ -153,7 +158,7 @@ class RerunWriter:
         log call costs far more than a value)."""
         hp = hyperparameters
         bar = (
-            self.run["stop_ei"] * math.sqrt(hp["signal_variance"])
+            self.run.stop_ei * math.sqrt(hp["signal_variance"])
             if "signal_variance" in hp
             else math.nan
         )
@@ -249,7 +254,7 @@ class RerunWriter:
                 ),
             )
         elif dim == 2:
-            grid = float(self.run["grid_2d"])
+            grid = float(self.run.grid_2d)
             views = [
                 rrb.Spatial2DView(
                     name=title,
@@ -295,7 +300,7 @@ class RerunWriter:
         """The 2-D heat maps (entity, view title, colour map): a UBO run adds what it
         reports by and what its DIRECT maximises."""
         kinds = [("mean", "GP mean", "viridis"), ("sd", "GP σ", "magma"), ("ei", "EI", "plasma")]
-        if self.run.get("unscented"):
+        if self.run.unscented:
             kinds += [
                 ("unscented_mean", "unscented mean", "viridis"),
                 ("unscented_ei", "unscented EI", "plasma"),
@@ -331,7 +336,7 @@ class RerunWriter:
         )
         names = (
             [f"log10 length scale {n}" for n in self.space.names]
-            if self.run.get("ard")
+            if self.run.ard
             else ["log10 length scale"]
         )
         rec.log(
@@ -707,7 +712,7 @@ class RerunWriter:
 
     def _log_map_legend(self, key: str, colormap: str) -> None:
         """A heat map's colour bar (static), in the colour map's own colours."""
-        n = float(self.run["grid_2d"])
+        n = float(self.run.grid_2d)
         t = (np.arange(LEGEND_STEPS) + 0.5) / LEGEND_STEPS
         step = n / LEGEND_STEPS
         x0 = n + LEGEND_GAP
@@ -726,7 +731,7 @@ class RerunWriter:
         """Axis ticks and titles of a heat map (static), in the parameters' units (mm for a
         length), and what the points mean."""
         p, q = space.parameters[:2]
-        n = float(self.run["grid_2d"])
+        n = float(self.run.grid_2d)
         ticks = np.linspace(0.0, 1.0, TICKS)
         positions = [(0.5 + t * (n - 1), n + 3.0) for t in ticks]
         labels = [_number(p.name, p.low + t * (p.high - p.low), p.unit) for t in ticks]
@@ -887,24 +892,47 @@ def main() -> int:
     try:
         while True:
             try:
-                what, wall, trial, args = pickle.load(stream)
+                entry = pickle.load(stream)
             except (EOFError, pickle.UnpicklingError):
                 break  # closed, or cut mid-entry by a killed optimiser
             if failed:
                 continue  # keep reading so the optimiser never blocks on a full pipe
             try:
-                if what == "start":
-                    writer = RerunWriter(*args)
-                elif writer is not None:
-                    writer.at(trial, wall)
-                    getattr(writer, what)(*args)
+                writer = draw(writer, entry)
             except Exception:
-                log.exception("the Rerun recording failed at %r; the run goes on without it", what)
+                kind = type(entry.message).__name__ if isinstance(entry, Entry) else "?"
+                log.exception("the Rerun recording failed at %s; the run goes on without it", kind)
                 failed = True
     finally:
         if writer is not None and not writer.close():
             failed = True
     return 1 if failed else 0
+
+
+def draw(writer: RerunWriter | None, entry: Entry) -> RerunWriter | None:
+    """Draw one entry; a ``Start`` makes the writer (entries before it are dropped)."""
+    message = entry.message
+    if isinstance(message, Start):
+        return RerunWriter(
+            message.path, message.run, message.space, message.connect_url, message.assets
+        )
+    if writer is None:
+        return None
+    writer.at(entry.trial, entry.wall)
+    match message:
+        case Event(level=level, text=text):
+            writer.event(level, text)
+        case Completed(trial=trial, result=result, best=best, worker=worker):
+            writer.completed(trial, result, best, worker)
+        case Acquisition(max_ei=max_ei, xi=xi, hyperparameters=hyperparameters):
+            writer.acquisition(max_ei, xi, hyperparameters)
+        case Model(drawing=drawing):
+            writer.model(drawing)
+        case Grasp(grasp=grasp, force_closure=force_closure):
+            writer.grasp(grasp, force_closure)
+        case _:
+            raise TypeError(f"not a recording message: {type(message).__name__}")
+    return writer
 
 
 if __name__ == "__main__":
