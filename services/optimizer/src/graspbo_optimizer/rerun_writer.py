@@ -78,6 +78,15 @@ CYAN = (23, 190, 207)
 GREEN = (44, 160, 44)
 ORANGE = (255, 127, 14)
 GREY = (150, 150, 150)
+BLACK = (0, 0, 0)
+WHITE = (255, 255, 255)
+DARK = (40, 40, 40)  # label text on the viewer's light label boxes
+AXES = (90, 90, 90)
+OBJECT = (120, 170, 220, 110)  # see-through: the normals and cones point into it
+CONE = (230, 200, 60)
+BAND = (250, 205, 205)  # the 1-D model's +-2 sigma band
+OBSERVED_1D = (150, 0, 0)
+NEXT_1D = (20, 20, 20)
 
 
 class RerunWriter:
@@ -323,7 +332,7 @@ class RerunWriter:
         )
         rec.log(
             "metrics/best_so_far",
-            rr.SeriesLines(colors=[(0, 0, 0)], names=["best so far"], widths=[2]),
+            rr.SeriesLines(colors=[BLACK], names=["best so far"], widths=[2]),
             static=True,
         )
         rec.log(
@@ -365,8 +374,7 @@ class RerunWriter:
                 vertex_positions=vertices.astype(np.float32),
                 triangle_indices=faces.astype(np.uint32),
                 vertex_normals=grasp_scene.vertex_normals(vertices, faces).astype(np.float32),
-                # See-through: the contact normals and friction cones point into it.
-                albedo_factor=(120, 170, 220, 110),
+                albedo_factor=OBJECT,
             ),
             static=True,
         )
@@ -444,7 +452,7 @@ class RerunWriter:
             strips = []
         rec.log(
             "world/contacts/friction_cones",
-            rr.LineStrips3D(strips, radii=CONE_RADIUS * size, colors=[(230, 200, 60)]),
+            rr.LineStrips3D(strips, radii=CONE_RADIUS * size, colors=[CONE]),
         )
         # Commanded (faint) and executed palm axes in one entity: x red, y green, z blue.
         origins, vectors, colours, radii, labels = [], [], [], [], []
@@ -503,7 +511,7 @@ class RerunWriter:
             rr.LineStrips2D(
                 np.stack([np.column_stack([x, qy(lower)]), np.column_stack([x, qy(upper)])], 1),
                 radii=PLOT_W / len(u),  # overlapping: the band reads as filled
-                colors=[(250, 205, 205)],
+                colors=[BAND],
                 draw_order=1.0,
             ),
         )
@@ -528,7 +536,7 @@ class RerunWriter:
                     [[PLOT_W * float(chosen[0]), 0.0], [PLOT_W * float(chosen[0]), EI_TOP + EI_H]]
                 )
             )
-            colours.append((20, 20, 20))
+            colours.append(NEXT_1D)
             labels.append("next")
         rec.log(
             "model/curves",
@@ -551,7 +559,7 @@ class RerunWriter:
                     ]
                 ),
                 radii=[3.5] * len(x_obs) + [4.0] * len(x_pending),
-                colors=[(150, 0, 0)] * len(x_obs) + [GREY] * len(x_pending),
+                colors=[OBSERVED_1D] * len(x_obs) + [GREY] * len(x_pending),
                 labels=[
                     f"{_trial_name(t)}{self._where(np.array([u]))}, quality {v:.4g}"
                     for t, u, v in zip(
@@ -589,7 +597,7 @@ class RerunWriter:
         labels += [f"EI {ei_max:.2g}", "EI 0"]
         rec.log(
             "model/axes/ticks",
-            rr.Points2D(tick_xy, radii=0.5, colors=[(90, 90, 90)], labels=labels, show_labels=True),
+            rr.Points2D(tick_xy, radii=0.5, colors=[AXES], labels=labels, show_labels=True),
         )
 
     def _log_axes_1d(self) -> None:
@@ -607,7 +615,7 @@ class RerunWriter:
         ]
         self._rec.log(
             "model/axes/frames",
-            rr.LineStrips2D(frames, radii=0.6, colors=[(90, 90, 90)]),
+            rr.LineStrips2D(frames, radii=0.6, colors=[AXES]),
             static=True,
         )
         self._rec.log(
@@ -676,7 +684,7 @@ class RerunWriter:
             rr.Points2D(
                 pixels,
                 radii=[0.6] * (len(X) + len(P)) + [0.9] * k,
-                colors=[(255, 255, 255)] * len(X) + [GREY] * len(P) + [RED] * k,
+                colors=[WHITE] * len(X) + [GREY] * len(P) + [RED] * k,
                 labels=labels,
                 show_labels=False,
                 draw_order=10.0,
@@ -751,7 +759,7 @@ class RerunWriter:
             rr.Points2D(
                 [(n / 2, n + 11.5)],
                 radii=0.05,
-                colors=[(40, 40, 40)],
+                colors=[DARK],
                 labels=["points: white observed, grey in flight, red next trial"],
                 show_labels=True,
             ),
