@@ -106,6 +106,7 @@ class RerunWriter:
         self.assets = assets
         self._hand: list[grasp_scene.HandPrimitive] = []
         self._object_size = DEFAULT_SIZE_M
+        self._notice = False  # a degenerate-model notice is on screen
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=run.run_id)
         sinks: list[Any] = [rr.FileSink(str(path))]
         if connect_url:
@@ -583,8 +584,9 @@ class RerunWriter:
                     show_labels=True,
                 ),
             )
-        else:
+        elif self._notice:
             rec.log("model/notice", rr.Clear(recursive=False))
+        self._notice = bool(degenerate)
         # Ticks follow the quality axis, which rescales with the data.
         x_ticks = np.linspace(0.0, 1.0, 5)
         q_ticks = np.linspace(lo + pad, hi - pad, 4)
@@ -708,8 +710,9 @@ class RerunWriter:
                     show_labels=True,
                 ),
             )
-        else:
+        elif self._notice:
             rec.log("model/points/notice", rr.Clear(recursive=False))
+        self._notice = bool(degenerate)
 
     def _where(self, unit: NDArray[np.float64]) -> str:
         """``: distance 12.3 mm, offset -4 mm``: a unit-cube point in the parameters' terms."""
