@@ -42,6 +42,7 @@ def _entry(ubo: float, bo: float, result: str) -> dict:
         "random": {"median_robust_mean": 0.0, "median_robust_p10": 0.0},
         "ubo_vs_bo": {"mean": verdict, "p10": verdict},
         "ubo_vs_random": {"mean": verdict, "p10": verdict},
+        "ubo_vs_bo_posterior_mean": {"mean": {"final": {"result": "no clear difference"}}},
     }
 
 
@@ -64,3 +65,4 @@ def test_summary_counts_higher_medians_and_significant_wins_apart():
     (line,) = robust_summary(robust)
     assert "above BO on 2 of 3 objects (1 significantly)" in line
     assert "above random on 3 of 3 objects" in line
+    assert "posterior mean: better on 0, worse on 0, no clear difference on 3" in line

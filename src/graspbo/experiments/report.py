@@ -642,6 +642,9 @@ def _section_left_out(budget: int) -> list[str]:
         "what graspbo ships, and the time budget holds one variant.",
         f"* The Table I budget is capped at {budget} trials, above the paper's longest run.",
         "* One noise level only; the paper gives no noise model to match.",
+        "* The robust maps of section 6 are 41 × 41 with 32 executions a point (each point "
+        "costs 33 closings; 101 × 101 with 64 would take about 18 min per object on 2 cores); "
+        "the runs' reported grasps are scored with 64 executions each.",
         "* Wall times depend on the other jobs on this shared machine (load average in the "
         "timing table); CPU time is the steadier measure of cost.",
         "",

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from graspbo.experiments.markdown import header, verdict_text
+from graspbo.experiments.markdown import header, tally, verdict_text
 
 __all__ = ["robust_summary", "section_robust"]
 
@@ -41,11 +41,13 @@ def robust_summary(robust: dict[str, Any]) -> list[str]:
                 f"above {NAMES[b]} on {m[0]} of {m[2]} objects ({m[1]} significantly), "
                 f"10th percentile above on {p[0]} ({p[1]} significantly)"
             )
+        # The same BO runs reporting their best posterior mean: what UBO adds beyond that.
+        picks = [r["ubo_vs_bo_posterior_mean"]["mean"]["final"] for r in objects.values()]
         lines.append(
             f"* Robust quality of the reported grasp at trial {n} ({entry['title']}, "
             f"{robust['seeds']} seeds, {robust['executions']} executions each): UBO's median "
             + "; ".join(parts)
-            + "."
+            + f". Against BO's own runs reporting their best posterior mean: {tally(picks)}."
         )
     return lines
 
