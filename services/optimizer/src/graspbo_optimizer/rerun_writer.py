@@ -272,7 +272,7 @@ class RerunWriter:
                     contents=["$origin/**", "/model/points/**"],
                     # The map, its ticks, colour bar and key, and no more.
                     visual_bounds=rrb.VisualBounds2D(
-                        x_range=(-9.0, grid + 8.0), y_range=(-5.0, grid + 15.0)
+                        x_range=(-9.0, grid + 10.0), y_range=(-5.0, grid + 14.0)
                     ),
                 )
                 for key, title, _ in self._map_kinds()
@@ -662,7 +662,7 @@ class RerunWriter:
             rec.log(
                 f"model/{key}/legend/values",
                 rr.Points2D(
-                    [(n + LEGEND_GAP + 2 * LEGEND_W, y) for y in (0.5, n / 2, n - 0.5)],
+                    [(n + LEGEND_GAP + LEGEND_W + 3.5, y) for y in (0.5, n / 2, n - 0.5)],
                     radii=0.05,
                     labels=[_value(v, hi - lo) for v in (hi, (lo + hi) / 2, lo)],
                     show_labels=True,
@@ -763,7 +763,7 @@ class RerunWriter:
                 [(n / 2, n + 11.5)],
                 radii=0.05,
                 colors=[DARK],
-                labels=["points: white observed, grey in flight, red next trial"],
+                labels=["white: observed, grey: running, red: next"],
                 show_labels=True,
             ),
             static=True,
