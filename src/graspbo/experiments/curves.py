@@ -12,7 +12,6 @@ after each trial, the trial the posterior-mean rule would report (BO only; -1 el
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -24,6 +23,7 @@ from graspbo_common.objects import grasp_space
 from numpy.typing import NDArray
 
 from graspbo.experiments.settings import NOISE, noise_seed
+from graspbo.experiments.simulator_pool import map_runs, simulator
 
 __all__ = ["CurveRun", "load_curves", "run_curves", "save_curves"]
 
@@ -36,18 +36,6 @@ class CurveRun:
     object_name: str
     seed: int
     n_trials: int
-
-
-_SIMULATOR: Any = None
-
-
-def _init() -> None:
-    global _SIMULATOR
-    from graspbo_worker.simulator import GraspSimulator
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(limits=1)
-    _SIMULATOR = GraspSimulator()
 
 
 def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64], float]:
@@ -63,7 +51,7 @@ def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64
 
     def f(params: Any) -> float:
         k = len(observed)
-        outcome = _SIMULATOR.evaluate(
+        outcome = simulator().evaluate(
             run.object_name, dict(params), noise=noise, seed=noise_seed(run.seed, k)
         )
         clean = outcome.quality_noise_free
@@ -88,12 +76,7 @@ _COST = {"skopt_gp": 0, "optuna_gp": 1, "bo": 2, "optuna_tpe": 3, "random": 4}
 def run_curves(runs: Sequence[CurveRun], processes: int) -> dict[str, Any]:
     """Every run's observed and noise-free values, grouped by ``method/object``."""
     ordered = sorted(runs, key=lambda r: (_COST.get(r.method, 0), r.object_name, r.seed))
-    if processes <= 1:
-        _init()
-        results = [_run(r) for r in ordered]
-    else:
-        with mp.get_context("spawn").Pool(processes, initializer=_init) as pool:
-            results = list(pool.imap_unordered(_run, ordered, chunksize=1))
+    results = map_runs(_run, ordered, processes)
     grouped: dict[str, Any] = {}
     for run, observed, noise_free, unit, pick, seconds in sorted(results, key=lambda r: r[0].seed):
         g = grouped.setdefault(

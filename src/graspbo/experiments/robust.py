@@ -30,7 +30,6 @@ closings), which the figures draw with the grasps the runs reported.
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -44,6 +43,7 @@ from numpy.typing import NDArray
 from graspbo.experiments.comparison import verdict
 from graspbo.experiments.files import write_json
 from graspbo.experiments.settings import NOISE, Plan, noise_seed
+from graspbo.experiments.simulator_pool import map_runs, simulator
 
 __all__ = [
     "METHODS",
@@ -90,18 +90,6 @@ class RobustRun:
     executions: int
 
 
-_SIMULATOR: Any = None
-
-
-def _init() -> None:
-    global _SIMULATOR
-    from graspbo_worker.simulator import GraspSimulator
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(limits=1)
-    _SIMULATOR = GraspSimulator()
-
-
 def input_noise(names: Sequence[str]) -> tuple[float, ...]:
     """UBO's input noise in the experiment: what each parameter gets from the pose noise."""
     return tuple(executed_noise_sd(n, NOISE.position_m, NOISE.rotation_rad) for n in names)
@@ -128,7 +116,7 @@ def _run(run: RobustRun) -> tuple[RobustRun, dict[str, Array]]:
         if record is None:
             return float("nan"), float("nan")
         if record.trial not in scored:
-            r = _SIMULATOR.robust_quality(
+            r = simulator().robust_quality(
                 run.object_name, record.params, execution_noise, run.executions, seed=ROBUST_SEED
             )
             scored[record.trial] = (r.mean, r.p10)
@@ -138,7 +126,7 @@ def _run(run: RobustRun) -> tuple[RobustRun, dict[str, Array]]:
     observed, noise_free, units, reported = [], [], [], {"": [], "posterior_mean": []}
     for k in range(run.n_trials):
         trial = opt.ask()
-        outcome = _SIMULATOR.evaluate(
+        outcome = simulator().evaluate(
             run.object_name, trial.params, noise=observation_noise, seed=noise_seed(run.seed, k)
         )
         opt.tell(trial.trial, outcome.quality)
@@ -179,12 +167,7 @@ _COST = {"ubo": 0, "bo": 1, "random": 2}
 def run_robust_runs(runs: Sequence[RobustRun], processes: int) -> dict[str, dict[str, Array]]:
     """Every run's fields stacked over seeds, keyed ``<setting>/<method>/<object>``."""
     ordered = sorted(runs, key=lambda r: (_COST[r.strategy], r.setting, r.object_name, r.seed))
-    if processes <= 1:
-        _init()
-        results = [_run(r) for r in ordered]
-    else:
-        with mp.get_context("spawn").Pool(processes, initializer=_init) as pool:
-            results = list(pool.imap_unordered(_run, ordered, chunksize=1))
+    results = map_runs(_run, ordered, processes)
     grouped: dict[str, dict[str, list[Array]]] = {}
     for run, fields in sorted(results, key=lambda r: r[0].seed):
         for method, prefix in _methods_of(run.strategy):
