@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -80,10 +81,11 @@ def test_obj_parser_reads_the_object_meshes_with_outward_normals() -> None:
     assert np.min(np.einsum("ij,ij->i", normals, radial)) > 0.99
 
 
-def test_model_map_ei_is_what_the_optimizer_maximised() -> None:
+def _proposal_beside_a_pending_trial(opt: Optimizer, n: int) -> tuple[Any, ...]:
+    """``n`` Branin trials told, one more in flight, and the proposal made beside it; with
+    the data the recorder would draw: (pending, proposed, proposal, X, y, y_mean, y_sd)."""
     objective = SYNTHETIC["branin"]
-    opt = Optimizer(objective.space, "bo", 0, BOConfig(stop_ei=0.0))
-    for _ in range(6):
+    for _ in range(n):
         trial = opt.ask()
         opt.tell(trial.trial, objective.function(trial.params))
     pending = opt.ask()  # in flight: the next proposal treats it as a believer
@@ -94,6 +96,13 @@ def test_model_map_ei_is_what_the_optimizer_maximised() -> None:
     X = np.array([r.unit for r in done])
     y = np.array([r.value for r in done])
     _, y_mean, y_sd = opt.standardised()
+    return pending, proposed, proposal, X, y, y_mean, y_sd
+
+
+def test_model_map_ei_is_what_the_optimizer_maximised() -> None:
+    objective = SYNTHETIC["branin"]
+    opt = Optimizer(objective.space, "bo", 0, BOConfig(stop_ei=0.0))
+    pending, proposed, proposal, X, y, y_mean, y_sd = _proposal_beside_a_pending_trial(opt, 6)
     grid = np.vstack([proposed.unit, unit_grid(2, 21)])
     maps = model_map(X, y, y_mean, y_sd, opt.hyperparameters, proposal.xi, grid, pending.unit[None])
     assert maps.ei[0] == pytest.approx(y_sd * proposal.max_ei, rel=1e-6)
@@ -106,17 +115,8 @@ def test_ubo_model_map_shows_the_unscented_ei_it_maximised_and_the_mean_it_repor
     objective = SYNTHETIC["branin"]
     config = BOConfig(stop_ei=0.0, input_noise=(0.4, 0.3))
     opt = Optimizer(objective.space, "ubo", 0, config)
-    for _ in range(7):
-        trial = opt.ask()
-        opt.tell(trial.trial, objective.function(trial.params))
-    pending = opt.ask()
-    proposed = opt.ask()
-    proposal = opt.trials[proposed.trial].proposal
-    assert proposal is not None and proposal.source == "ei"
+    pending, proposed, proposal, X, y, y_mean, y_sd = _proposal_beside_a_pending_trial(opt, 7)
     done = [r for r in opt.trials if r.state == "complete"]
-    X = np.array([r.unit for r in done])
-    y = np.array([r.value for r in done])
-    _, y_mean, y_sd = opt.standardised()
     grid = np.vstack([proposed.unit, X])
     sigma = opt.sigma_points
     assert sigma is not None
