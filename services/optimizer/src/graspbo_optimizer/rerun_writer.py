@@ -572,21 +572,7 @@ class RerunWriter:
                 draw_order=4.0,
             ),
         )
-        degenerate = maps.get("degenerate")
-        if degenerate:
-            rec.log(
-                "model/notice",
-                rr.Points2D(
-                    [(PLOT_W / 2, -12.0)],
-                    radii=0.1,
-                    colors=[RED],
-                    labels=[f"degenerate model: {degenerate}"],
-                    show_labels=True,
-                ),
-            )
-        elif self._notice:
-            rec.log("model/notice", rr.Clear(recursive=False))
-        self._notice = bool(degenerate)
+        self._log_notice("model/notice", (PLOT_W / 2, -12.0), maps.get("degenerate"))
         # Ticks follow the quality axis, which rescales with the data.
         x_ticks = np.linspace(0.0, 1.0, 5)
         q_ticks = np.linspace(lo + pad, hi - pad, 4)
@@ -692,18 +678,15 @@ class RerunWriter:
                 draw_order=10.0,
             ),
         )
-        degenerate = maps.get("degenerate")
+        self._log_notice("model/points/notice", (n / 2, -4.0), maps.get("degenerate"))
+
+    def _log_notice(self, entity: str, at: tuple[float, float], degenerate: str | None) -> None:
+        """Say in the model's view that its fit is degenerate; clear it once it is not."""
         if degenerate:
-            rec.log(
-                "model/notice",
-                rr.TextDocument(
-                    f"The model is degenerate here ({degenerate}): its maps say little."
-                ),
-            )
-            rec.log(
-                "model/points/notice",
+            self._rec.log(
+                entity,
                 rr.Points2D(
-                    [(n / 2, -4.0)],
+                    [at],
                     radii=0.05,
                     colors=[RED],
                     labels=[f"degenerate model: {degenerate}"],
@@ -711,7 +694,7 @@ class RerunWriter:
                 ),
             )
         elif self._notice:
-            rec.log("model/points/notice", rr.Clear(recursive=False))
+            self._rec.log(entity, rr.Clear(recursive=False))
         self._notice = bool(degenerate)
 
     def _where(self, unit: NDArray[np.float64]) -> str:
