@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 import rerun.chunk as rr_chunk
-from graspbo_common.protocol import TrialResult
+from graspbo_common.protocol import GraspData, TrialResult
 from graspbo_common.space import Parameter, ParameterSpace
 from graspbo_optimizer.recording import assets_dir
 from graspbo_optimizer.recording_messages import RunInfo
@@ -23,7 +23,19 @@ N = 5
 
 
 def _run() -> RunInfo:
-    return RunInfo("synthetic", None, stop_ei=1e-4, ard=True, grid_2d=N, unscented=False)
+    return RunInfo("synthetic", "sphere", stop_ei=1e-4, ard=True, grid_2d=N, unscented=False)
+
+
+IDENTITY = [0.0, 0.0, 0.0, 1.0]
+GRASP = GraspData(
+    contact_points=[[0.04, 0.0, 0.0], [-0.04, 0.0, 0.0]],
+    contact_normals=[[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
+    contact_links=["f1_distal", "f3_distal"],
+    link_poses={"palm": [0.0, -0.1, 0.0, *IDENTITY], "f1_distal": [0.04, 0.0, 0.0, *IDENTITY]},
+    commanded_pose=[0.0, -0.1, 0.0, *IDENTITY],
+    executed_pose=[0.001, -0.1, 0.0, *IDENTITY],
+    mu=0.5,
+)
 
 
 def _drawing(degenerate: str | None) -> dict[str, Any]:
@@ -58,6 +70,7 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     result = TrialResult("synthetic", 0, 1, "synthetic-w1", 0.12, 0.01, diagnostics={})
     writer.at(0, 1.0)
     writer.completed(0, result, 0.12, "w1")
+    writer.grasp(GRASP, force_closure=True)
     writer.at(4, 2.0)
     writer.model(_drawing(None))
     writer.at(5, 3.0)
@@ -109,3 +122,18 @@ def test_a_completion_is_one_info_line_with_the_short_worker_name(recording: Pat
         "trial 0: quality 0.12 (w1, 0.010 s)"
     ]
     assert _values(recording, "/metrics/evaluation_s/w1", "Scalars:scalars")
+
+
+def test_a_grasp_draws_the_hand_and_contact_glyphs_into_the_object(recording: Path) -> None:
+    assert len(_values(recording, "/world/hand/boxes", "Boxes3D:centers")[0]) == 1  # the palm
+    assert len(_values(recording, "/world/hand/capsules", "Capsules3D:lengths")[0]) == 1
+    assert len(_values(recording, "/world/hand/cylinders", "Cylinders3D:lengths")[0]) == 1
+    (origins,) = _values(recording, "/world/contacts/normals", "Arrows3D:origins")
+    (vectors,) = _values(recording, "/world/contacts/normals", "Arrows3D:vectors")
+    # From each contact along its inward normal, a length that scales with the object.
+    np.testing.assert_allclose(np.array(origins), np.array(GRASP.contact_points), atol=1e-6)
+    assert all(np.dot(v, n) > 0 for v, n in zip(vectors, GRASP.contact_normals, strict=True))
+    (strips,) = _values(recording, "/world/contacts/friction_cones", "LineStrips3D:strips")
+    assert len(strips) == 2 * 8 + 2  # 8 edges a contact, and each cone's rim
+    (labels,) = _values(recording, "/world/pose", "Arrows3D:labels")
+    assert labels == [f"{w} {a}" for w in ("commanded", "executed") for a in "xyz"]

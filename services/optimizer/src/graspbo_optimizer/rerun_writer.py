@@ -382,47 +382,56 @@ class RerunWriter:
 
     def grasp(self, grasp: GraspData, force_closure: bool) -> None:
         """The hand at its final pose, the contacts, their normals and friction cones."""
-        rec = self._rec
         if self._hand and grasp.link_poses:
-            boxes = grasp_scene.place_primitives(self._hand, grasp.link_poses, "box")
-            rec.log(
-                "world/hand/boxes",
-                rr.Boxes3D(
-                    centers=boxes.centres,
-                    half_sizes=boxes.sizes / 2,
-                    quaternions=boxes.quaternions,
-                    colors=boxes.colors,
-                    fill_mode="solid",
-                ),
-            )
-            capsules = grasp_scene.place_primitives(self._hand, grasp.link_poses, "capsule")
-            rec.log(
-                "world/hand/capsules",
-                rr.Capsules3D(
-                    lengths=capsules.sizes[:, 1],
-                    radii=capsules.sizes[:, 0],
-                    translations=capsules.starts,
-                    quaternions=capsules.quaternions,
-                    colors=capsules.colors,
-                    fill_mode="solid",
-                ),
-            )
-            cylinders = grasp_scene.place_primitives(self._hand, grasp.link_poses, "cylinder")
-            rec.log(
-                "world/hand/cylinders",
-                rr.Cylinders3D(
-                    lengths=cylinders.sizes[:, 1],
-                    radii=cylinders.sizes[:, 0],
-                    centers=cylinders.centres,
-                    quaternions=cylinders.quaternions,
-                    colors=cylinders.colors,
-                    fill_mode="solid",
-                ),
-            )
+            self._log_hand(grasp.link_poses)
+        self._log_contacts(grasp, GREEN if force_closure else ORANGE)
+        self._log_palm_axes(grasp)
+
+    def _log_hand(self, link_poses: Any) -> None:
+        """The hand's URDF primitives at the links' poses."""
+        rec = self._rec
+        boxes = grasp_scene.place_primitives(self._hand, link_poses, "box")
+        rec.log(
+            "world/hand/boxes",
+            rr.Boxes3D(
+                centers=boxes.centres,
+                half_sizes=boxes.sizes / 2,
+                quaternions=boxes.quaternions,
+                colors=boxes.colors,
+                fill_mode="solid",
+            ),
+        )
+        capsules = grasp_scene.place_primitives(self._hand, link_poses, "capsule")
+        rec.log(
+            "world/hand/capsules",
+            rr.Capsules3D(
+                lengths=capsules.sizes[:, 1],
+                radii=capsules.sizes[:, 0],
+                translations=capsules.starts,
+                quaternions=capsules.quaternions,
+                colors=capsules.colors,
+                fill_mode="solid",
+            ),
+        )
+        cylinders = grasp_scene.place_primitives(self._hand, link_poses, "cylinder")
+        rec.log(
+            "world/hand/cylinders",
+            rr.Cylinders3D(
+                lengths=cylinders.sizes[:, 1],
+                radii=cylinders.sizes[:, 0],
+                centers=cylinders.centres,
+                quaternions=cylinders.quaternions,
+                colors=cylinders.colors,
+                fill_mode="solid",
+            ),
+        )
+
+    def _log_contacts(self, grasp: GraspData, colour: tuple[int, int, int]) -> None:
+        """Contact points, their inward normals and friction cones, pointing into the object."""
+        rec = self._rec
         points = np.asarray(grasp.contact_points, dtype=float).reshape(-1, 3)
         normals = np.asarray(grasp.contact_normals, dtype=float).reshape(-1, 3)
         size = self._object_size
-        colour = GREEN if force_closure else ORANGE
         rec.log(
             "world/contacts/points",
             rr.Points3D(
@@ -455,7 +464,10 @@ class RerunWriter:
             "world/contacts/friction_cones",
             rr.LineStrips3D(strips, radii=CONE_RADIUS * size, colors=[CONE]),
         )
-        # Commanded (faint) and executed palm axes in one entity: x red, y green, z blue.
+
+    def _log_palm_axes(self, grasp: GraspData) -> None:
+        """Commanded (faint) and executed palm axes in one entity: x red, y green, z blue."""
+        rec = self._rec
         origins, vectors, colours, radii, labels = [], [], [], [], []
         for name, pose, alpha, radius in (
             ("commanded", grasp.commanded_pose, 110, 0.0008),
