@@ -19,6 +19,7 @@ import pickle
 import signal
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -503,99 +504,116 @@ class RerunWriter:
         chosen: NDArray[np.float64] | None,
     ) -> None:
         """Figs 5-6 on a canvas: quality panel on top, EI panel below, shared x axis."""
-        rec = self._rec
         mean, sd, ei = maps["mean"], maps["sd"], maps["ei"]
-        u = np.linspace(0.0, 1.0, len(mean))
-        lower, upper = mean - 2 * sd, mean + 2 * sd
-        lo = float(min(lower.min(), y_obs.min()))
-        hi = float(max(upper.max(), y_obs.max()))
-        pad = 0.05 * max(hi - lo, 1e-9)
-        lo, hi = lo - pad, hi + pad
+        u_ei = maps.get("unscented_ei")
+        canvas = _Canvas1D.fit(
+            float(min((mean - 2 * sd).min(), y_obs.min())),
+            float(max((mean + 2 * sd).max(), y_obs.max())),
+            float(ei.max() if u_ei is None else max(ei.max(), u_ei.max())),
+        )
+        self._log_curves_1d(maps, canvas, chosen)
+        self._log_observations_1d(maps, canvas, x_obs, y_obs, x_pending)
+        self._log_notice("model/notice", (PLOT_W / 2, -12.0), maps.get("degenerate"))
+        self._log_ticks_1d(canvas)
 
-        def qy(q: NDArray[np.float64]) -> NDArray[np.float64]:
-            return PLOT_H * (hi - q) / (hi - lo)
-
-        u_mean, u_ei = maps.get("unscented_mean"), maps.get("unscented_ei")
-        ei_max = float(ei.max() if u_ei is None else max(ei.max(), u_ei.max()))
-        ei_scale = EI_H / ei_max if ei_max > 0 else 0.0
-        x = PLOT_W * u
-        rec.log(
+    def _log_curves_1d(
+        self, maps: dict[str, Any], canvas: _Canvas1D, chosen: NDArray[np.float64] | None
+    ) -> None:
+        """The +-2 sigma band, then mean, EI (UBO: their unscented kin) and the next trial."""
+        mean, sd, ei = maps["mean"], maps["sd"], maps["ei"]
+        x = PLOT_W * np.linspace(0.0, 1.0, len(mean))
+        self._rec.log(
             "model/band",
             rr.LineStrips2D(
-                np.stack([np.column_stack([x, qy(lower)]), np.column_stack([x, qy(upper)])], 1),
-                radii=PLOT_W / len(u),  # overlapping: the band reads as filled
+                np.stack(
+                    [
+                        np.column_stack([x, canvas.qy(mean - 2 * sd)]),
+                        np.column_stack([x, canvas.qy(mean + 2 * sd)]),
+                    ],
+                    1,
+                ),
+                radii=PLOT_W / len(x),  # overlapping: the band reads as filled
                 colors=[BAND],
                 draw_order=1.0,
             ),
         )
         # Mean, EI and the next trial's line in one entity: a log call costs more than data.
-        strips = [
-            np.column_stack([x, qy(mean)]),
-            np.column_stack([x, EI_TOP + EI_H - ei_scale * ei]),
-        ]
-        colours = [RED, BLUE]
-        labels = ["mean", "EI"]
+        strips = [np.column_stack([x, canvas.qy(mean)]), np.column_stack([x, canvas.ey(ei)])]
+        colours, labels = [RED, BLUE], ["mean", "EI"]
+        u_mean, u_ei = maps.get("unscented_mean"), maps.get("unscented_ei")
         if u_mean is not None and u_ei is not None:
             # A UBO run: what it reports by and what its DIRECT maximised, on the same axes.
             strips += [
-                np.column_stack([x, qy(u_mean)]),
-                np.column_stack([x, EI_TOP + EI_H - ei_scale * u_ei]),
+                np.column_stack([x, canvas.qy(u_mean)]),
+                np.column_stack([x, canvas.ey(u_ei)]),
             ]
             colours += [ORANGE, CYAN]
             labels += ["unscented mean", "unscented EI"]
+        widths = [1.2] * len(strips)
         if chosen is not None:
-            strips.append(
-                np.array(
-                    [[PLOT_W * float(chosen[0]), 0.0], [PLOT_W * float(chosen[0]), EI_TOP + EI_H]]
-                )
-            )
+            at = PLOT_W * float(chosen[0])
+            strips.append(np.array([[at, 0.0], [at, EI_TOP + EI_H]]))
             colours.append(NEXT_1D)
             labels.append("next")
-        rec.log(
+            widths.append(0.8)
+        self._rec.log(
             "model/curves",
             rr.LineStrips2D(
                 strips,
-                radii=[1.2] * (len(strips) - (chosen is not None)) + [0.8] * (chosen is not None),
+                radii=widths,
                 colors=colours,
                 labels=labels,
                 show_labels=False,
                 draw_order=3.0,
             ),
         )
-        rec.log(
+
+    def _log_observations_1d(
+        self,
+        maps: dict[str, Any],
+        canvas: _Canvas1D,
+        x_obs: NDArray[np.float64],
+        y_obs: NDArray[np.float64],
+        x_pending: NDArray[np.float64],
+    ) -> None:
+        """The observed trials on the quality panel, those in flight on its lower edge."""
+        trials = list(maps.get("trials") or [None] * len(x_obs))
+        labels = [
+            f"{_trial_name(t)}{self._where(np.array([u]))}, quality {v:.4g}"
+            for t, u, v in zip(trials, x_obs, y_obs, strict=True)
+        ]
+        labels += [f"in flight{self._where(np.array([u]))}" for u in x_pending]
+        positions = np.vstack(
+            [
+                np.column_stack([PLOT_W * x_obs, canvas.qy(y_obs)]),
+                np.column_stack([PLOT_W * x_pending, np.full(len(x_pending), PLOT_H)]),
+            ]
+        )
+        self._rec.log(
             "model/observations",
             rr.Points2D(
-                np.vstack(
-                    [
-                        np.column_stack([PLOT_W * x_obs, qy(y_obs)]),
-                        np.column_stack([PLOT_W * x_pending, np.full(len(x_pending), PLOT_H)]),
-                    ]
-                ),
+                positions,
                 radii=[3.5] * len(x_obs) + [4.0] * len(x_pending),
                 colors=[OBSERVED_1D] * len(x_obs) + [GREY] * len(x_pending),
-                labels=[
-                    f"{_trial_name(t)}{self._where(np.array([u]))}, quality {v:.4g}"
-                    for t, u, v in zip(
-                        list(maps.get("trials") or [None] * len(x_obs)), x_obs, y_obs, strict=True
-                    )
-                ]
-                + [f"in flight{self._where(np.array([u]))}" for u in x_pending],
+                labels=labels,
                 show_labels=False,
                 draw_order=4.0,
             ),
         )
-        self._log_notice("model/notice", (PLOT_W / 2, -12.0), maps.get("degenerate"))
-        # Ticks follow the quality axis, which rescales with the data.
+
+    def _log_ticks_1d(self, canvas: _Canvas1D) -> None:
+        """Ticks of the parameter (mm or degrees), of the quality axis, which rescales with
+        the data, and of EI's."""
         x_ticks = np.linspace(0.0, 1.0, 5)
-        q_ticks = np.linspace(lo + pad, hi - pad, 4)
+        q_ticks = np.linspace(canvas.lo + canvas.pad, canvas.hi - canvas.pad, 4)
         p = self.space.parameters[0]
         tick_xy = [(PLOT_W * t, EI_TOP + EI_H + 14.0) for t in x_ticks]
-        tick_xy += [(-34.0, float(qy(np.array([q]))[0])) for q in q_ticks]
+        tick_xy += [(-34.0, float(canvas.qy(np.array([q]))[0])) for q in q_ticks]
         tick_xy += [(-34.0, EI_TOP), (-34.0, EI_TOP + EI_H)]
         labels = [_number(p.name, p.low + t * (p.high - p.low), p.unit) for t in x_ticks]
         labels += [f"{q:.3g}" for q in q_ticks]
-        labels += [f"EI {ei_max:.2g}", "EI 0"]
-        rec.log(
+        labels += [f"EI {canvas.ei_max:.2g}", "EI 0"]
+        self._rec.log(
             "model/axes/ticks",
             rr.Points2D(tick_xy, radii=0.5, colors=[AXES], labels=labels, show_labels=True),
         )
@@ -763,6 +781,29 @@ class RerunWriter:
             ),
             static=True,
         )
+
+
+@dataclass(frozen=True)
+class _Canvas1D:
+    """The 1-D canvas's scales: quality ``lo .. hi`` (padded by ``pad``) on the top panel,
+    EI ``0 .. ei_max`` on the lower one (canvas y grows downwards)."""
+
+    lo: float
+    hi: float
+    pad: float
+    ei_max: float
+
+    @classmethod
+    def fit(cls, lo: float, hi: float, ei_max: float) -> _Canvas1D:
+        pad = 0.05 * max(hi - lo, 1e-9)
+        return cls(lo - pad, hi + pad, pad, ei_max)
+
+    def qy(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        return PLOT_H * (self.hi - q) / (self.hi - self.lo)
+
+    def ey(self, ei: NDArray[np.float64]) -> NDArray[np.float64]:
+        scale = EI_H / self.ei_max if self.ei_max > 0 else 0.0
+        return EI_TOP + EI_H - scale * ei
 
 
 def _value(value: float, span: float) -> str:
