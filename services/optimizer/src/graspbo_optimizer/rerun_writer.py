@@ -25,11 +25,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 from numpy.typing import NDArray
-from rerun.blueprint.encodings import TextLogColumn, TimelineColumn
 
 from graspbo_optimizer import grasp_scene
+from graspbo_optimizer.recording_layout import EI_H, EI_TOP, PLOT_H, PLOT_W, blueprint, map_kinds
 from graspbo_optimizer.recording_messages import (
     Acquisition,
     Completed,
@@ -66,12 +65,6 @@ LEGEND_GAP = 1.5
 LEGEND_W = 1.5
 LEGEND_STEPS = 32
 TICKS = 5
-
-# 1-D model canvas (Spatial2DView units; y grows downwards as in an image).
-PLOT_W = 600.0
-PLOT_H = 300.0
-EI_TOP = 340.0
-EI_H = 110.0
 
 RED = (214, 39, 40)
 BLUE = (31, 119, 180)
@@ -113,7 +106,7 @@ class RerunWriter:
         if connect_url:
             sinks.append(rr.GrpcSink(connect_url))
         self._live = bool(connect_url)
-        rec.set_sinks(*sinks, default_blueprint=self._blueprint(space))
+        rec.set_sinks(*sinks, default_blueprint=blueprint(self.run, space))
         rec.send_recording_name(run.run_id)
         self._rec = rec
         self._static_styles()
@@ -215,108 +208,8 @@ class RerunWriter:
         return complete
 
     # ---------------------------------------------------------------- drawing
-    def _blueprint(self, space: Any) -> Any:
-        dim = space.dim
-
-        scene = rrb.Spatial3DView(
-            name="grasp (object frame)",
-            origin="world",
-            eye_controls=rrb.EyeControls3D(
-                position=(0.06, -0.26, 0.14), look_target=(-0.03, 0.0, 0.0), eye_up=(0.0, 0.0, 1.0)
-            ),
-        )
-        # Legends in the corner the data leave free most often: quality climbs to the
-        # right, EI falls to the right, the variances sit apart from the length scales.
-        series = rrb.Vertical(
-            rrb.TimeSeriesView(
-                name="quality",
-                origin="metrics",
-                contents=[
-                    "metrics/quality",
-                    "metrics/quality_noise_free",
-                    "metrics/best_so_far",
-                ],
-                plot_legend=rrb.PlotLegend(corner="RightBottom"),
-            ),
-            rrb.Tabs(
-                rrb.TimeSeriesView(
-                    name="acquisition (log10)",
-                    origin="metrics/acquisition",
-                    plot_legend=rrb.PlotLegend(corner="LeftBottom"),
-                ),
-                rrb.TimeSeriesView(
-                    name="hyperparameters (log10)",
-                    origin="metrics/hyperparameters",
-                    plot_legend=rrb.PlotLegend(corner="RightTop"),
-                ),
-                rrb.TimeSeriesView(
-                    name="evaluation time (s)",
-                    origin="metrics/evaluation_s",
-                    plot_legend=rrb.PlotLegend(corner="RightTop"),
-                ),
-            ),
-        )
-        if dim == 1:
-            model: Any = rrb.Spatial2DView(
-                name="GP: mean ±2σ (red), EI (blue)",
-                origin="model",
-                visual_bounds=rrb.VisualBounds2D(
-                    x_range=(-60.0, PLOT_W + 30.0), y_range=(-20.0, EI_TOP + EI_H + 60.0)
-                ),
-            )
-        elif dim == 2:
-            grid = float(self.run.grid_2d)
-            views = [
-                rrb.Spatial2DView(
-                    name=title,
-                    origin=f"model/{key}",
-                    contents=["$origin/**", "/model/points/**"],
-                    # The map, its ticks, colour bar and key, and no more.
-                    visual_bounds=rrb.VisualBounds2D(
-                        x_range=(-9.0, grid + 10.0), y_range=(-5.0, grid + 14.0)
-                    ),
-                )
-                for key, title, _ in self._map_kinds()
-            ]
-            # UBO's five maps in two rows, each still wide enough to read.
-            model = rrb.Horizontal(*views) if len(views) <= 3 else rrb.Grid(*views, grid_columns=3)
-        else:
-            model = None
-        right = rrb.Vertical(series, model, row_shares=[2, 3]) if model is not None else series
-        left = rrb.Vertical(
-            scene,
-            rrb.TextLogView(
-                name="events",
-                origin="events",
-                # Every line is /events and completions name their trial: the body gets
-                # the width.
-                columns=rrb.TextLogColumns(
-                    timeline_columns=[TimelineColumn("trial", visible=False)],
-                    text_log_columns=[
-                        TextLogColumn("EntityPath", visible=False),
-                        TextLogColumn("LogLevel"),
-                        TextLogColumn("Body"),
-                    ],
-                ),
-            ),
-            row_shares=[3, 1],
-        )
-        return rrb.Blueprint(
-            rrb.Horizontal(left, right, column_shares=[4, 5]),
-            rrb.TimePanel(timeline="trial", state="collapsed"),
-            collapse_panels=True,
-        )
-
     def _map_kinds(self) -> list[tuple[str, str, str]]:
-        """The 2-D heat maps (entity, view title, colour map): a UBO run adds what it
-        reports by and what its DIRECT maximises."""
-        kinds = [("mean", "GP mean", "viridis"), ("sd", "GP σ", "magma"), ("ei", "EI", "plasma")]
-        if self.run.unscented:
-            kinds += [
-                ("unscented_mean", "unscented mean", "viridis"),
-                ("unscented_ei", "unscented EI", "plasma"),
-            ]
-        return kinds
+        return map_kinds(self.run.unscented)
 
     def _static_styles(self) -> None:
         rec = self._rec
