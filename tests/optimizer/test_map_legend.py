@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from graspbo_optimizer.rerun_writer import (
+from graspbo_optimizer.recording_labels import (
     axis_title,
     colormap_srgb,
     physical_text,
