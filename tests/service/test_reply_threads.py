@@ -5,7 +5,7 @@ import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-from graspbo_optimizer.service import _ReplyThreads
+from graspbo_optimizer.service import _Done, _Reply, _ReplyThreads
 
 
 @dataclass
@@ -39,11 +39,11 @@ def test_a_query_that_hangs_does_not_hold_up_the_next() -> None:
     release = threading.Event()
     threads.follow(channel([], release), 1, 0, "w")  # a frozen worker's old query
     threads.follow(channel([Reply(ok=Sample(Payload(b"r2")))]), 2, 0, "w")
-    assert events.get(timeout=5) == ("reply", 2, 0, "w", True, b"r2")
-    assert events.get(timeout=5) == ("done", 2, 0, "w")
+    assert events.get(timeout=5) == _Reply(2, 0, "w", True, b"r2")
+    assert events.get(timeout=5) == _Done(2, 0, "w")
     assert events.empty()
     release.set()
-    assert events.get(timeout=5) == ("done", 1, 0, "w")
+    assert events.get(timeout=5) == _Done(1, 0, "w")
     threads.close()
 
 
@@ -52,8 +52,8 @@ def test_error_replies_and_reuse_of_idle_threads() -> None:
     threads = _ReplyThreads(events)
     for trial in range(5):
         threads.follow(channel([Reply(err=Sample(Payload(b"bad")))]), trial, 1, "w")
-        assert events.get(timeout=5) == ("reply", trial, 1, "w", False, b"bad")
-        assert events.get(timeout=5) == ("done", trial, 1, "w")
+        assert events.get(timeout=5) == _Reply(trial, 1, "w", False, b"bad")
+        assert events.get(timeout=5) == _Done(trial, 1, "w")
     assert threads._threads == 1  # sequential queries reuse the thread that is idle again
     threads.close()
 
@@ -66,5 +66,5 @@ def test_a_channel_that_breaks_still_ends_the_query() -> None:
     events: queue.SimpleQueue = queue.SimpleQueue()
     threads = _ReplyThreads(events)
     threads.follow(broken(), 7, 0, "w")
-    assert events.get(timeout=5) == ("done", 7, 0, "w")
+    assert events.get(timeout=5) == _Done(7, 0, "w")
     threads.close()

@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 import msgspec
+import zenoh
 from graspbo_common import keys
 from graspbo_common.errors import GraspboError
 from graspbo_common.protocol import (
@@ -170,6 +171,37 @@ class Progress:
     max_trials: int
 
 
+@dataclass(frozen=True)
+class _Joined:
+    worker: str
+
+
+@dataclass(frozen=True)
+class _Left:
+    worker: str
+
+
+@dataclass(frozen=True)
+class _Reply:
+    trial: int
+    attempt: int
+    worker: str
+    ok: bool  # False: the worker's query answered with an error payload
+    payload: bytes
+
+
+@dataclass(frozen=True)
+class _Done:
+    """A query's reply channel ended (after its replies, or with none)."""
+
+    trial: int
+    attempt: int
+    worker: str
+
+
+_LoopEvent = _Joined | _Left | _Reply | _Done
+
+
 class _ReplyThreads:
     """Standing threads that turn each query's reply channel into events on the loop's queue.
 
@@ -177,7 +209,7 @@ class _ReplyThreads:
     not hold up the next query behind its old one); a thread that is done waits for the next.
     """
 
-    def __init__(self, events: queue.SimpleQueue[tuple[Any, ...]]) -> None:
+    def __init__(self, events: queue.SimpleQueue[_LoopEvent]) -> None:
         self._events = events
         self._inbox: queue.SimpleQueue[tuple[Any, int, int, str] | None] = queue.SimpleQueue()
         self._lock = threading.Lock()
@@ -207,13 +239,13 @@ class _ReplyThreads:
                 for reply in replies:
                     ok = reply.ok is not None
                     payload = (reply.ok if ok else reply.err).payload.to_bytes()
-                    self._events.put(("reply", trial, attempt, worker, ok, payload))
+                    self._events.put(_Reply(trial, attempt, worker, ok, payload))
             except Exception as exc:  # the session closed under the query
                 log.debug("replies to trial %d from %s ended: %s", trial, worker, exc)
             with self._lock:
                 # Idle before the loop hears of it: the worker's next query reuses this thread.
                 self._idle += 1
-            self._events.put(("done", trial, attempt, worker))
+            self._events.put(_Done(trial, attempt, worker))
 
 
 class OptimizerService:
@@ -241,7 +273,7 @@ class OptimizerService:
         self.journal_failure: JournalWriteError | None = None
         self.summary_failure: str | None = None
         # SimpleQueue (C) wakes the loop ~0.1 ms sooner than queue.Queue (Python condition).
-        self._events: queue.SimpleQueue[tuple[Any, ...]] = queue.SimpleQueue()
+        self._events: queue.SimpleQueue[_LoopEvent] = queue.SimpleQueue()
         self._replies = _ReplyThreads(self._events)
         self._workers: dict[str, tuple[int, int] | None] = {}  # id -> (trial, attempt) or idle
         self._in_flight: dict[int, _InFlight] = {}
@@ -339,8 +371,8 @@ class OptimizerService:
     def _on_liveliness(self, sample: Any) -> None:
         worker = keys.worker_id_from_key(str(sample.key_expr))
         if worker is not None:
-            joined = str(sample.kind).endswith("PUT")
-            self._events.put(("joined" if joined else "left", worker))
+            joined = sample.kind == zenoh.SampleKind.PUT
+            self._events.put(_Joined(worker) if joined else _Left(worker))
 
     def _send(self, trial: int, worker: str, reason: str | None) -> None:
         record = self.optimizer.record(trial)
@@ -373,7 +405,7 @@ class OptimizerService:
         else:
             self.counts["reissued"] += 1
             self._log_event("reissued", trial, attempt, worker, params=record.params, reason=reason)
-        self._notify("trial_issued", trial, attempt, worker, reason)
+        self._notify(lambda o: o.trial_issued(trial, attempt, worker, reason))
 
     # ------------------------------------------------------------ bookkeeping
     def _log_event(
@@ -403,12 +435,13 @@ class OptimizerService:
                 ),
             )
 
-    def _notify(self, hook: str, *args: Any) -> None:
+    def _notify(self, hook: Callable[[RunObserver], None]) -> None:
+        """Call ``hook(observer)`` on every observer; one that raises is dropped."""
         for observer in list(self.observers):
             try:
-                getattr(observer, hook)(*args)
+                hook(observer)
             except Exception:
-                log.exception("observer %s failed in %s; it is dropped", observer, hook)
+                log.exception("observer %s failed; it is dropped", observer)
                 self.observers.remove(observer)
                 with contextlib.suppress(Exception):
                     observer.close()
@@ -428,27 +461,26 @@ class OptimizerService:
                 )
         if permanent or attempt + 1 >= self.settings.max_attempts:
             why = reason if permanent else f"{reason} (gave up after {attempt + 1} attempts)"
-            self._log_event("failed", trial, attempt, flight.worker if flight else None, error=why)
-            self.optimizer.tell_failed(trial, why)
-            self.counts["failed"] += 1
-            log.warning("trial %d failed: %s", trial, why)
-            self._notify("trial_failed", trial, why, self.optimizer)
+            self._fail(trial, attempt, flight.worker if flight else None, why)
         else:
             self._attempts[trial] = attempt + 1
             self._reissue.append((trial, reason, flight.worker if flight else None))
             log.info("trial %d will be re-issued: %s", trial, reason)
+
+    def _fail(self, trial: int, attempt: int, worker: str | None, why: str) -> None:
+        """The trial is done, failed: journaled, told to the optimiser and the observers."""
+        self._log_event("failed", trial, attempt, worker, error=why)
+        self.optimizer.tell_failed(trial, why)
+        self.counts["failed"] += 1
+        log.warning("trial %d failed: %s", trial, why)
+        self._notify(lambda o: o.trial_failed(trial, why, self.optimizer))
 
     def _complete(self, trial: int, result: TrialResult) -> None:
         flight = self._in_flight.pop(trial)
         self._strikes[flight.worker] = 0
         value = result.value
         if not math.isfinite(value):
-            self._log_event(
-                "failed", trial, flight.attempt, result.worker_id, error=f"worker returned {value}"
-            )
-            self.optimizer.tell_failed(trial, f"worker returned {value}")
-            self.counts["failed"] += 1
-            self._notify("trial_failed", trial, f"worker returned {value}", self.optimizer)
+            self._fail(trial, flight.attempt, result.worker_id, f"worker returned {value}")
             return
         self._log_event(
             "completed",
@@ -463,66 +495,75 @@ class OptimizerService:
         )
         self.optimizer.tell(trial, value)
         self.counts["complete"] += 1
-        self._notify("trial_completed", trial, result, self.optimizer)
+        self._notify(lambda o: o.trial_completed(trial, result, self.optimizer))
 
-    def _handle(self, event: tuple[Any, ...]) -> None:
-        kind = event[0]
-        if kind == "joined":
-            worker = event[1]
-            if worker not in self._workers:
-                self._workers[worker] = None
-                self._workers_seen.add(worker)
-                log.info("worker %s joined (%d live)", worker, len(self._workers))
-                self._notify("worker_joined", worker)
-        elif kind == "left":
-            worker = event[1]
-            busy = self._workers.pop(worker, None)
-            log.info("worker %s left (%d live)", worker, len(self._workers))
-            self._notify("worker_lost", worker, None if busy is None else busy[0])
-            if busy is not None:
-                trial, attempt = busy
-                flight = self._in_flight.get(trial)
-                if flight is not None and flight.attempt == attempt and flight.worker == worker:
-                    self._retry_or_fail(trial, f"worker {worker} was lost mid-trial")
-        elif kind == "reply":
-            _, trial, attempt, worker, ok, payload = event
+    def _handle(self, event: _LoopEvent) -> None:
+        match event:
+            case _Joined(worker=worker):
+                self._on_joined(worker)
+            case _Left(worker=worker):
+                self._on_left(worker)
+            case _Reply():
+                self._on_reply(event)
+            case _Done(trial=trial, attempt=attempt, worker=worker):
+                self._on_done(trial, attempt, worker)
+
+    def _on_joined(self, worker: str) -> None:
+        if worker not in self._workers:
+            self._workers[worker] = None
+            self._workers_seen.add(worker)
+            log.info("worker %s joined (%d live)", worker, len(self._workers))
+            self._notify(lambda o: o.worker_joined(worker))
+
+    def _on_left(self, worker: str) -> None:
+        busy = self._workers.pop(worker, None)
+        log.info("worker %s left (%d live)", worker, len(self._workers))
+        self._notify(lambda o: o.worker_lost(worker, None if busy is None else busy[0]))
+        if busy is not None:
+            trial, attempt = busy
             flight = self._in_flight.get(trial)
-            if flight is None or flight.attempt != attempt or flight.worker != worker:
-                log.info(
-                    "dropping a late reply for trial %d attempt %d from %s", trial, attempt, worker
-                )
-                return
-            flight.answered = True
-            if not ok:
-                self._retry_or_fail(
-                    trial,
-                    f"worker {worker} answered with an error: "
-                    f"{payload.decode(errors='replace')[:200]}",
-                )
-                return
-            try:
-                reply = decode_reply(payload)
-            except ProtocolError as exc:
-                log.warning("malformed reply on %s: %s", keys.worker_trial(worker), exc)
-                self._retry_or_fail(trial, f"malformed reply from {worker}: {exc}")
-                return
-            if (reply.run_id, reply.trial, reply.attempt) != (self.settings.run_id, trial, attempt):
-                self._retry_or_fail(trial, f"{worker} answered a different trial")
-            elif isinstance(reply, TrialError):
-                # The worker did its job and the trial failed (the objective raised, the grasp
-                # cannot be made, the request is invalid): another worker would fail the same
-                # way, and the worker is no worse for it.
-                self._strikes[worker] = 0
-                self._retry_or_fail(trial, f"{worker}: {reply.error}", permanent=True)
-            else:
-                self._complete(trial, reply)
-        elif kind == "done":
-            _, trial, attempt, worker = event
-            if self._workers.get(worker) == (trial, attempt):
-                self._workers[worker] = None
-            flight = self._in_flight.get(trial)
-            if flight is not None and flight.attempt == attempt and not flight.answered:
-                self._retry_or_fail(trial, f"no reply from {worker} (it stopped or timed out)")
+            if flight is not None and flight.attempt == attempt and flight.worker == worker:
+                self._retry_or_fail(trial, f"worker {worker} was lost mid-trial")
+
+    def _on_reply(self, event: _Reply) -> None:
+        trial, attempt, worker = event.trial, event.attempt, event.worker
+        flight = self._in_flight.get(trial)
+        if flight is None or flight.attempt != attempt or flight.worker != worker:
+            log.info(
+                "dropping a late reply for trial %d attempt %d from %s", trial, attempt, worker
+            )
+            return
+        flight.answered = True
+        if not event.ok:
+            self._retry_or_fail(
+                trial,
+                f"worker {worker} answered with an error: "
+                f"{event.payload.decode(errors='replace')[:200]}",
+            )
+            return
+        try:
+            reply = decode_reply(event.payload)
+        except ProtocolError as exc:
+            log.warning("malformed reply on %s: %s", keys.worker_trial(worker), exc)
+            self._retry_or_fail(trial, f"malformed reply from {worker}: {exc}")
+            return
+        if (reply.run_id, reply.trial, reply.attempt) != (self.settings.run_id, trial, attempt):
+            self._retry_or_fail(trial, f"{worker} answered a different trial")
+        elif isinstance(reply, TrialError):
+            # The worker did its job and the trial failed (the objective raised, the grasp
+            # cannot be made, the request is invalid): another worker would fail the same
+            # way, and the worker is no worse for it.
+            self._strikes[worker] = 0
+            self._retry_or_fail(trial, f"{worker}: {reply.error}", permanent=True)
+        else:
+            self._complete(trial, reply)
+
+    def _on_done(self, trial: int, attempt: int, worker: str) -> None:
+        if self._workers.get(worker) == (trial, attempt):
+            self._workers[worker] = None
+        flight = self._in_flight.get(trial)
+        if flight is not None and flight.attempt == attempt and not flight.answered:
+            self._retry_or_fail(trial, f"no reply from {worker} (it stopped or timed out)")
 
     def _check_deadlines(self) -> None:
         now = time.monotonic()
@@ -585,7 +626,7 @@ class OptimizerService:
     def run(self) -> dict[str, Any]:
         if self._journal is None:
             self.start_new()
-        self._notify("run_started", self.settings, self.optimizer)
+        self._notify(lambda o: o.run_started(self.settings, self.optimizer))
         liveliness = self.session.liveliness()
         token = liveliness.declare_token(keys.optimizer_alive(self.settings.run_id))
         subscriber = liveliness.declare_subscriber(
@@ -633,7 +674,7 @@ class OptimizerService:
                     self.journal_failure = exc  # the run's trials are all on disk all the same
             summary = self.summary(reason)
             self._journal.close()
-            self._notify("run_stopped", reason, summary)
+            self._notify(lambda o: o.run_stopped(reason, summary))
             for observer in self.observers:
                 with contextlib.suppress(Exception):
                     observer.close()
