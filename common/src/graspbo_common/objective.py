@@ -9,35 +9,30 @@ from __future__ import annotations
 
 import importlib
 import sys
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
-from graspbo_common.errors import GraspboError
+from graspbo_common.objective_types import Objective, ObjectiveError
 from graspbo_common.space import ParameterError, ParameterSpace
+from graspbo_common.synthetic import SYNTHETIC
 
 __all__ = ["Objective", "ObjectiveError", "load_objective"]
 
-ObjectiveFunction = Callable[[Mapping[str, float]], float]
 
-
-class ObjectiveError(GraspboError, ValueError):
-    """An objective cannot be found, imported or used."""
-
-
-@dataclass(frozen=True)
-class Objective:
-    """A named function to maximise over ``space``; ``optimum`` is its known maximum, if any."""
-
-    name: str
-    function: ObjectiveFunction = field(repr=False)
-    space: ParameterSpace
-    optimum: float | None = None
-    argmax: tuple[Mapping[str, float], ...] = ()
-
-    def __call__(self, params: Mapping[str, float]) -> float:
-        return float(self.function(self.space.validate(params)))
+def _import(module_name: str) -> ModuleType:
+    """Import a user's objective module, from the installed packages or from where the
+    command runs: the working directory joins the import path as it does for ``python
+    script.py``, and stays (the function may import its neighbours when it is called)."""
+    if "" not in sys.path and "." not in sys.path:
+        sys.path.insert(0, "")
+    try:
+        return importlib.import_module(module_name)
+    except Exception as exc:
+        raise ObjectiveError(
+            f"objective module {module_name!r} does not import: {type(exc).__name__}: {exc}"
+        ) from None
 
 
 def _space_next_to(module: Any, function: Any, attr: str) -> ParameterSpace | None:
@@ -65,8 +60,6 @@ def load_objective(spec: str, space_file: str | Path | None = None) -> Objective
     The space of a user function comes from ``space_file`` (TOML), else from an attribute
     ``function.space``, ``<function>_space`` or ``SPACE`` in its module.
     """
-    from graspbo_common.synthetic import SYNTHETIC
-
     if ":" not in spec:
         if spec in SYNTHETIC:
             objective = SYNTHETIC[spec]
@@ -80,15 +73,7 @@ def load_objective(spec: str, space_file: str | Path | None = None) -> Objective
     module_name, _, attr = spec.partition(":")
     if not module_name or not attr.isidentifier():
         raise ObjectiveError(f"objective {spec!r} is not of the form package.module:function")
-    if "" not in sys.path and "." not in sys.path:
-        # A user's own module next to where they run the command should import.
-        sys.path.insert(0, "")
-    try:
-        module = importlib.import_module(module_name)
-    except Exception as exc:
-        raise ObjectiveError(
-            f"objective module {module_name!r} does not import: {type(exc).__name__}: {exc}"
-        ) from None
+    module = _import(module_name)
     function = getattr(module, attr, None)
     if not callable(function):
         raise ObjectiveError(f"{module_name} has no function {attr!r}")

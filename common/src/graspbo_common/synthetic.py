@@ -24,7 +24,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from graspbo_common.objective import Objective
+from graspbo_common.objective_types import Objective
 from graspbo_common.space import Parameter, ParameterSpace
 
 __all__ = ["SYNTHETIC", "branin", "hartmann3", "hartmann6", "six_hump_camel"]
