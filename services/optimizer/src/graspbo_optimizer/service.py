@@ -36,7 +36,7 @@ import math
 import queue
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -211,12 +211,14 @@ class _ReplyThreads:
 
     def __init__(self, events: queue.SimpleQueue[_LoopEvent]) -> None:
         self._events = events
-        self._inbox: queue.SimpleQueue[tuple[Any, int, int, str] | None] = queue.SimpleQueue()
+        self._inbox: queue.SimpleQueue[tuple[Iterable[zenoh.Reply], int, int, str] | None] = (
+            queue.SimpleQueue()
+        )
         self._lock = threading.Lock()
         self._idle = 0
         self._threads = 0
 
-    def follow(self, replies: Any, trial: int, attempt: int, worker: str) -> None:
+    def follow(self, replies: Iterable[zenoh.Reply], trial: int, attempt: int, worker: str) -> None:
         """Forward the replies of one query, then a ``done`` event when it ends."""
         with self._lock:
             if self._idle:
@@ -253,7 +255,7 @@ class OptimizerService:
 
     def __init__(
         self,
-        session: Any,
+        session: zenoh.Session,
         settings: RunSettings,
         run_dir: Path,
         on_progress: Callable[[Progress], None] | None = None,
@@ -301,7 +303,7 @@ class OptimizerService:
     @classmethod
     def resume(
         cls,
-        session: Any,
+        session: zenoh.Session,
         run_dir: Path,
         max_trials: int | None = None,
         overrides: dict[str, Any] | None = None,
@@ -333,7 +335,7 @@ class OptimizerService:
     @classmethod
     def _replayed(
         cls,
-        session: Any,
+        session: zenoh.Session,
         run_dir: Path,
         records: list[dict[str, Any]],
         changes: dict[str, Any],
@@ -368,7 +370,7 @@ class OptimizerService:
             self._journal.close()
 
     # --------------------------------------------------------------- Zenoh side
-    def _on_liveliness(self, sample: Any) -> None:
+    def _on_liveliness(self, sample: zenoh.Sample) -> None:
         worker = keys.worker_id_from_key(str(sample.key_expr))
         if worker is not None:
             joined = sample.kind == zenoh.SampleKind.PUT

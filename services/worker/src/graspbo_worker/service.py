@@ -26,7 +26,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from graspbo_common import keys
 from graspbo_common.cli_types import OneLineParser, int_at_least
@@ -44,6 +44,9 @@ from graspbo_common.zenoh_config import (
     open_session,
     session_config,
 )
+
+if TYPE_CHECKING:
+    import zenoh
 
 from graspbo_worker.evaluator import TrialEvaluator
 
@@ -107,10 +110,10 @@ class WorkerService:
         self._queries: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self.served = 0
 
-    def _on_query(self, query: Any) -> None:
+    def _on_query(self, query: zenoh.Query) -> None:
         self._queries.put(query)
 
-    def _refuse_a_taken_id(self, session: Any) -> None:
+    def _refuse_a_taken_id(self, session: zenoh.Session) -> None:
         # Two workers on one key would both be asked, and both compute, every trial.
         replies = session.liveliness().get(keys.worker_alive(self.worker_id), timeout=2.0)
         if any(reply.ok is not None for reply in replies):
@@ -152,7 +155,7 @@ class WorkerService:
                 queryable.undeclare()
                 self.evaluator.close()
 
-    def _answer(self, query: Any) -> None:
+    def _answer(self, query: zenoh.Query) -> None:
         key = str(query.key_expr)
         try:
             payload = query.payload.to_bytes() if query.payload is not None else b""
