@@ -630,59 +630,66 @@ class OptimizerService:
             self.start_new()
         self._notify(lambda o: o.run_started(self.settings, self.optimizer))
         liveliness = self.session.liveliness()
-        token = liveliness.declare_token(keys.optimizer_alive(self.settings.run_id))
-        subscriber = liveliness.declare_subscriber(
-            keys.WORKER_ALIVE_ANY, self._on_liveliness, history=True
-        )
         reason = "interrupted"
-        started = time.monotonic()
         try:
-            while not self.stop_requested.is_set():
-                try:
-                    timeout = 0.02 if self._workers else 0.2
-                    self._handle(self._events.get(timeout=timeout))
-                    while True:
-                        self._handle(self._events.get_nowait())
-                except queue.Empty:
-                    pass
-                if not self._workers_seen and (
-                    time.monotonic() - started > self.settings.wait_for_workers_s
-                ):
-                    raise ServiceError(
-                        f"no worker joined within {self.settings.wait_for_workers_s:g} s: start "
-                        "workers with `graspbo worker --connect ENDPOINT`"
-                    )
-                self._check_deadlines()
-                self._dispatch()
-                self._progress()
-                if self._stopped_by is not None and not self._in_flight and not self._reissue:
-                    reason = self._stopped_by
-                    break
+            with (
+                liveliness.declare_token(keys.optimizer_alive(self.settings.run_id)),
+                liveliness.declare_subscriber(
+                    keys.WORKER_ALIVE_ANY, self._on_liveliness, history=True
+                ),
+            ):
+                reason = self._loop()
         except JournalWriteError as exc:
             # Nothing more can count as done: stop, and say so once the rest is closed.
             self.journal_failure = exc
             reason = JOURNAL_FAILED
         finally:
-            subscriber.undeclare()
-            token.undeclare()
-            self._replies.close()
-            assert self._journal is not None
-            if reason not in ("interrupted", JOURNAL_FAILED):
-                try:
-                    self._journal.append(
-                        "stopped", reason=reason, incumbent=self.optimizer.reported()
-                    )
-                except JournalWriteError as exc:
-                    self.journal_failure = exc  # the run's trials are all on disk all the same
-            summary = self.summary(reason)
-            self._journal.close()
-            self._notify(lambda o: o.run_stopped(reason, summary))
-            for observer in self.observers:
-                with contextlib.suppress(Exception):
-                    observer.close()
-            self.summary_failure = _write_atomically(
-                self.run_dir / "summary.json", json.dumps(summary, indent=2) + "\n"
-            )
+            summary = self._finish(reason)
+        return summary
+
+    def _loop(self) -> str:
+        """Handle events, check deadlines and dispatch until the run stops; why it stopped."""
+        started = time.monotonic()
+        while not self.stop_requested.is_set():
+            try:
+                timeout = 0.02 if self._workers else 0.2
+                self._handle(self._events.get(timeout=timeout))
+                while True:
+                    self._handle(self._events.get_nowait())
+            except queue.Empty:
+                pass
+            if not self._workers_seen and (
+                time.monotonic() - started > self.settings.wait_for_workers_s
+            ):
+                raise ServiceError(
+                    f"no worker joined within {self.settings.wait_for_workers_s:g} s: start "
+                    "workers with `graspbo worker --connect ENDPOINT`"
+                )
+            self._check_deadlines()
+            self._dispatch()
+            self._progress()
+            if self._stopped_by is not None and not self._in_flight and not self._reissue:
+                return self._stopped_by
+        return "interrupted"
+
+    def _finish(self, reason: str) -> dict[str, Any]:
+        """Journal the stop, write summary.json and close the observers, however it ended."""
+        self._replies.close()
+        assert self._journal is not None
+        if reason not in ("interrupted", JOURNAL_FAILED):
+            try:
+                self._journal.append("stopped", reason=reason, incumbent=self.optimizer.reported())
+            except JournalWriteError as exc:
+                self.journal_failure = exc  # the run's trials are all on disk all the same
+        summary = self.summary(reason)
+        self._journal.close()
+        self._notify(lambda o: o.run_stopped(reason, summary))
+        for observer in self.observers:
+            with contextlib.suppress(Exception):
+                observer.close()
+        self.summary_failure = _write_atomically(
+            self.run_dir / "summary.json", json.dumps(summary, indent=2) + "\n"
+        )
         return summary
 
     def summary(self, stopped_by: str) -> dict[str, Any]:

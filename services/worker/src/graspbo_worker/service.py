@@ -135,25 +135,29 @@ class WorkerService:
             if self.warmup:
                 # Build the world before announcing: the first trial should not pay for it.
                 self.evaluator.simulator()
-            queryable = session.declare_queryable(keys.worker_trial(self.worker_id), self._on_query)
-            token = session.liveliness().declare_token(keys.worker_alive(self.worker_id))
-            log.info("worker %s serving on %s", self.worker_id, keys.worker_trial(self.worker_id))
             try:
-                while not self.stop.is_set():
-                    if self.parent_pid is not None and os.getppid() != self.parent_pid:
-                        log.info(
-                            "parent %d is gone; worker %s exits", self.parent_pid, self.worker_id
-                        )
-                        break
-                    try:
-                        query = self._queries.get(timeout=0.2)
-                    except queue.Empty:
-                        continue
-                    self._answer(query)
+                with (
+                    session.declare_queryable(keys.worker_trial(self.worker_id), self._on_query),
+                    session.liveliness().declare_token(keys.worker_alive(self.worker_id)),
+                ):
+                    log.info(
+                        "worker %s serving on %s", self.worker_id, keys.worker_trial(self.worker_id)
+                    )
+                    self._serve_queries()
             finally:
-                token.undeclare()
-                queryable.undeclare()
                 self.evaluator.close()
+
+    def _serve_queries(self) -> None:
+        """Answer queries one at a time until stopped or the parent process is gone."""
+        while not self.stop.is_set():
+            if self.parent_pid is not None and os.getppid() != self.parent_pid:
+                log.info("parent %d is gone; worker %s exits", self.parent_pid, self.worker_id)
+                return
+            try:
+                query = self._queries.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            self._answer(query)
 
     def _answer(self, query: zenoh.Query) -> None:
         key = str(query.key_expr)
