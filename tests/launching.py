@@ -13,6 +13,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from graspbo_optimizer.journal import read_journal
 from support import GRASPBO
 
 SLOW_OBJECTIVE = textwrap.dedent(
@@ -81,13 +82,9 @@ class Launch:
         return [p for p in self.processes() if p["role"] == "worker"]
 
     def journal(self) -> list[dict]:
+        """The journal's records so far (its last line may be half written while a run goes)."""
         path = self.run_dir() / "trials.jsonl"
-        lines = path.read_text().splitlines() if path.exists() else []
-        out = []
-        for line in lines:
-            with contextlib.suppress(json.JSONDecodeError):
-                out.append(json.loads(line))
-        return out
+        return read_journal(path) if path.exists() else []
 
     def wait_for(self, predicate, timeout: float = 60, what: str = "condition") -> list[dict]:
         deadline = time.monotonic() + timeout

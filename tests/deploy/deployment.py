@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import signal
 import subprocess
@@ -12,6 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from graspbo_optimizer import journal
 from launching import assert_each_trial_completed_once as each_trial_completed_once
 from launching import pid_alive
 from support import GRASPBO
@@ -72,12 +72,8 @@ class Services:
 
 
 def read_journal(path: Path) -> list[dict]:
-    lines = path.read_text().splitlines() if path.exists() else []
-    out = []
-    for line in lines:
-        with contextlib.suppress(json.JSONDecodeError):
-            out.append(json.loads(line))
-    return out
+    """The journal's records so far (its last line may be half written while a run goes)."""
+    return journal.read_journal(path) if path.exists() else []
 
 
 def wait_for_journal(
