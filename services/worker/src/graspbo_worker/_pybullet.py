@@ -12,6 +12,27 @@ import os
 import sys
 from types import ModuleType
 
+__all__ = [
+    "DISTANCE",
+    "LINK_FRAME_ORIENTATION",
+    "LINK_FRAME_POSITION",
+    "LINK_INDEX_A",
+    "LINK_INDEX_B",
+    "NORMAL_ON_B",
+    "POSITION_ON_B",
+    "pybullet",
+]
+
+# Fields of a row of getClosestPoints / getContactPoints (PyBullet quickstart guide).
+LINK_INDEX_A = 3
+LINK_INDEX_B = 4
+POSITION_ON_B = 6
+NORMAL_ON_B = 7  # from B towards A
+DISTANCE = 8  # negative: penetration
+# Fields of a row of getLinkState(s): the link frame (URDF origin), not the inertial frame.
+LINK_FRAME_POSITION = 4
+LINK_FRAME_ORIENTATION = 5
+
 
 def pybullet() -> ModuleType:
     module = sys.modules.get("pybullet")

@@ -31,6 +31,7 @@ from graspbo_common.errors import GraspboError
 from numpy.typing import NDArray
 
 from graspbo_worker import closure, hand
+from graspbo_worker._pybullet import DISTANCE, LINK_INDEX_B
 from graspbo_worker.pose import matrix_to_quaternion
 from graspbo_worker.probes import FAR_QUERY_RADIUS_M, Probe, Track, nearest
 
@@ -154,7 +155,7 @@ class Grasper:
         import pybullet as pb
 
         points = pb.getClosestPoints(self.body, self.obstacle, 0.0, physicsClientId=self.client)
-        return max(0.0, -min((p[8] for p in points), default=0.0))
+        return max(0.0, -min((p[DISTANCE] for p in points), default=0.0))
 
     def back_off(
         self, centre: Vector, rotation: NDArray[np.float64], limit_m: float
@@ -252,8 +253,8 @@ class Grasper:
             for p in pb.getClosestPoints(
                 self.body, self.body, 0.0, linkIndexA=index, physicsClientId=self.client
             ):
-                if p[8] < -closure.PENETRATION_M:
-                    skip.add(p[4])
+                if p[DISTANCE] < -closure.PENETRATION_M:
+                    skip.add(p[LINK_INDEX_B])
             reach = hand.LINK_GEOMETRY[link].radius_m + closure.TARGET_GAP_M
             targets = [
                 other
@@ -358,7 +359,7 @@ class Grasper:
         for q in CLOSING_GAP_ANGLES:
             close_to(q)
             points = pb.getClosestPoints(self.body, self.hull, _FAR_M, physicsClientId=self.client)
-            lower.append((min((p[8] for p in points), default=_FAR_M), q))
+            lower.append((min((p[DISTANCE] for p in points), default=_FAR_M), q))
         for bound, q in sorted(lower):
             if bound >= best:
                 break
@@ -395,7 +396,7 @@ class Grasper:
                 )
                 if not hull:
                     continue
-                bound = max(bound, min(p[8] for p in hull))
+                bound = max(bound, min(p[DISTANCE] for p in hull))
             radius = max(bound * 1.02 + 1e-4, closure.MIN_QUERY_RADIUS_M)
             while radius < best * closure.RADIUS_GROWTH:
                 points = pb.getClosestPoints(
@@ -406,7 +407,7 @@ class Grasper:
                     physicsClientId=self.client,
                 )
                 if points:
-                    best = min(best, *(p[8] for p in points))
+                    best = min(best, *(p[DISTANCE] for p in points))
                     break
                 radius *= closure.RADIUS_GROWTH
         return max(best, 0.0)

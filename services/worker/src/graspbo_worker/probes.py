@@ -22,6 +22,7 @@ import math
 from collections.abc import Callable, Iterable
 
 from graspbo_worker import closure
+from graspbo_worker._pybullet import DISTANCE
 
 __all__ = ["FAR_QUERY_RADIUS_M", "HULL_NEAR_M", "Probe", "Track", "nearest"]
 
@@ -77,7 +78,7 @@ class Probe:
                     self.hand, self.hand, top, linkIndexB=target, physicsClientId=self.client,
                     **kwargs,
                 ):  # fmt: skip
-                    d = min(d, p[8])
+                    d = min(d, p[DISTANCE])
             return d, d < top
         if self.bound is not None:
             lower = self.bound()
@@ -91,7 +92,7 @@ class Probe:
             for p in pb.getClosestPoints(
                 self.hand, self.hull, lower, physicsClientId=self.client, **kwargs
             ):
-                lower = min(lower, p[8])
+                lower = min(lower, p[DISTANCE])
             if lower >= HULL_NEAR_M:
                 return lower, False
         radius = min(max(1.15 * guess + 2e-4, closure.MIN_QUERY_RADIUS_M), top)
@@ -101,7 +102,7 @@ class Probe:
                 self.hand, self.obstacle, radius, physicsClientId=self.client, **kwargs
             )
             if points:
-                d = min(p[8] for p in points)
+                d = min(p[DISTANCE] for p in points)
                 return d, True
             if radius >= top:
                 return top, False

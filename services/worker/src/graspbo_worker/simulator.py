@@ -25,7 +25,7 @@ import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from graspbo_common.errors import GraspboError
@@ -41,6 +41,14 @@ from graspbo_common.objects import PARAMETER_NAMES, grasp_space
 from numpy.typing import NDArray
 
 from graspbo_worker import hand
+from graspbo_worker._pybullet import (
+    DISTANCE,
+    LINK_FRAME_ORIENTATION,
+    LINK_FRAME_POSITION,
+    LINK_INDEX_A,
+    NORMAL_ON_B,
+    POSITION_ON_B,
+)
 from graspbo_worker.assets_build import default_assets_dir
 from graspbo_worker.contacts import select_contacts
 from graspbo_worker.grasper import APPROACH_START_M, Grasper, GraspFailedError, HandPlacement
@@ -146,6 +154,15 @@ class _Trial:
     gap_m: float
     joints: dict[str, float]
     finger_stops: dict[str, str]
+
+
+class _Touch(NamedTuple):
+    """One hand point near the object, as getClosestPoints answers it."""
+
+    link: int
+    point: NDArray[np.float64]  # on the object
+    outward: NDArray[np.float64]  # the normal from the object towards the hand
+    gap_m: float
 
 
 @dataclass(frozen=True)
@@ -428,16 +445,22 @@ class GraspSimulator:
         raw = pb.getClosestPoints(
             world.hand.body, model.body, touch_m, physicsClientId=world.client
         )
-        # (link index, point on the object, normal object -> hand, distance) of each answer
         found = [
-            (p[3], np.asarray(p[6], dtype=float), np.asarray(p[7], dtype=float), float(p[8]))
+            _Touch(
+                p[LINK_INDEX_A],
+                np.asarray(p[POSITION_ON_B], dtype=float),
+                np.asarray(p[NORMAL_ON_B], dtype=float),
+                float(p[DISTANCE]),
+            )
             for p in raw
         ]
         # A degenerate normal (deep overlap) gives no usable contact.
-        found = [f for f in found if float(np.linalg.norm(f[2])) >= 0.5]
+        found = [f for f in found if float(np.linalg.norm(f.outward)) >= 0.5]
         if not found:
             return ()
-        keep = select_contacts(np.array([f[1] for f in found]), np.array([f[3] for f in found]))
+        keep = select_contacts(
+            np.array([f.point for f in found]), np.array([f.gap_m for f in found])
+        )
         names = {i: n for n, i in world.hand.link_index.items()}
         contacts = []
         for k in keep:
@@ -470,8 +493,8 @@ class GraspSimulator:
         names = {i: n for n, i in world.hand.link_index.items()}
         for index, state in zip(indices, states, strict=True):
             out[names[index]] = {
-                "position": list(state[4]),
-                "quaternion_xyzw": list(state[5]),
+                "position": list(state[LINK_FRAME_POSITION]),
+                "quaternion_xyzw": list(state[LINK_FRAME_ORIENTATION]),
             }
         return out
 
