@@ -143,8 +143,10 @@ class GraspOutcome:
         }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class _Trial:
+    """One closing of the hand and what it scored."""
+
     quality: float
     force_closure: bool
     placement: HandPlacement
@@ -154,6 +156,28 @@ class _Trial:
     gap_m: float
     joints: dict[str, float]
     finger_stops: dict[str, str]
+
+    @classmethod
+    def untouched(
+        cls,
+        rho_m: float,
+        placement: HandPlacement,
+        gap_m: float,
+        joints: dict[str, float],
+        finger_stops: dict[str, str],
+    ) -> _Trial:
+        """A closing that touched nothing: scored by its gap, below every touching grasp."""
+        return cls(
+            quality=no_contact_quality(gap_m, rho_m),
+            force_closure=False,
+            placement=placement,
+            contacts=(),
+            epsilon=0.0,
+            distance=0.0,
+            gap_m=gap_m,
+            joints=joints,
+            finger_stops=finger_stops,
+        )
 
 
 class _Touch(NamedTuple):
@@ -405,10 +429,9 @@ class GraspSimulator:
                 grasper.set_pose(level, rotation)
                 gap = grasper.hand_gap()
                 grasper.set_pose(placement.centre, rotation)
-                return _Trial(
-                    no_contact_quality(gap, model.rho_m), False, placement, (), 0.0, 0.0, gap,
-                    joints, {f: "limit" for f in hand.FINGERS},
-                )  # fmt: skip
+                return _Trial.untouched(
+                    model.rho_m, placement, gap, joints, {f: "limit" for f in hand.FINGERS}
+                )
         else:
             placement = grasper.back_off(centre, rotation, limit_m=_DISTANCE_LIMIT_M)
 
@@ -424,17 +447,21 @@ class GraspSimulator:
             gap = grasper.closing_gap(spread)
             for name, value in joints.items():
                 grasper.set_joint(name, value)
-            return _Trial(
-                no_contact_quality(gap, model.rho_m), False, placement, (), 0.0, 0.0, gap,
-                joints, stops,
-            )  # fmt: skip
+            return _Trial.untouched(model.rho_m, placement, gap, joints, stops)
         points = np.array([ct.point_m for ct in contacts])
         normals = np.array([ct.normal for ct in contacts])
         q = grasp_quality(points, normals, model.rho_m, mu=self.mu)
         return _Trial(
-            q.quality, q.force_closure, placement, contacts, q.epsilon, q.distance, 0.0,
-            joints, stops,
-        )  # fmt: skip
+            quality=q.quality,
+            force_closure=q.force_closure,
+            placement=placement,
+            contacts=contacts,
+            epsilon=q.epsilon,
+            distance=q.distance,
+            gap_m=0.0,
+            joints=joints,
+            finger_stops=stops,
+        )
 
     @staticmethod
     def _contacts(world: World, model: ObjectModel, touch_m: float) -> tuple[Contact, ...]:
