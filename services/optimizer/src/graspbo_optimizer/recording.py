@@ -47,15 +47,14 @@ When the run stops the scene shows the reported grasp again (the best observatio
 
 Cost: the hooks run on the service's thread, after the trial's request has been sent, and
 copy what they need (a few arrays, the worker's reply) onto a queue; the model maps are
-computed there too, from a copy of the model (1-3 ms for a 31 x 31 map at 60 trials: the
-workers are busy meanwhile; on a second thread the same work held the interpreter lock
-when a reply came in and delayed the next trial's dispatch, which cost more). A feeder
-thread pickles each entry down a pipe to a writer process
-(``python -m graspbo_optimizer.rerun_writer``), which imports Rerun, draws and writes. It
-keeps the normal CPU priority: niced, it cost less on an idle machine but starved behind
-other jobs on a busy one and the run then waited for it at the end. It starts when the
-first worker joins, so its import (about half a second of CPU) does not slow the workers'
-start-up.
+computed there too, from a copy of the model (1-3 ms for a 31 x 31 map at 60 trials, while
+the workers are busy; on another thread the same work would hold the interpreter lock when
+a reply comes in and delay the next trial's dispatch). A feeder thread pickles each entry
+(:mod:`.recording_messages`) down a pipe to a writer process (``python -m
+graspbo_optimizer.rerun_writer``), which imports Rerun, draws and writes. It keeps the
+normal CPU priority, so that on a busy machine it keeps up and the run does not wait for it
+at the end (measured in ``docs/recording.md``). It starts when the first worker joins, so
+its import (about half a second of CPU) does not slow the workers' start-up.
 ``close()`` waits until everything is written. If the writer fails it says why on stderr
 and the run goes on without it; if the optimiser dies, the writer sees the pipe close and
 finishes the file. Measured cost: ``bench/bench_recording.py``.
@@ -194,7 +193,6 @@ class RerunRecorder(RunObserver):
         self._run_id: str | None = None
         # The writer starts when the first worker has joined: its import of Rerun (about
         # half a second of CPU) then never competes with the workers' own start-up.
-        # (Started before the launcher's own imports instead, it measured no faster.)
         self._go = threading.Event()
         self._feeder = threading.Thread(target=self._feed, name="rerun-feeder", daemon=True)
         self._feeder.start()
