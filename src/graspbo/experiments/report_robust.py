@@ -124,10 +124,17 @@ def section_robust(robust: dict[str, Any] | None, link: Callable[[str], str]) ->
     lines = ["## 6. Grasps under pose noise: unscented BO (beyond the paper)", ""]
     if robust is None:
         return [*lines, "Not run yet (`graspbo experiment robust`).", ""]
+    lines += _intro(robust)
+    for name, entry in robust["settings"].items():
+        lines += _setting_part(robust, name, entry, link)
+    return [*lines, *robust_summary(robust), "", *_maps_part(robust, link)]
+
+
+def _intro(robust: dict[str, Any]) -> list[str]:
     n, seeds, executions = robust["trials"], robust["seeds"], robust["executions"]
     noise = robust["noise"]
     inputs = robust["ubo_input_noise"]
-    lines += [
+    return [
         f"{n} trials, {seeds} seeds per method, on the noisy objective of Table I (pose "
         f"{noise['position_m'] * 1000:g} mm / {noise['rotation_rad']:g} rad per axis, "
         f"output {noise['output']:g}). After every trial the grasp the run would report is "
@@ -147,33 +154,46 @@ def section_robust(robust: dict[str, Any] | None, link: Callable[[str], str]) ->
         f"`{robust['command']}`.",
         "",
     ]
-    for name, entry in robust["settings"].items():
-        lines += [
-            f"**{entry['title']}** ({', '.join(entry['parameters'])}): median over seeds of "
-            f"the reported grasp's robust mean at trial {n}:",
-            "",
-            *_space_table(entry, n, "mean"),
-            "Its 10th percentile (the worse executions):",
-            "",
-            *_space_table(entry, n, "p10"),
-        ]
-        lines += [
-            "UBO's input noise against its GP's length scales at the last trial (median over "
-            "seeds), both on the unit box, per parameter (the sigma points lie "
-            "sqrt(d + kappa) input-noise sds from the point):",
-            "",
-            *header("object", "input noise", "UBO's length scales", "BO's length scales"),
-        ]
-        for o, r in entry["objects"].items():
-            lines.append(
-                f"| {o} | {_values(r['input_noise_unit'])} | "
-                f"{_values(r['ubo']['median_lengthscale'])} | "
-                f"{_values(r['bo']['median_lengthscale'])} |"
-            )
-        lines.append("")
-        if f"curves_{name}" in robust["figures"]:
-            lines += [f"![robust quality, {name}]({link(robust['figures'][f'curves_{name}'])})", ""]
-    lines += [*robust_summary(robust), ""]
+
+
+def _setting_part(
+    robust: dict[str, Any], name: str, entry: dict[str, Any], link: Callable[[str], str]
+) -> list[str]:
+    """One setting's tables (robust mean, 10th percentile, length scales) and its curves."""
+    n = robust["trials"]
+    lines: list[str] = []
+    lines += [
+        f"**{entry['title']}** ({', '.join(entry['parameters'])}): median over seeds of "
+        f"the reported grasp's robust mean at trial {n}:",
+        "",
+        *_space_table(entry, n, "mean"),
+        "Its 10th percentile (the worse executions):",
+        "",
+        *_space_table(entry, n, "p10"),
+    ]
+    lines += [
+        "UBO's input noise against its GP's length scales at the last trial (median over "
+        "seeds), both on the unit box, per parameter (the sigma points lie "
+        "sqrt(d + kappa) input-noise sds from the point):",
+        "",
+        *header("object", "input noise", "UBO's length scales", "BO's length scales"),
+    ]
+    for o, r in entry["objects"].items():
+        lines.append(
+            f"| {o} | {_values(r['input_noise_unit'])} | "
+            f"{_values(r['ubo']['median_lengthscale'])} | "
+            f"{_values(r['bo']['median_lengthscale'])} |"
+        )
+    lines.append("")
+    if f"curves_{name}" in robust["figures"]:
+        lines += [f"![robust quality, {name}]({link(robust['figures'][f'curves_{name}'])})", ""]
+    return lines
+
+
+def _maps_part(robust: dict[str, Any], link: Callable[[str], str]) -> list[str]:
+    """The maps with the reported grasps, and where UBO is not significantly above BO."""
+    n = robust["trials"]
+    lines: list[str] = []
     m = robust["map"]
     lines += [
         f"The maps: noise-free and robust mean ({m['grid']}×{m['grid']} grid, "

@@ -295,8 +295,6 @@ PAIRS = (("ubo", "bo"), ("ubo", "random"), ("ubo", "bo_posterior_mean"), ("bo", 
 
 
 def run_robust(out: Path, plan: Plan, command: str) -> dict[str, Any]:
-    from graspbo.experiments.robust_plots import plot_maps, plot_robust_curves
-
     folder = out / ROBUST_DIR
     folder.mkdir(parents=True, exist_ok=True)
     maps = _robust_maps(out, plan)
@@ -313,30 +311,73 @@ def run_robust(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     ]
     curves = run_robust_runs(runs, plan.processes)
     save_robust_curves(folder / "curves.npz", curves)
-    settings: dict[str, Any] = {}
-    for name, objects in objects_of.items():
-        setting = SETTINGS[name]
-        entries: dict[str, Any] = {}
-        for o in objects:
-            g = {m: curves[f"{name}/{m}/{o}"] for m in METHODS}
-            entries[o] = {
-                **{m: _summarise(g[m]) for m in METHODS},
-                **{f"{a}_vs_{b}": _verdicts(g[a], g[b]) for a, b in PAIRS},
-            }
-            space = grasp_space(o, list(setting.parameters))
-            widths = np.array([p.high - p.low for p in space.parameters])
-            # UBO's input noise on the unit box, to set beside the GP's length scales.
-            entries[o]["input_noise_unit"] = (
-                np.array(input_noise(setting.parameters)) / widths
-            ).tolist()
-            if len(setting.parameters) == 2:
-                entries[o]["map"] = map_summary(maps[o])
-        settings[name] = {
-            "title": setting.title,
-            "parameters": list(setting.parameters),
-            "noisy": setting.noisy,
-            "objects": entries,
+    record = {
+        "command": command,
+        "seeds": plan.robust_seeds,
+        "trials": plan.robust_trials,
+        "executions": plan.robust_executions,
+        "robust_seed": ROBUST_SEED,
+        "noise": vars(NOISE),
+        "ubo_input_noise": {n: list(input_noise(s.parameters)) for n, s in SETTINGS.items()},
+        "map": {
+            "grid": plan.robust_map_grid,
+            "executions": plan.robust_map_executions,
+            "commands": {
+                o: robust_map_command(o, plan.robust_map_grid, plan.robust_map_executions, out)
+                for o in OBJECT_NAMES
+            },
+        },
+        "figures": _draw(out, plan, curves, maps, objects_of),
+        "settings": {
+            name: _summarise_setting(name, objects, curves, maps)
+            for name, objects in objects_of.items()
+        },
+    }
+    write_json(folder / "robust.json", record)
+    return record
+
+
+def _summarise_setting(
+    name: str,
+    objects: Sequence[str],
+    curves: dict[str, dict[str, Array]],
+    maps: dict[str, dict[str, Any]],
+) -> dict[str, Any]:
+    """Per object: each method's summary, the verdicts of PAIRS, UBO's input noise on the
+    unit box (to set beside the GP's length scales) and, in 2-D, what the map says."""
+    setting = SETTINGS[name]
+    entries: dict[str, Any] = {}
+    for o in objects:
+        g = {m: curves[f"{name}/{m}/{o}"] for m in METHODS}
+        entries[o] = {
+            **{m: _summarise(g[m]) for m in METHODS},
+            **{f"{a}_vs_{b}": _verdicts(g[a], g[b]) for a, b in PAIRS},
         }
+        space = grasp_space(o, list(setting.parameters))
+        widths = np.array([p.high - p.low for p in space.parameters])
+        entries[o]["input_noise_unit"] = (
+            np.array(input_noise(setting.parameters)) / widths
+        ).tolist()
+        if len(setting.parameters) == 2:
+            entries[o]["map"] = map_summary(maps[o])
+    return {
+        "title": setting.title,
+        "parameters": list(setting.parameters),
+        "noisy": setting.noisy,
+        "objects": entries,
+    }
+
+
+def _draw(
+    out: Path,
+    plan: Plan,
+    curves: dict[str, dict[str, Array]],
+    maps: dict[str, dict[str, Any]],
+    objects_of: dict[str, Sequence[str]],
+) -> dict[str, str]:
+    """The curves of every setting and the maps of the 2-D ones; their paths under ``out``."""
+    from graspbo.experiments.robust_plots import plot_maps, plot_robust_curves
+
     figures = {f"curves_{name}": f"{ROBUST_DIR}/robust_{name}.png" for name in SETTINGS}
     figures |= {f"maps_{name}": f"{ROBUST_DIR}/maps_{name}.png" for name in ("2d", "2d_exact")}
     references = {o: map_summary(maps[o])["max_robust_mean"] for o in OBJECT_NAMES}
@@ -364,27 +405,7 @@ def run_robust(out: Path, plan: Plan, command: str) -> dict[str, Any]:
             f"{plan.robust_map_executions} executions (bottom), with each run's reported grasp "
             f"at trial {plan.robust_trials}",
         )
-    record = {
-        "command": command,
-        "seeds": plan.robust_seeds,
-        "trials": plan.robust_trials,
-        "executions": plan.robust_executions,
-        "robust_seed": ROBUST_SEED,
-        "noise": vars(NOISE),
-        "ubo_input_noise": {n: list(input_noise(s.parameters)) for n, s in SETTINGS.items()},
-        "map": {
-            "grid": plan.robust_map_grid,
-            "executions": plan.robust_map_executions,
-            "commands": {
-                o: robust_map_command(o, plan.robust_map_grid, plan.robust_map_executions, out)
-                for o in OBJECT_NAMES
-            },
-        },
-        "figures": figures,
-        "settings": settings,
-    }
-    write_json(folder / "robust.json", record)
-    return record
+    return figures
 
 
 def _final_reported(g: dict[str, Array]) -> Array:
