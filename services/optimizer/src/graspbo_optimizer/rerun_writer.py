@@ -557,48 +557,60 @@ class RerunWriter:
     ) -> None:
         """Figs 7-9: heat maps (x: first parameter, y: second, growing upwards), each with
         its colour legend, and the trials on them."""
-        rec = self._rec
         n = int(maps["n"])
         for key, _, colormap in self._map_kinds():
-            values = maps[key]
-            image = values.reshape(n, n)[::-1].astype(np.float32)
-            lo, hi = float(values.min()), float(values.max())
-            if hi <= lo:
-                hi = lo + 1e-12
-            rec.log(
-                f"model/{key}/map",
-                rr.DepthImage(
-                    image,
-                    meter=1.0,
-                    colormap=colormap,
-                    depth_range=(lo, hi),
-                    magnification_filter="linear",
-                ),
-            )
-            # The legend's values: the colour range changes with the model, so say it.
-            rec.log(
-                f"model/{key}/legend/values",
-                rr.Points2D(
-                    [(n + LEGEND_GAP + LEGEND_W + 3.5, y) for y in (0.5, n / 2, n - 0.5)],
-                    radii=0.05,
-                    labels=[legend_value(v, hi - lo) for v in (hi, (lo + hi) / 2, lo)],
-                    show_labels=True,
-                ),
-            )
+            self._log_map(key, colormap, maps[key], n)
+        self._log_map_points(maps, X, P, chosen, n)
+        self._log_notice("model/points/notice", (n / 2, -4.0), maps.get("degenerate"))
+
+    def _log_map(self, key: str, colormap: str, values: NDArray[np.float64], n: int) -> None:
+        """One n x n heat map and the values its colour bar stands for at this trial."""
+        image = values.reshape(n, n)[::-1].astype(np.float32)
+        lo, hi = float(values.min()), float(values.max())
+        if hi <= lo:
+            hi = lo + 1e-12
+        self._rec.log(
+            f"model/{key}/map",
+            rr.DepthImage(
+                image,
+                meter=1.0,
+                colormap=colormap,
+                depth_range=(lo, hi),
+                magnification_filter="linear",
+            ),
+        )
+        # The colour range follows the model, so the legend says what it is now.
+        self._rec.log(
+            f"model/{key}/legend/values",
+            rr.Points2D(
+                [(n + LEGEND_GAP + LEGEND_W + 3.5, y) for y in (0.5, n / 2, n - 0.5)],
+                radii=0.05,
+                labels=[legend_value(v, hi - lo) for v in (hi, (lo + hi) / 2, lo)],
+                show_labels=True,
+            ),
+        )
+
+    def _log_map_points(
+        self,
+        maps: dict[str, Any],
+        X: NDArray[np.float64],
+        P: NDArray[np.float64],
+        chosen: NDArray[np.float64] | None,
+        n: int,
+    ) -> None:
+        """One set of points (observed white, in flight grey, next red) in every map view;
+        hover one for its trial, its parameters and its quality."""
         U = np.vstack([X, P, np.zeros((0, 2)) if chosen is None else chosen.reshape(1, 2)])
         pixels = np.column_stack([U[:, 0] * (n - 1) + 0.5, (1.0 - U[:, 1]) * (n - 1) + 0.5])
         k = 0 if chosen is None else 1
-        y = maps["y"]
         trials = list(maps.get("trials") or [None] * len(X))
         labels = [
             f"{trial_name(t)}{self._where(u)}, quality {v:.4g}"
-            for t, u, v in zip(trials, X, y, strict=True)
+            for t, u, v in zip(trials, X, maps["y"], strict=True)
         ]
         labels += [f"in flight{self._where(u)}" for u in P]
         labels += [f"next trial{self._where(u)}" for u in U[len(X) + len(P) :]]
-        # One set of points (observed white, in flight grey, next red) in every map view;
-        # hover one for its trial, its parameters and its quality.
-        rec.log(
+        self._rec.log(
             "model/points",
             rr.Points2D(
                 pixels,
@@ -609,7 +621,6 @@ class RerunWriter:
                 draw_order=10.0,
             ),
         )
-        self._log_notice("model/points/notice", (n / 2, -4.0), maps.get("degenerate"))
 
     def _log_notice(self, entity: str, at: tuple[float, float], degenerate: str | None) -> None:
         """Say in the model's view that its fit is degenerate; clear it once it is not."""
