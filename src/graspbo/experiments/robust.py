@@ -96,7 +96,7 @@ def input_noise(names: Sequence[str]) -> tuple[float, ...]:
 
 
 def _run(run: RobustRun) -> tuple[RobustRun, dict[str, Array]]:
-    from graspbo_optimizer.optimizer import BOConfig, Optimizer, TrialRecord
+    from graspbo_optimizer.optimizer import BOConfig, Optimizer
     from graspbo_worker.simulator import PoseNoise
 
     setting = SETTINGS[run.setting]
@@ -109,19 +109,6 @@ def _run(run: RobustRun) -> tuple[RobustRun, dict[str, Array]]:
     observation_noise = (
         PoseNoise(NOISE.position_m, NOISE.rotation_rad, NOISE.output) if setting.noisy else None
     )
-    execution_noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, 0.0)
-    scored: dict[int, tuple[float, float]] = {}
-
-    def robust(record: TrialRecord | None) -> tuple[float, float]:
-        if record is None:
-            return float("nan"), float("nan")
-        if record.trial not in scored:
-            r = simulator().robust_quality(
-                run.object_name, record.params, execution_noise, run.executions, seed=ROBUST_SEED
-            )
-            scored[record.trial] = (r.mean, r.p10)
-        return scored[record.trial]
-
     started = time.perf_counter()
     observed, noise_free, units, reported = [], [], [], {"": [], "posterior_mean": []}
     for k in range(run.n_trials):
@@ -147,6 +134,28 @@ def _run(run: RobustRun) -> tuple[RobustRun, dict[str, Array]]:
         # sigma points matter where they are not small against the input noise.
         "lengthscale": opt.hyperparameters.per_axis(len(names)).copy(),
     }
+    return run, fields | _scores(run, reported)
+
+
+def _scores(run: RobustRun, reported: dict[str, list[Any]]) -> dict[str, Array]:
+    """The robust mean and 10th percentile of the grasp reported after each trial, by each
+    rule (``""``: the method's own); a grasp reported again is not executed again."""
+    from graspbo_worker.simulator import PoseNoise
+
+    execution_noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, 0.0)
+    scored: dict[int, tuple[float, float]] = {}
+
+    def robust(record: Any) -> tuple[float, float]:
+        if record is None:
+            return float("nan"), float("nan")
+        if record.trial not in scored:
+            r = simulator().robust_quality(
+                run.object_name, record.params, execution_noise, run.executions, seed=ROBUST_SEED
+            )
+            scored[record.trial] = (r.mean, r.p10)
+        return scored[record.trial]
+
+    fields: dict[str, Array] = {}
     for rule, records in reported.items():
         if not records:
             continue
@@ -157,7 +166,7 @@ def _run(run: RobustRun) -> tuple[RobustRun, dict[str, Array]]:
         fields[f"{prefix}reported_trial"] = np.array(
             [-1 if r is None else r.trial for r in records]
         )
-    return run, fields
+    return fields
 
 
 # Slowest first, so that the last runs in the pool are short ones.
