@@ -15,6 +15,12 @@ from graspbo_common.errors import GraspboError
 def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
     """The optimiser's options, shared by every command that runs an optimiser."""
     g = parser.add_argument_group("optimiser")
+    for add in (_strategy_arguments, _design_arguments, _model_arguments, _stop_arguments):
+        add(g)
+
+
+def _strategy_arguments(g: Any) -> None:
+    """The strategy and, for UBO, its input noise, kappa and alpha."""
     g.add_argument(
         "--strategy",
         choices=["bo", "ubo", "random"],
@@ -32,6 +38,10 @@ def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--ubo-alpha", type=float, default=None, help="ubo: weight of EI's spread (default 0)"
     )
+
+
+def _design_arguments(g: Any) -> None:
+    """The seed, the EI margin and the initial design."""
     g.add_argument(
         "--seed", type=int_at_least(0), default=0, help="seed of every random choice (default 0)"
     )
@@ -45,6 +55,10 @@ def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
         "--n-initial", type=int_at_least(1), default=None, help="trials before the GP is used"
     )
     g.add_argument("--initial-design", choices=["random", "center", "sobol"], default=None)
+
+
+def _model_arguments(g: Any) -> None:
+    """The GP: its length scales, hyperparameters and their priors, the reported grasp."""
     lengthscales = g.add_mutually_exclusive_group()
     lengthscales.add_argument(
         "--ard",
@@ -64,21 +78,6 @@ def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--lengthscale", type=positive_float, default=None)
     g.add_argument("--noise-variance", type=positive_float, default=None)
     g.add_argument("--refit-every", type=int_at_least(1), default=None)
-    g.add_argument(
-        "--stop-ei",
-        type=non_negative_float,
-        default=None,
-        help="stop when max EI < this x signal sd",
-    )
-    g.add_argument("--direct", choices=["batch", "scipy"], default=None)
-    g.add_argument(
-        "--stop-rule",
-        choices=["paper", "robust"],
-        default=None,
-        help="paper: stop when EI is spent; robust: spent on --stop-patience asks in a row, "
-        "after 5 x d trials, never on a degenerate fit",
-    )
-    g.add_argument("--stop-patience", type=int_at_least(1), default=None, metavar="K")
     g.add_argument(
         "--hyperprior",
         choices=["none", "botorch", "noise"],
@@ -104,6 +103,25 @@ def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="MEDIAN,SD",
         help="log-normal noise-variance prior (standardised units) in place of the named one",
     )
+
+
+def _stop_arguments(g: Any) -> None:
+    """When the run stops, and how DIRECT maximises EI."""
+    g.add_argument(
+        "--stop-ei",
+        type=non_negative_float,
+        default=None,
+        help="stop when max EI < this x signal sd",
+    )
+    g.add_argument("--direct", choices=["batch", "scipy"], default=None)
+    g.add_argument(
+        "--stop-rule",
+        choices=["paper", "robust"],
+        default=None,
+        help="paper: stop when EI is spent; robust: spent on --stop-patience asks in a row, "
+        "after 5 x d trials, never on a degenerate fit",
+    )
+    g.add_argument("--stop-patience", type=int_at_least(1), default=None, metavar="K")
 
 
 def bo_config_from(args: argparse.Namespace) -> Any:
