@@ -165,64 +165,14 @@ def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     rows: list[dict[str, Any]] = []
     curves: dict[str, np.ndarray] = {}
     for (object_name, seed), done in zip(jobs, finished, strict=True):
-        observed, noise_free, failed, units = journal_curves(done["run_dir"], object_name)
-        measured = measure_run(observed, noise_free, truth[object_name])
-        curves[f"{object_name}/s{seed}"] = measured.pop("curve")
-        summary = done["summary"]
-        rows.append(
-            {
-                "object": object_name,
-                "seed": seed,
-                "trials": summary["counts"]["trials"],
-                "stopped_by": summary["stopped_by"],
-                "stop_detail": summary.get("stop_detail"),
-                "degenerate_fits": summary.get("degenerate_fits"),
-                "failed": failed,
-                **measured,
-                "boundary_share_first_20": boundary_share(units[None]),
-                # The GP at the end: a run that EI stopped early shows why. With ARD the
-                # length scale is per parameter ("0.21 0.9": distance_m, offset_m).
-                **{
-                    f"final_{k}": " ".join(f"{x:.6g}" for x in v) if isinstance(v, list) else v
-                    for k, v in summary["hyperparameters"].items()
-                },
-                "run_seconds": round(summary["seconds"], 2),
-                "wall_seconds": round(done["wall_s"], 2),
-            }
-        )
+        row, curves[f"{object_name}/s{seed}"] = _row(object_name, seed, done, truth[object_name])
+        rows.append(row)
     with (folder / "runs.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         for row in rows:
             writer.writerow({k: "" if v is None else v for k, v in row.items()})
     np.savez_compressed(folder / "incumbent_curves.npz", **curves)
-    objects: dict[str, Any] = {}
-    for object_name in OBJECT_NAMES:
-        mine = [r for r in rows if r["object"] == object_name]
-        objects[object_name] = {
-            "trials": summarise_counts([r["trials"] for r in mine]),
-            "stopped_by_ei": sum(r["stopped_by"] == "ei" for r in mine),
-            "stopped_by_ei_within_10": sum(
-                r["stopped_by"] == "ei" and r["trials"] <= EARLY_STOP_TRIALS for r in mine
-            ),
-            "degenerate_fits": int(sum(r["degenerate_fits"] or 0 for r in mine)),
-            "early_stop_hyperparameters": [
-                {k: _shortest(r.get(f"final_{k}")) for k in HYPERPARAMETERS}
-                for r in mine
-                if r["stopped_by"] == "ei" and r["trials"] <= EARLY_STOP_TRIALS
-            ],
-            **{
-                f"{key}t{p}": summarise_counts([r[f"{key}t{p}"] for r in mine])
-                for key in ("", "clear_")
-                for p in PERCENTS
-            },
-            "paper": dict(
-                zip(("trials", "t5", "t10", "t20"), PAPER_TABLE1[object_name], strict=True)
-            ),
-            "boundary_share_first_20": float(np.mean([r["boundary_share_first_20"] for r in mine])),
-            "global_max": truth[object_name]["max"],
-            "max_palm_clear": truth[object_name]["max_palm_clear"],
-        }
     example = "graspbo " + " ".join(run_arguments("mug", 0, plan, Path("runs")))
     record = {
         "command": command,
@@ -232,7 +182,68 @@ def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
         "workers": plan.table1_workers,
         "parallel_runs": plan.table1_parallel_runs,
         "noise": vars(NOISE),
-        "objects": objects,
+        "objects": {
+            o: _summarise_object(o, [r for r in rows if r["object"] == o], truth[o])
+            for o in OBJECT_NAMES
+        },
     }
     write_json(folder / "table1.json", record)
     return record
+
+
+def _row(
+    object_name: str, seed: int, done: dict[str, Any], truth: dict[str, Any]
+) -> tuple[dict[str, Any], np.ndarray]:
+    """One run's line of runs.csv, and its incumbent curve, from its journal and summary."""
+    observed, noise_free, failed, units = journal_curves(done["run_dir"], object_name)
+    measured = measure_run(observed, noise_free, truth)
+    curve = measured.pop("curve")
+    summary = done["summary"]
+    row = {
+        "object": object_name,
+        "seed": seed,
+        "trials": summary["counts"]["trials"],
+        "stopped_by": summary["stopped_by"],
+        "stop_detail": summary.get("stop_detail"),
+        "degenerate_fits": summary.get("degenerate_fits"),
+        "failed": failed,
+        **measured,
+        "boundary_share_first_20": boundary_share(units[None]),
+        # The GP at the end: a run that EI stopped early shows why. With ARD the length
+        # scale is per parameter ("0.21 0.9": distance_m, offset_m).
+        **{
+            f"final_{k}": " ".join(f"{x:.6g}" for x in v) if isinstance(v, list) else v
+            for k, v in summary["hyperparameters"].items()
+        },
+        "run_seconds": round(summary["seconds"], 2),
+        "wall_seconds": round(done["wall_s"], 2),
+    }
+    return row, curve
+
+
+def _summarise_object(
+    object_name: str, mine: list[dict[str, Any]], truth: dict[str, Any]
+) -> dict[str, Any]:
+    """Table I's entry of one object over its runs, beside the paper's."""
+    return {
+        "trials": summarise_counts([r["trials"] for r in mine]),
+        "stopped_by_ei": sum(r["stopped_by"] == "ei" for r in mine),
+        "stopped_by_ei_within_10": sum(
+            r["stopped_by"] == "ei" and r["trials"] <= EARLY_STOP_TRIALS for r in mine
+        ),
+        "degenerate_fits": int(sum(r["degenerate_fits"] or 0 for r in mine)),
+        "early_stop_hyperparameters": [
+            {k: _shortest(r.get(f"final_{k}")) for k in HYPERPARAMETERS}
+            for r in mine
+            if r["stopped_by"] == "ei" and r["trials"] <= EARLY_STOP_TRIALS
+        ],
+        **{
+            f"{key}t{p}": summarise_counts([r[f"{key}t{p}"] for r in mine])
+            for key in ("", "clear_")
+            for p in PERCENTS
+        },
+        "paper": dict(zip(("trials", "t5", "t10", "t20"), PAPER_TABLE1[object_name], strict=True)),
+        "boundary_share_first_20": float(np.mean([r["boundary_share_first_20"] for r in mine])),
+        "global_max": truth["max"],
+        "max_palm_clear": truth["max_palm_clear"],
+    }
