@@ -511,6 +511,18 @@ def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -
         f"{tally([v['final'] for v in verdicts])}.",
         "",
         *_section_posterior_pick(random),
+        *_random_reach_table(random),
+    ]
+    for key in ("fig10", "fig11", "fig12"):
+        if key in random["figures"]:
+            lines += [f"![{key}]({link(random['figures'][key])})", ""]
+    return lines
+
+
+def _random_reach_table(random: dict[str, Any]) -> list[str]:
+    """Trials to 5 % of the palm-clear best and of Q*, and the share of trials on a face."""
+    n = random["trials"]
+    lines = [
         "Trials to within 5 % of the best grasp with the palm clear and of Q*, and the share of "
         "the first 20 trials on a face of the box (a unit coordinate within 0.01 of 0 or 1: "
         "the far faces are out of the hand's reach, or the palm starts on the object), and "
@@ -538,11 +550,7 @@ def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -
             f"{_count(b['t5'], n)} | {_count(x['t5'], n)} | {100 * share['bo']:.0f} %{bo_near} | "
             f"{100 * share['random']:.0f} %{random_near} |"
         )
-    lines.append("")
-    for key in ("fig10", "fig11", "fig12"):
-        if key in random["figures"]:
-            lines += [f"![{key}]({link(random['figures'][key])})", ""]
-    return lines
+    return [*lines, ""]
 
 
 def _run_seconds(peers: dict[str, Any], ran: list[str]) -> str:
