@@ -611,7 +611,13 @@ def _section_peers(peers: dict[str, Any] | None, link: Callable[[str], str]) -> 
             f"* BO against {LABELS[p]}: by area {tally(verdicts)} objects; by the final "
             f"incumbent {tally([v['final'] for v in verdicts])}."
         )
-    lines += [
+    return [*lines, *_peer_reach_tables(peers, ran)]
+
+
+def _peer_reach_tables(peers: dict[str, Any], ran: list[str]) -> list[str]:
+    """Trials to within 5 % (palm clear, Q*) and the share of trials on a face, per method."""
+    n = peers["trials"]
+    lines = [
         "",
         "Trials to within 5 % of the best grasp with the palm clear, and (after the slash) of "
         "Q*; each method on its own seeds (count in brackets):",
