@@ -48,28 +48,11 @@ def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     panels: dict[str, dict[str, Any]] = {}
     objects: dict[str, Any] = {}
     for o in OBJECT_NAMES:
-        C = {
+        panels[o] = {
             m: curve_matrix(curves[f"{m}/{o}"]["observed"], curves[f"{m}/{o}"]["noise_free"])
             for m in ("bo", "random")
         }
-        panels[o] = C
-        bo = curves[f"bo/{o}"]
-        C_pick = picked_curve_matrix(bo["noise_free"], bo["posterior_pick"])
-        objects[o] = {
-            "bo": summarise_method(C["bo"], truth[o], PERCENTS),
-            "random": summarise_method(C["random"], truth[o], PERCENTS),
-            "bo_vs_random": verdict(C["bo"], C["random"]),
-            # The same BO runs had they reported the observed point with the best posterior
-            # mean (--incumbent posterior_mean) instead of the best observation.
-            "bo_posterior_mean": summarise_method(C_pick, truth[o], PERCENTS),
-            "bo_posterior_mean_vs_random": verdict(C_pick, C["random"]),
-            "bo_posterior_mean_vs_observed": verdict(C_pick, C["bo"]),
-            "boundary_share": {m: boundary_share(curves[f"{m}/{o}"]["unit"]) for m in C},
-            "near_face_share": {
-                m: boundary_share(curves[f"{m}/{o}"]["unit"], near_only=True) for m in C
-            },
-            "run_seconds": {m: float(curves[f"{m}/{o}"]["seconds"].mean()) for m in C},
-        }
+        objects[o] = _summarise_object(o, curves, panels[o], truth[o])
     figures = {"all": f"{RANDOM_DIR}/bo_vs_random.png"}
     plot_curves(
         panels,
@@ -95,3 +78,26 @@ def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     }
     write_json(folder / "random.json", record)
     return record
+
+
+def _summarise_object(
+    o: str, curves: dict[str, Any], C: dict[str, Any], truth: dict[str, Any]
+) -> dict[str, Any]:
+    """One object's BO and random summaries, their verdicts, the posterior-mean pick's."""
+    bo = curves[f"bo/{o}"]
+    C_pick = picked_curve_matrix(bo["noise_free"], bo["posterior_pick"])
+    return {
+        "bo": summarise_method(C["bo"], truth, PERCENTS),
+        "random": summarise_method(C["random"], truth, PERCENTS),
+        "bo_vs_random": verdict(C["bo"], C["random"]),
+        # The same BO runs had they reported the observed point with the best posterior
+        # mean (--incumbent posterior_mean) instead of the best observation.
+        "bo_posterior_mean": summarise_method(C_pick, truth, PERCENTS),
+        "bo_posterior_mean_vs_random": verdict(C_pick, C["random"]),
+        "bo_posterior_mean_vs_observed": verdict(C_pick, C["bo"]),
+        "boundary_share": {m: boundary_share(curves[f"{m}/{o}"]["unit"]) for m in C},
+        "near_face_share": {
+            m: boundary_share(curves[f"{m}/{o}"]["unit"], near_only=True) for m in C
+        },
+        "run_seconds": {m: float(curves[f"{m}/{o}"]["seconds"].mean()) for m in C},
+    }
