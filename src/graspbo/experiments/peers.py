@@ -71,23 +71,7 @@ def run_peers(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     panels: dict[str, dict[str, Any]] = {}
     objects: dict[str, Any] = {}
     for o in OBJECT_NAMES:
-        C_bo = curve_matrix(bo[f"bo/{o}"]["observed"], bo[f"bo/{o}"]["noise_free"])
-        panels[o] = {"bo": C_bo}
-        objects[o] = {
-            "bo": summarise_method(C_bo, truth[o], PERCENTS),
-            "bo_boundary_share": boundary_share(bo[f"bo/{o}"]["unit"]),
-        }
-        for p in ready:
-            g = curves[f"{p}/{o}"]
-            C = curve_matrix(g["observed"], g["noise_free"])
-            panels[o][p] = C
-            objects[o][p] = {
-                **summarise_method(C, truth[o], PERCENTS),
-                "run_seconds": float(g["seconds"].mean()),
-                "bo_on_same_seeds": summarise_method(C_bo[: C.shape[0]], truth[o], PERCENTS),
-                "bo_vs_peer": verdict(C_bo[: C.shape[0]], C),
-                "boundary_share": boundary_share(g["unit"]),
-            }
+        panels[o], objects[o] = _compare_object(o, bo, curves, ready, truth[o])
     figure = f"{PEERS_DIR}/peers.png"
     if ready:
         plot_curves(
@@ -108,3 +92,32 @@ def run_peers(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     }
     write_json(folder / "peers.json", record)
     return record
+
+
+def _compare_object(
+    o: str,
+    bo: dict[str, Any],
+    curves: dict[str, Any],
+    ready: list[str],
+    truth: dict[str, Any],
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """One object's curve matrices (for the figure) and summaries: BO's, and each peer's
+    with BO on the peer's own seeds and the verdict between them."""
+    C_bo = curve_matrix(bo[f"bo/{o}"]["observed"], bo[f"bo/{o}"]["noise_free"])
+    panel = {"bo": C_bo}
+    entry: dict[str, Any] = {
+        "bo": summarise_method(C_bo, truth, PERCENTS),
+        "bo_boundary_share": boundary_share(bo[f"bo/{o}"]["unit"]),
+    }
+    for p in ready:
+        g = curves[f"{p}/{o}"]
+        C = curve_matrix(g["observed"], g["noise_free"])
+        panel[p] = C
+        entry[p] = {
+            **summarise_method(C, truth, PERCENTS),
+            "run_seconds": float(g["seconds"].mean()),
+            "bo_on_same_seeds": summarise_method(C_bo[: C.shape[0]], truth, PERCENTS),
+            "bo_vs_peer": verdict(C_bo[: C.shape[0]], C),
+            "boundary_share": boundary_share(g["unit"]),
+        }
+    return panel, entry
