@@ -252,7 +252,12 @@ def _section_truth(truth: dict[str, Any] | None, link: Callable[[str], str]) -> 
             f"{_mm(t['argmax_palm_clear'])} | {t['min']:.3f} | "
             f"{100 * t['force_closure_fraction']:.1f} % | [png]({link(t['png'])}) |"
         )
-    lines += [
+    return [*lines, *_truth_shares(truth)]
+
+
+def _truth_shares(truth: dict[str, Any]) -> list[str]:
+    """What share of each map is force closure, no contact, in collision, near Q*."""
+    lines = [
         "",
         "Shares of each map (`place`, the default procedure; `approach`, OpenRAVE's "
         "free-flying hand, on the same grid):",
@@ -361,8 +366,12 @@ def _section_table1(table1: dict[str, Any] | None) -> list[str]:
             + "".join(f"| {_count(r[f't{p}'], None)} " for p in PERCENTS)
             + f"| {paper['trials']} | {paper['t5']} | {paper['t10']} | {paper['t20']} |"
         )
-    lines += ["", *_early_stops(table1)]
-    lines += [
+    return [*lines, "", *_early_stops(table1), *_table1_palm_clear(table1)]
+
+
+def _table1_palm_clear(table1: dict[str, Any]) -> list[str]:
+    """Table I's trials to 5/10/20 % of the best grasp with the palm clear."""
+    lines = [
         "",
         "Against the best grasp with the palm clear of the object (the scan's maximum over "
         "`distance_m > 0`):",
