@@ -220,7 +220,7 @@ def register(sub: Any) -> None:
 # --------------------------------------------------------------------- settings
 def settings_from(args: argparse.Namespace) -> Any:
     from graspbo_common.objective import load_objective
-    from graspbo_common.protocol import ObjectiveSpec, PoseNoiseSpec
+    from graspbo_common.protocol import ObjectiveSpec
     from graspbo_optimizer.cli import bo_config_from
     from graspbo_optimizer.service import RunSettings
 
@@ -231,26 +231,7 @@ def settings_from(args: argparse.Namespace) -> Any:
     if max_trials < 1:
         raise GraspboError(f"--max-trials must be >= 1, got {max_trials}")
     if args.objective == "grasp":
-        from graspbo_common.objects import get_object, grasp_space
-
-        get_object(args.object)
-        dims: int | list[str] = int(args.dims) if args.dims.isdigit() else args.dims.split(",")
-        space = grasp_space(args.object, dims)
-        noise = PoseNoiseSpec(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
-        has_noise = any(
-            v > 0 for v in (args.noise_position_m, args.noise_rotation_rad, args.noise_output)
-        )
-        for v in (args.noise_position_m, args.noise_rotation_rad, args.noise_output):
-            if not v >= 0:
-                raise GraspboError(f"noise sigmas must be >= 0, got {v}")
-        objective = ObjectiveSpec(
-            "grasp",
-            object=args.object,
-            noise=noise if has_noise else None,
-            closure=check_closure(args.closure),
-            procedure=check_procedure(args.procedure),
-            touch_m=check_touch(args.touch_tolerance_m),
-        )
+        space, objective = _grasp_objective(args)
         label = args.object
     else:
         loaded = load_objective(args.objective, args.space)
@@ -258,17 +239,7 @@ def settings_from(args: argparse.Namespace) -> Any:
         objective = ObjectiveSpec(args.objective, space_file=args.space)
         label = re.sub(r"[^A-Za-z0-9_-]+", "-", args.objective)
     run_id = args.run_id or default_run_id(label, args.seed)
-    bo_config = bo_config_from(args)
-    if args.strategy == "ubo" and bo_config.input_noise is None and args.objective == "grasp":
-        from graspbo_common.objects import executed_noise_sd
-
-        # UBO's input noise is the run's own pose noise unless --input-noise says otherwise.
-        sd = tuple(
-            executed_noise_sd(n, args.noise_position_m, args.noise_rotation_rad)
-            for n in space.names
-        )
-        if any(v > 0 for v in sd):
-            bo_config = dataclasses.replace(bo_config, input_noise=sd)
+    bo_config = _with_pose_noise_as_input_noise(args, bo_config_from(args), space)
     return RunSettings(
         run_id=run_id,
         objective=objective,
@@ -282,6 +253,44 @@ def settings_from(args: argparse.Namespace) -> Any:
         wait_for_workers_s=args.wait_for_workers,
         journal_fsync=not args.no_journal_fsync,
     )
+
+
+def _grasp_objective(args: argparse.Namespace) -> tuple[Any, Any]:
+    """The grasp space and the grasp objective a run's options describe (checked)."""
+    from graspbo_common.objects import get_object, grasp_space
+    from graspbo_common.protocol import ObjectiveSpec, PoseNoiseSpec
+
+    get_object(args.object)
+    dims: int | list[str] = int(args.dims) if args.dims.isdigit() else args.dims.split(",")
+    space = grasp_space(args.object, dims)
+    noise = PoseNoiseSpec(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
+    has_noise = any(
+        v > 0 for v in (args.noise_position_m, args.noise_rotation_rad, args.noise_output)
+    )
+    for v in (args.noise_position_m, args.noise_rotation_rad, args.noise_output):
+        if not v >= 0:
+            raise GraspboError(f"noise sigmas must be >= 0, got {v}")
+    objective = ObjectiveSpec(
+        "grasp",
+        object=args.object,
+        noise=noise if has_noise else None,
+        closure=check_closure(args.closure),
+        procedure=check_procedure(args.procedure),
+        touch_m=check_touch(args.touch_tolerance_m),
+    )
+    return space, objective
+
+
+def _with_pose_noise_as_input_noise(args: argparse.Namespace, bo_config: Any, space: Any) -> Any:
+    """UBO's input noise is a grasp run's own pose noise unless --input-noise says otherwise."""
+    if args.strategy != "ubo" or bo_config.input_noise is not None or args.objective != "grasp":
+        return bo_config
+    from graspbo_common.objects import executed_noise_sd
+
+    sd = tuple(
+        executed_noise_sd(n, args.noise_position_m, args.noise_rotation_rad) for n in space.names
+    )
+    return dataclasses.replace(bo_config, input_noise=sd) if any(v > 0 for v in sd) else bo_config
 
 
 def default_run_id(label: str, seed: int) -> str:
