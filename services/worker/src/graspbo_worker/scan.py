@@ -170,16 +170,7 @@ def scan(
     seconds = time.perf_counter() - start
     rows = [r for chunk_rows in results for r in chunk_rows]
     shape = mesh[0].shape
-    maps = None
-    if robust is not None:
-        maps = Robust(
-            mean=np.array([r[4] for r in rows]).reshape(shape),
-            p10=np.array([r[5] for r in rows]).reshape(shape),
-            executions=robust.executions,
-            position_m=robust.position_m,
-            rotation_rad=robust.rotation_rad,
-            seed=robust.seed,
-        )
+    maps = None if robust is None else _robust_maps(rows, shape, robust)
     return ScanResult(
         object_name=object_name,
         names=space.names,
@@ -194,6 +185,18 @@ def scan(
         procedure=procedure,
         touch_m=touch_m,
         robust=maps,
+    )
+
+
+def _robust_maps(rows: list[Any], shape: tuple[int, ...], robust: RobustSettings) -> Robust:
+    """The robust mean and 10th percentile of every point (row fields 4 and 5)."""
+    return Robust(
+        mean=np.array([r[4] for r in rows]).reshape(shape),
+        p10=np.array([r[5] for r in rows]).reshape(shape),
+        executions=robust.executions,
+        position_m=robust.position_m,
+        rotation_rad=robust.rotation_rad,
+        seed=robust.seed,
     )
 
 
