@@ -160,18 +160,37 @@ def _evaluate(args: argparse.Namespace) -> int:
                 touch_m=args.touch_tolerance_m,
             )
         )
-    data = outcome.to_dict()
-    summary = {
-        "object": data["object"],
-        "params": data["params"],
-        "quality": data["quality"],
-        "quality_noise_free": data["quality_noise_free"],
-        "force_closure": data["force_closure"],
-        "collision": data["collision"],
-        "backoff_m": data["backoff_m"],
-        "closure": data["closure"],
-        "procedure": data["procedure"],
-        "finger_stops": data["finger_stops"],
+    summary = _evaluation_summary(outcome.to_dict())
+    if robust is not None:
+        summary["robust"] = robust.to_dict()
+    if args.full:
+        summary["outcome"] = outcome.to_dict()
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for key, value in summary.items():
+            print(f"{key}: {value}")
+    return 0
+
+
+SUMMARY_FIELDS = (
+    "object",
+    "params",
+    "quality",
+    "quality_noise_free",
+    "force_closure",
+    "collision",
+    "backoff_m",
+    "closure",
+    "procedure",
+    "finger_stops",
+)
+
+
+def _evaluation_summary(data: dict[str, Any]) -> dict[str, Any]:
+    """What ``graspbo evaluate`` prints of an outcome (``--full`` adds the whole of it)."""
+    return {
+        **{k: data[k] for k in SUMMARY_FIELDS},
         "contacts": data["n_contacts"],
         "contact_links": [c["link"] for c in data["contacts"]],
         "epsilon": data["epsilon"],
@@ -179,16 +198,6 @@ def _evaluate(args: argparse.Namespace) -> int:
         "gap_m": data["gap_m"],
         "seconds": data["seconds"],
     }
-    if robust is not None:
-        summary["robust"] = robust.to_dict()
-    if args.full:
-        summary["outcome"] = data
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        for key, value in summary.items():
-            print(f"{key}: {value}")
-    return 0
 
 
 def _scan(args: argparse.Namespace) -> int:
