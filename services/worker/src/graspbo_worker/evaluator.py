@@ -133,36 +133,44 @@ class TrialEvaluator:
             procedure=spec.procedure,
             touch_m=spec.touch_m,
         )
-        contacts = outcome.contacts
-        grasp = GraspData(
-            contact_points=[list(c.point_m) for c in contacts],
-            contact_normals=[list(c.normal) for c in contacts],
-            contact_links=[c.link for c in contacts],
-            link_poses={name: _pose_list(p) for name, p in outcome.link_poses.items()},
-            joint_angles=dict(outcome.joint_angles_rad),
-            commanded_pose=_pose_list(outcome.commanded_pose),
-            executed_pose=_pose_list(outcome.executed_pose),
-            mu=float(sim.mu),
-        )
-        diagnostics = {
-            "force_closure": outcome.force_closure,
-            "collision": outcome.collision,
-            "backoff_m": outcome.backoff_m,
-            "finger_stops": dict(outcome.finger_stops),
-            "n_contacts": outcome.n_contacts,
-            "epsilon": outcome.epsilon,
-            "distance": outcome.distance,
-            "gap_m": outcome.gap_m,
-        }
         return Evaluation(
             value=outcome.quality,
             seconds=outcome.seconds,
             value_noise_free=outcome.quality_noise_free,
-            diagnostics=diagnostics,
-            grasp=grasp,
+            diagnostics=_diagnostics(outcome),
+            grasp=_grasp_data(outcome, float(sim.mu)),
         )
 
     def close(self) -> None:
         if self._simulator is not None:
             self._simulator.close()
             self._simulator = None
+
+
+def _grasp_data(outcome: Any, mu: float) -> GraspData:
+    """What a viewer needs to draw the grasp (the reply's ``grasp``)."""
+    contacts = outcome.contacts
+    return GraspData(
+        contact_points=[list(c.point_m) for c in contacts],
+        contact_normals=[list(c.normal) for c in contacts],
+        contact_links=[c.link for c in contacts],
+        link_poses={name: _pose_list(p) for name, p in outcome.link_poses.items()},
+        joint_angles=dict(outcome.joint_angles_rad),
+        commanded_pose=_pose_list(outcome.commanded_pose),
+        executed_pose=_pose_list(outcome.executed_pose),
+        mu=mu,
+    )
+
+
+def _diagnostics(outcome: Any) -> dict[str, Any]:
+    """Why the grasp scored what it did (journaled with the trial)."""
+    return {
+        "force_closure": outcome.force_closure,
+        "collision": outcome.collision,
+        "backoff_m": outcome.backoff_m,
+        "finger_stops": dict(outcome.finger_stops),
+        "n_contacts": outcome.n_contacts,
+        "epsilon": outcome.epsilon,
+        "distance": outcome.distance,
+        "gap_m": outcome.gap_m,
+    }
