@@ -105,6 +105,17 @@ def provenance() -> dict[str, Any]:
     }
 
 
+def cpu_model() -> str | None:
+    """The processor's model name (Linux), for the report to say where a time was taken."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return None
+
+
 def _record_time(
     out: Path, name: str, seconds: float, cpu: float, quick: bool, source: dict[str, Any]
 ) -> None:
@@ -116,6 +127,7 @@ def _record_time(
         # Other jobs on the machine stretch the wall time; the load says how much.
         "load_average_1min": round(os.getloadavg()[0], 2),
         "cpus": os.cpu_count(),
+        "cpu_model": cpu_model(),
         "quick": quick,
         "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
         **source,

@@ -83,10 +83,15 @@ def _section_commands(timing: dict[str, Any] | None) -> list[str]:
         "",
     ]
     if timing:
+        cpus = sorted({t["cpus"] for t in timing.values() if t.get("cpus")})
+        models = sorted({t["cpu_model"] for t in timing.values() if t.get("cpu_model")})
+        machine = " / ".join(str(c) for c in cpus) + " cores" if cpus else "the machine"
+        if models:
+            machine += ", " + " / ".join(models)
         lines += [
-            "Wall time on this machine (2 cores, shared with other jobs: the 1-minute load "
-            "average when each finished says how much they took; CPU time is this process "
-            "and its children):",
+            f"Wall time where they ran ({machine}, as `results/timing.json` records; the "
+            "1-minute load average when each finished says how much other jobs took; CPU time "
+            "is this process and its children):",
             "",
             "| experiment | wall | CPU | load average | mode | commit (files edited on top) |",
             "| --- | --- | --- | --- | --- | --- |",
@@ -666,7 +671,7 @@ def _section_left_out(budget: int) -> list[str]:
         f"* The Table I budget is capped at {budget} trials, above the paper's longest run.",
         "* One noise level only; the paper gives no noise model to match.",
         "* The robust maps of section 6 are 41 × 41 with 32 executions a point (each point "
-        "costs 33 closings; 101 × 101 with 64 would take about 18 min per object on 2 cores); "
+        "costs 33 closings; 101 × 101 with 64 would take 12 times the closings); "
         "the runs' reported grasps are scored with 64 executions each.",
         "* Wall times depend on the other jobs on this shared machine (load average in the "
         "timing table); CPU time is the steadier measure of cost.",
