@@ -135,47 +135,20 @@ def direct_minimize(
     sizes[0] = size_of_total[0]
     while n < maxfun and nit < maxiter:
         selected = np.array(_potentially_optimal(sizes[:n], values[:n], eps, locally_biased))
-        # Plan every new centre of this iteration as arrays (no per-rectangle Python loop),
-        # then evaluate them together. Rows: one per (rectangle, longest axis) pair.
         parent_levels = levels[selected]
-        lmin = parent_levels.min(axis=1)
-        longest = parent_levels == lmin[:, None]
-        counts = longest.sum(axis=1)
+        longest = parent_levels == parent_levels.min(axis=1)[:, None]
         # Take rectangles in order while their 2 k new centres fit the remaining budget.
-        keep = int(np.searchsorted(np.cumsum(2 * counts), maxfun - n, "right"))
+        keep = int(np.searchsorted(np.cumsum(2 * longest.sum(axis=1)), maxfun - n, "right"))
         if keep == 0:
             break
-        selected, parent_levels, lmin, longest, counts = (
-            selected[:keep],
-            parent_levels[:keep],
-            lmin[:keep],
-            longest[:keep],
-            counts[:keep],
-        )
+        selected = selected[:keep]
         nit += 1
-        rect, axis = np.nonzero(longest)
-        pairs = len(rect)
-        delta = third_powers[lmin[rect] + 1]
-        batch = np.repeat(centres[selected[rect]], 2, axis=0)  # c + delta e_i, c - delta e_i
-        batch[0::2, :][np.arange(pairs), axis] += delta
-        batch[1::2, :][np.arange(pairs), axis] -= delta
-        vals = _finite(np.asarray(func(batch), dtype=float).reshape(-1)).reshape(pairs, 2)
-        # Within each rectangle rank its longest axes by w_i (eq. 21), stable on ties; the
-        # child along the axis of rank r is trisected along every axis of rank <= r.
-        order = np.lexsort((np.minimum(vals[:, 0], vals[:, 1]), rect))
-        rank = np.arange(pairs) - np.repeat(np.cumsum(counts) - counts, counts)
-        rank_of_axis = np.full(longest.shape, dim, dtype=np.int64)
-        rank_of_axis[rect[order], axis[order]] = rank
-        r = rect[order]
-        child_levels = parent_levels[r] + (rank_of_axis[r] <= rank[:, None])
-        child_sizes = size_of_total[parent_levels[r].sum(axis=1) + rank + 1]
-        new = slice(n, n + 2 * pairs)
-        centres[new] = batch.reshape(pairs, 2, dim)[order].reshape(-1, dim)
-        values[new] = vals[order].reshape(-1)
-        levels[new] = np.repeat(child_levels, 2, axis=0)
-        sizes[new] = np.repeat(child_sizes, 2)
-        n += 2 * pairs
-        levels[selected] += longest
+        children = _trisect(func, centres[selected], levels[selected], third_powers, size_of_total)
+        new = slice(n, n + len(children.values))
+        centres[new], values[new] = children.centres, children.values
+        levels[new], sizes[new] = children.levels, children.sizes
+        n += len(children.values)
+        levels[selected] += longest[:keep]
         sizes[selected] = size_of_total[levels[selected].sum(axis=1)]
     best = int(np.argmin(values[:n]))
     return DirectResult(
@@ -185,6 +158,53 @@ def direct_minimize(
         f=values[:n].copy(),
         nfev=n,
         nit=nit,
+    )
+
+
+@dataclass(frozen=True)
+class _Children:
+    """The new rectangles of one iteration: centres (m, d), values, levels (m, d), sizes."""
+
+    centres: Array
+    values: Array
+    levels: NDArray[np.int64]
+    sizes: Array
+
+
+def _trisect(
+    func: BatchFunction,
+    parent_centres: Array,
+    parent_levels: NDArray[np.int64],
+    third_powers: Array,
+    size_of_total: Array,
+) -> _Children:
+    """Trisect each selected rectangle along its longest axes (eqs. 21-23), all new centres
+    planned as arrays and evaluated in one batch. Rows: one per (rectangle, longest axis)."""
+    dim = parent_centres.shape[1]
+    lmin = parent_levels.min(axis=1)
+    longest = parent_levels == lmin[:, None]
+    counts = longest.sum(axis=1)
+    rect, axis = np.nonzero(longest)
+    pairs = len(rect)
+    delta = third_powers[lmin[rect] + 1]
+    batch = np.repeat(parent_centres[rect], 2, axis=0)  # c + delta e_i, c - delta e_i
+    batch[0::2, :][np.arange(pairs), axis] += delta
+    batch[1::2, :][np.arange(pairs), axis] -= delta
+    vals = _finite(np.asarray(func(batch), dtype=float).reshape(-1)).reshape(pairs, 2)
+    # Within each rectangle rank its longest axes by w_i (eq. 21), stable on ties; the
+    # child along the axis of rank r is trisected along every axis of rank <= r.
+    order = np.lexsort((np.minimum(vals[:, 0], vals[:, 1]), rect))
+    rank = np.arange(pairs) - np.repeat(np.cumsum(counts) - counts, counts)
+    rank_of_axis = np.full(longest.shape, dim, dtype=np.int64)
+    rank_of_axis[rect[order], axis[order]] = rank
+    r = rect[order]
+    child_levels = parent_levels[r] + (rank_of_axis[r] <= rank[:, None])
+    child_sizes = size_of_total[parent_levels[r].sum(axis=1) + rank + 1]
+    return _Children(
+        centres=batch.reshape(pairs, 2, dim)[order].reshape(-1, dim),
+        values=vals[order].reshape(-1),
+        levels=np.repeat(child_levels, 2, axis=0),
+        sizes=np.repeat(child_sizes, 2),
     )
 
 
