@@ -414,23 +414,10 @@ class GraspSimulator:
         )
         joints = grasper.open_hand(spread)
         if procedure == "approach":
-            a = rotation[:, 2]
-            # The commanded pose has the palm ``standoff_m`` from the bounding plane; the
-            # guarded move starts APPROACH_START_M from it and may run past the far side.
-            start = centre - (APPROACH_START_M - standoff_m) * a
-            depth = float(np.ptp(model.vertices @ a))
-            placement = grasper.approach(
-                start, rotation, APPROACH_START_M + depth + 0.01, standoff_m
-            )
-            if not placement.touched:
-                # How far beside the object the open hand passed: its gap with the palm level
-                # with the centre of mass.
-                level = start - float(a @ start) * a
-                grasper.set_pose(level, rotation)
-                gap = grasper.hand_gap()
-                grasper.set_pose(placement.centre, rotation)
+            placement, missed_by = _approach(grasper, model, centre, rotation, standoff_m)
+            if missed_by is not None:
                 return _Trial.untouched(
-                    model.rho_m, placement, gap, joints, {f: "limit" for f in hand.FINGERS}
+                    model.rho_m, placement, missed_by, joints, {f: "limit" for f in hand.FINGERS}
                 )
         else:
             placement = grasper.back_off(centre, rotation, limit_m=_DISTANCE_LIMIT_M)
@@ -524,6 +511,32 @@ class GraspSimulator:
                 "quaternion_xyzw": list(state[LINK_FRAME_ORIENTATION]),
             }
         return out
+
+
+def _approach(
+    grasper: Grasper,
+    model: ObjectModel,
+    centre: Vector,
+    rotation: NDArray[np.float64],
+    standoff_m: float,
+) -> tuple[HandPlacement, float | None]:
+    """OpenRAVE's guarded approach along the palm normal; with the gap by which the open
+    hand passed beside the object when it touched nothing (else None)."""
+    a = rotation[:, 2]
+    # The commanded pose has the palm ``standoff_m`` from the bounding plane; the guarded
+    # move starts APPROACH_START_M from it and may run past the far side.
+    start = centre - (APPROACH_START_M - standoff_m) * a
+    depth = float(np.ptp(model.vertices @ a))
+    placement = grasper.approach(start, rotation, APPROACH_START_M + depth + 0.01, standoff_m)
+    if placement.touched:
+        return placement, None
+    # How far beside the object the open hand passed: its gap with the palm level with the
+    # centre of mass.
+    level = start - float(a @ start) * a
+    grasper.set_pose(level, rotation)
+    gap = grasper.hand_gap()
+    grasper.set_pose(placement.centre, rotation)
+    return placement, gap
 
 
 # A start pose is backed off at most this far before the grasp is given up as failed: past
