@@ -80,50 +80,8 @@ class SmoothNormals:
         face_normal = cross / np.maximum(area2, 1e-300)[:, None]
         cos_crease = math.cos(crease_rad)
 
-        # Corner normals: for every (corner, face around the corner's vertex) pair, keep the
-        # faces within the crease angle and sum their area-weighted normals.
-        m = len(F)
-        corner_vertex = F.reshape(-1)  # corner c = 3 f + k
-        corner_face = np.repeat(np.arange(m), 3)
-        order = np.argsort(corner_vertex, kind="stable")
-        sorted_vertex = corner_vertex[order]
-        starts = np.searchsorted(sorted_vertex, np.arange(len(V)))
-        counts = np.bincount(corner_vertex, minlength=len(V))
-        # Pairs (c, g): corner c and every face g incident to c's vertex.
-        pair_corner = np.repeat(np.arange(3 * m), counts[corner_vertex])
-        offsets = np.arange(len(pair_corner)) - np.repeat(
-            np.cumsum(counts[corner_vertex]) - counts[corner_vertex], counts[corner_vertex]
-        )
-        pair_face = corner_face[order[starts[corner_vertex[pair_corner]] + offsets]]
-        own = face_normal[corner_face[pair_corner]]
-        other = face_normal[pair_face]
-        keep = np.einsum("ij,ij->i", own, other) >= cos_crease
-        summed = np.zeros((3 * m, 3))
-        np.add.at(summed, pair_corner[keep], (other * area2[pair_face][:, None])[keep])
-        corner_normals = _unit(summed).reshape(m, 3, 3)
-
-        # Crease edges: the two faces sharing an edge differ by more than the crease angle.
-        edges = np.stack([F[:, [1, 2]], F[:, [2, 0]], F[:, [0, 1]]], axis=1)  # opposite k
-        key = np.sort(edges, axis=2).reshape(-1, 2)
-        _, inverse, edge_count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-        inverse = inverse.reshape(-1)
-        first = np.full(len(edge_count), -1)
-        second = np.full(len(edge_count), -1)
-        half_edge_face = np.repeat(np.arange(m), 3)
-        for idx, e in enumerate(inverse):  # m * 3 half edges: once per object and process
-            if first[e] < 0:
-                first[e] = half_edge_face[idx]
-            else:
-                second[e] = half_edge_face[idx]
-        paired = second >= 0
-        dots = np.ones(len(edge_count))
-        dots[paired] = np.einsum(
-            "ij,ij->i", face_normal[first[paired]], face_normal[second[paired]]
-        )
-        crease = (dots < cos_crease) | ~paired  # an unpaired edge is an open border
-        crease_edge = crease[inverse].reshape(m, 3)
-        crease_vertex = np.zeros(len(V), dtype=bool)
-        crease_vertex[edges[crease_edge].reshape(-1)] = True
+        corner_normals = _corner_normals(V, F, face_normal, area2, cos_crease)
+        crease_edge, crease_vertex = _creases(V, F, face_normal, cos_crease)
         tri = V[F]
         triangles = [tuple(tuple(c) for c in t) for t in tri.tolist()]
         opposite = np.linalg.norm(np.roll(tri, -1, axis=1) - np.roll(tri, -2, axis=1), axis=2)
@@ -222,3 +180,67 @@ def _closest_on_triangle(
     qy = w[0] * ay + w[1] * by + w[2] * cy
     qz = w[0] * az + w[1] * bz + w[2] * cz
     return math.sqrt((px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2), w
+
+
+def _corner_normals(
+    V: NDArray[np.float64],
+    F: NDArray[np.int64],
+    face_normal: NDArray[np.float64],
+    area2: NDArray[np.float64],
+    cos_crease: float,
+) -> NDArray[np.float64]:
+    """Each corner's normal (m, 3, 3): the area-weighted normals of the faces round its
+    vertex within the crease angle of its own face."""
+    # For every (corner, face around the corner's vertex) pair, keep the faces within the
+    # crease angle and sum their area-weighted normals.
+    m = len(F)
+    corner_vertex = F.reshape(-1)  # corner c = 3 f + k
+    corner_face = np.repeat(np.arange(m), 3)
+    order = np.argsort(corner_vertex, kind="stable")
+    sorted_vertex = corner_vertex[order]
+    starts = np.searchsorted(sorted_vertex, np.arange(len(V)))
+    counts = np.bincount(corner_vertex, minlength=len(V))
+    # Pairs (c, g): corner c and every face g incident to c's vertex.
+    pair_corner = np.repeat(np.arange(3 * m), counts[corner_vertex])
+    offsets = np.arange(len(pair_corner)) - np.repeat(
+        np.cumsum(counts[corner_vertex]) - counts[corner_vertex], counts[corner_vertex]
+    )
+    pair_face = corner_face[order[starts[corner_vertex[pair_corner]] + offsets]]
+    own = face_normal[corner_face[pair_corner]]
+    other = face_normal[pair_face]
+    keep = np.einsum("ij,ij->i", own, other) >= cos_crease
+    summed = np.zeros((3 * m, 3))
+    np.add.at(summed, pair_corner[keep], (other * area2[pair_face][:, None])[keep])
+    return _unit(summed).reshape(m, 3, 3)
+
+
+def _creases(
+    V: NDArray[np.float64],
+    F: NDArray[np.int64],
+    face_normal: NDArray[np.float64],
+    cos_crease: float,
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Which face edges (m, 3; edge k opposite corner k) and which vertices lie on a crease
+    or an open border."""
+    m = len(F)
+    # A crease: the two faces sharing an edge differ by more than the crease angle.
+    edges = np.stack([F[:, [1, 2]], F[:, [2, 0]], F[:, [0, 1]]], axis=1)  # opposite k
+    key = np.sort(edges, axis=2).reshape(-1, 2)
+    _, inverse, edge_count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    first = np.full(len(edge_count), -1)
+    second = np.full(len(edge_count), -1)
+    half_edge_face = np.repeat(np.arange(m), 3)
+    for idx, e in enumerate(inverse):  # m * 3 half edges: once per object and process
+        if first[e] < 0:
+            first[e] = half_edge_face[idx]
+        else:
+            second[e] = half_edge_face[idx]
+    paired = second >= 0
+    dots = np.ones(len(edge_count))
+    dots[paired] = np.einsum("ij,ij->i", face_normal[first[paired]], face_normal[second[paired]])
+    crease = (dots < cos_crease) | ~paired  # an unpaired edge is an open border
+    crease_edge = crease[inverse].reshape(m, 3)
+    crease_vertex = np.zeros(len(V), dtype=bool)
+    crease_vertex[edges[crease_edge].reshape(-1)] = True
+    return crease_edge, crease_vertex
