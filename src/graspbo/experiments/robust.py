@@ -110,7 +110,10 @@ def _run(run: RobustRun) -> tuple[RobustRun, dict[str, Array]]:
         PoseNoise(NOISE.position_m, NOISE.rotation_rad, NOISE.output) if setting.noisy else None
     )
     started = time.perf_counter()
-    observed, noise_free, units, reported = [], [], [], {"": [], "posterior_mean": []}
+    observed: list[float] = []
+    noise_free: list[float] = []
+    units: list[Array] = []
+    reported: dict[str, list[Any]] = {"": [], "posterior_mean": []}
     for k in range(run.n_trials):
         trial = opt.ask()
         outcome = simulator().evaluate(
@@ -196,7 +199,9 @@ def _methods_of(strategy: str) -> list[tuple[str, str]]:
 
 
 def save_robust_curves(path: Path, curves: dict[str, dict[str, Array]]) -> None:
-    arrays = {f"{key}/{field}": value for key, g in curves.items() for field, value in g.items()}
+    arrays: dict[str, Any] = {
+        f"{key}/{field}": value for key, g in curves.items() for field, value in g.items()
+    }
     np.savez_compressed(path, **arrays)
 
 

@@ -6,7 +6,7 @@ model: the 1-D canvas (:mod:`.rerun_writer` draws it in these units) or the 2-D 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import rerun.blueprint as rrb
 from rerun.blueprint.encodings import TextLogColumn, TimelineColumn
@@ -16,7 +16,9 @@ if TYPE_CHECKING:
 
     from graspbo_optimizer.recording_messages import RunInfo
 
-__all__ = ["EI_H", "EI_TOP", "PLOT_H", "PLOT_W", "blueprint", "map_kinds"]
+__all__ = ["EI_H", "EI_TOP", "PLOT_H", "PLOT_W", "ColourMap", "blueprint", "map_kinds"]
+
+ColourMap = Literal["viridis", "magma", "plasma"]
 
 # 1-D model canvas (Spatial2DView units; y grows downwards as in an image).
 PLOT_W = 600.0
@@ -25,10 +27,14 @@ EI_TOP = 340.0
 EI_H = 110.0
 
 
-def map_kinds(unscented: bool) -> list[tuple[str, str, str]]:
+def map_kinds(unscented: bool) -> list[tuple[str, str, ColourMap]]:
     """The 2-D heat maps (entity, view title, colour map): a UBO run adds what it reports by
     and what its DIRECT maximises."""
-    kinds = [("mean", "GP mean", "viridis"), ("sd", "GP σ", "magma"), ("ei", "EI", "plasma")]
+    kinds: list[tuple[str, str, ColourMap]] = [
+        ("mean", "GP mean", "viridis"),
+        ("sd", "GP σ", "magma"),
+        ("ei", "EI", "plasma"),
+    ]
     if unscented:
         kinds += [
             ("unscented_mean", "unscented mean", "viridis"),

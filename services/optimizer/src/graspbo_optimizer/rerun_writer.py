@@ -36,7 +36,15 @@ from graspbo_optimizer.recording_labels import (
     tick_label,
     trial_name,
 )
-from graspbo_optimizer.recording_layout import EI_H, EI_TOP, PLOT_H, PLOT_W, blueprint, map_kinds
+from graspbo_optimizer.recording_layout import (
+    EI_H,
+    EI_TOP,
+    PLOT_H,
+    PLOT_W,
+    ColourMap,
+    blueprint,
+    map_kinds,
+)
 from graspbo_optimizer.recording_messages import (
     Acquisition,
     Completed,
@@ -216,7 +224,7 @@ class RerunWriter:
         return complete
 
     # ---------------------------------------------------------------- drawing
-    def _map_kinds(self) -> list[tuple[str, str, str]]:
+    def _map_kinds(self) -> list[tuple[str, str, ColourMap]]:
         return map_kinds(self.run.unscented)
 
     def _static_styles(self) -> None:
@@ -563,7 +571,7 @@ class RerunWriter:
         self._log_map_points(maps, X, P, chosen, n)
         self._log_notice("model/points/notice", (n / 2, -4.0), maps.get("degenerate"))
 
-    def _log_map(self, key: str, colormap: str, values: NDArray[np.float64], n: int) -> None:
+    def _log_map(self, key: str, colormap: ColourMap, values: NDArray[np.float64], n: int) -> None:
         """One n x n heat map and the values its colour bar stands for at this trial."""
         image = values.reshape(n, n)[::-1].astype(np.float32)
         lo, hi = float(values.min()), float(values.max())

@@ -240,8 +240,10 @@ class _ReplyThreads:
             try:
                 for reply in replies:
                     ok = reply.ok is not None
-                    payload = (reply.ok if ok else reply.err).payload.to_bytes()
-                    self._events.put(_Reply(trial, attempt, worker, ok, payload))
+                    sample = reply.ok if ok else reply.err
+                    if sample is None:  # neither a sample nor an error: nothing to hand on
+                        continue
+                    self._events.put(_Reply(trial, attempt, worker, ok, sample.payload.to_bytes()))
             except Exception as exc:  # the session closed under the query
                 log.debug("replies to trial %d from %s ended: %s", trial, worker, exc)
             with self._lock:
