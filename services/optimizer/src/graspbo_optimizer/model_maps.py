@@ -24,7 +24,7 @@ drawing them does not change the run.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -134,13 +134,7 @@ def model_map(
         return maps
     u_mean = unscented_mean(gp.posterior, grid, sigma)
     u_ei = unscented_expected_improvement(believer.posterior, grid, f_max, xi, sigma, alpha)
-    return ModelMap(
-        mean=maps.mean,
-        sd=maps.sd,
-        ei=maps.ei,
-        unscented_mean=y_mean + y_sd * u_mean,
-        unscented_ei=y_sd * u_ei,
-    )
+    return replace(maps, unscented_mean=y_mean + y_sd * u_mean, unscented_ei=y_sd * u_ei)
 
 
 def snapshot_map(snap: ModelSnapshot, xi_mode: XiMode, xi_fixed: float) -> tuple[Array, ModelMap]:

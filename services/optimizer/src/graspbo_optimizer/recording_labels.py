@@ -27,8 +27,12 @@ def trial_name(trial: int | None) -> str:
     return "observed" if trial is None else f"trial {trial}"
 
 
-def tick_label(name: str, value: float, unit: str) -> str:
-    """A tick label in display units: millimetres for a length, degrees for an angle."""
+# The parameters' units as the recording shows them.
+DISPLAY_UNIT = {"m": "mm", "rad": "deg"}
+
+
+def tick_label(value: float, unit: str) -> str:
+    """A number in display units: millimetres for a length, degrees for an angle."""
     if unit == "m":
         return f"{1000 * value:.3g}"
     if unit == "rad":
@@ -36,16 +40,18 @@ def tick_label(name: str, value: float, unit: str) -> str:
     return f"{value:.3g}"
 
 
+def _display_name(name: str) -> str:
+    return name.removesuffix("_m").removesuffix("_rad").replace("_", " ")
+
+
 def axis_title(name: str, unit: str) -> str:
-    base = name.removesuffix("_m").removesuffix("_rad").replace("_", " ")
-    shown = {"m": "mm", "rad": "deg"}.get(unit, unit)
-    return f"{base} ({shown})" if shown else base
+    shown = DISPLAY_UNIT.get(unit, unit)
+    return f"{_display_name(name)} ({shown})" if shown else _display_name(name)
 
 
 def physical_text(name: str, value: float, unit: str) -> str:
-    base = name.removesuffix("_m").removesuffix("_rad").replace("_", " ")
-    shown = {"m": " mm", "rad": " deg"}.get(unit, f" {unit}" if unit else "")
-    return f"{base} {tick_label(name, value, unit)}{shown}"
+    shown = DISPLAY_UNIT.get(unit, unit)
+    return f"{_display_name(name)} {tick_label(value, unit)}" + (f" {shown}" if shown else "")
 
 
 # Rerun's colour maps are these polynomial fits of matplotlib's (CC0, shadertoy WlfXRN),

@@ -519,7 +519,7 @@ class RerunWriter:
         tick_xy = [(PLOT_W * t, EI_TOP + EI_H + 14.0) for t in x_ticks]
         tick_xy += [(-34.0, float(canvas.qy(np.array([q]))[0])) for q in q_ticks]
         tick_xy += [(-34.0, EI_TOP), (-34.0, EI_TOP + EI_H)]
-        labels = [tick_label(p.name, p.low + t * (p.high - p.low), p.unit) for t in x_ticks]
+        labels = [tick_label(p.low + t * (p.high - p.low), p.unit) for t in x_ticks]
         labels += [f"{q:.3g}" for q in q_ticks]
         labels += [f"EI {canvas.ei_max:.2g}", "EI 0"]
         self._rec.log(
@@ -678,9 +678,9 @@ class RerunWriter:
         n = float(self.run.grid_2d)
         ticks = np.linspace(0.0, 1.0, TICKS)
         positions = [(0.5 + t * (n - 1), n + 3.0) for t in ticks]
-        labels = [tick_label(p.name, p.low + t * (p.high - p.low), p.unit) for t in ticks]
+        labels = [tick_label(p.low + t * (p.high - p.low), p.unit) for t in ticks]
         positions += [(-6.0, 0.5 + (1 - t) * (n - 1)) for t in ticks]
-        labels += [tick_label(q.name, q.low + t * (q.high - q.low), q.unit) for t in ticks]
+        labels += [tick_label(q.low + t * (q.high - q.low), q.unit) for t in ticks]
         positions += [(n / 2, n + 7.0), (2.0, -3.0)]
         labels += [axis_title(p.name, p.unit), axis_title(q.name, q.unit)]
         self._rec.log(
