@@ -27,7 +27,6 @@ processes.
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
 import statistics
 import time
 from typing import Any
@@ -37,7 +36,10 @@ from graspbo_common.synthetic import SYNTHETIC
 from graspbo_optimizer.loop import run_sequential
 from graspbo_optimizer.optimizer import BOConfig, Optimizer
 
+from graspbo.experiments.robust import ROBUST_SEED
 from graspbo.experiments.searchers import PEERS, missing_requirement, search
+from graspbo.experiments.settings import NOISE, noise_seed
+from graspbo.experiments.simulator_pool import map_runs, simulator
 
 # Every configuration is the paper's set-up (one random x0, bare ML-II, the paper's stop
 # rule) changed only where its name says, so that a name measures the same thing whatever
@@ -87,18 +89,6 @@ CONFIGS: dict[str, tuple[str, BOConfig]] = {
 }
 GRASP_CONFIGS = "random,bo,bo prior=noise,bo prior=botorch,bo prior=botorch sobol5"
 
-_SIMULATOR: Any = None
-ROBUST_SEED = 20_16  # one set of pose errors for every reported grasp (common random numbers)
-
-
-def _init_grasp() -> None:
-    global _SIMULATOR
-    from graspbo_worker.simulator import GraspSimulator
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(limits=1)
-    _SIMULATOR = GraspSimulator()
-
 
 def _grasp_run(
     task: tuple[str, str, int, int, bool, int],
@@ -113,7 +103,7 @@ def _grasp_run(
 
     name, object_name, seed, trials, noisy, robust = task
     space = grasp_space(object_name, 2)
-    noise = PoseNoise(0.002, 0.02, 0.01) if noisy else None
+    noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, NOISE.output) if noisy else None
     if name in PEERS:
         return (
             name,
@@ -130,8 +120,8 @@ def _grasp_run(
         if k < 20:
             on_face += bool(np.any((trial.unit < 0.01) | (trial.unit > 0.99)))
             on_near += bool(trial.unit[0] < 0.01)
-        outcome = _SIMULATOR.evaluate(
-            object_name, trial.params, noise=noise, seed=seed * 1_000_003 + k
+        outcome = simulator().evaluate(
+            object_name, trial.params, noise=noise, seed=noise_seed(seed, k)
         )
         clean = (
             outcome.quality if outcome.quality_noise_free is None else outcome.quality_noise_free
@@ -148,8 +138,12 @@ def _grasp_run(
     robust_of = (float("nan"), float("nan"))
     chosen = opt.incumbent()
     if robust > 0 and chosen is not None:
-        r = _SIMULATOR.robust_quality(
-            object_name, chosen.params, PoseNoise(0.002, 0.02, 0.0), robust, seed=ROBUST_SEED
+        r = simulator().robust_quality(
+            object_name,
+            chosen.params,
+            PoseNoise(NOISE.position_m, NOISE.rotation_rad, 0.0),
+            robust,
+            seed=ROBUST_SEED,
         )
         robust_of = (r.mean, r.p10)
     share = min(20, trials)
@@ -171,8 +165,8 @@ def _peer_grasp_run(
             unit = space.to_unit(dict(params))
             on_face += bool(np.any((unit < 0.01) | (unit > 0.99)))
             on_near += bool(unit[0] < 0.01)
-        outcome = _SIMULATOR.evaluate(
-            object_name, dict(params), noise=noise, seed=seed * 1_000_003 + k
+        outcome = simulator().evaluate(
+            object_name, dict(params), noise=noise, seed=noise_seed(seed, k)
         )
         clean = (
             outcome.quality if outcome.quality_noise_free is None else outcome.quality_noise_free
@@ -293,8 +287,7 @@ def grasp_table(
         (n, o, s, trials, noisy, robust) for o in OBJECT_NAMES for n in names for s in range(seeds)
     ]
     started = time.perf_counter()
-    with mp.get_context("spawn").Pool(processes, initializer=_init_grasp) as pool:
-        results = pool.map(_grasp_run, tasks, chunksize=1)
+    results = map_runs(_grasp_run, tasks, processes, ordered=True)
     curves: dict[tuple[str, str], list[np.ndarray]] = {}
     faces: dict[str, list[float]] = {}
     near: dict[str, list[float]] = {}

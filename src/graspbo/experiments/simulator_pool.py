@@ -33,13 +33,17 @@ def simulator() -> Any:
     return _SIMULATOR
 
 
-def map_runs(run: Callable[[T], R], tasks: Iterable[T], processes: int) -> list[R]:
+def map_runs(
+    run: Callable[[T], R], tasks: Iterable[T], processes: int, ordered: bool = False
+) -> list[R]:
     """``run`` on every task, in this process (``processes`` <= 1) or on a spawned pool; the
-    results in the order they finish."""
+    results in the order they finish, or with ``ordered`` in the tasks' order."""
     tasks = list(tasks)
     if processes <= 1:
         if _SIMULATOR is None:
             _init()
         return [run(t) for t in tasks]
     with mp.get_context("spawn").Pool(processes, initializer=_init) as pool:
+        if ordered:
+            return pool.map(run, tasks, chunksize=1)
         return list(pool.imap_unordered(run, tasks, chunksize=1))
