@@ -77,3 +77,20 @@ def test_mug_side_is_the_mug_with_its_handle_turned_beside_the_closing_plane() -
     assert mug.handle_direction() == pytest.approx([-1.0, 0.0, 0.0])  # towards the hand
     assert side.handle_direction() == pytest.approx([0.0, 1.0, 0.0])
     assert "mug_side" not in OBJECT_NAMES  # not one of the paper's seven
+
+
+def test_an_unknown_hand_names_the_hands() -> None:
+    from graspbo_common.hands import UnknownHandError
+
+    with pytest.raises(UnknownHandError, match="unknown hand 'robotiq': expected one of barrett"):
+        grasp_space("mug", 2, hand="robotiq")
+
+
+def test_the_space_is_sized_by_the_hand() -> None:
+    from graspbo_common.hands import HANDS
+
+    barrett = HANDS["barrett"]
+    space = grasp_space("mug", ["distance_m", "offset_m"], hand="barrett")
+    lo, _ = object_bounds(__import__("graspbo_common.objects").objects.OBJECTS["mug"])
+    assert space["distance_m"].high == round(barrett.reach_m + 0.005, 4)
+    assert space["offset_m"].low == round(float(lo[2]) - barrett.half_width_m - 0.01, 4)

@@ -84,3 +84,12 @@ def test_keys_are_versioned_and_ids_validated() -> None:
         keys.worker_trial("a/b")
     with pytest.raises(ValueError, match="is not valid"):
         keys.run_event("*")
+
+
+def test_an_asset_key_is_its_sha256() -> None:
+    digest = "ab" * 32
+    assert keys.asset(digest) == f"graspbo/v1/asset/{digest}"
+    with pytest.raises(ValueError, match="is not a SHA-256"):
+        keys.asset("AB" * 32)
+    with pytest.raises(ValueError, match="is not a SHA-256"):
+        keys.asset("*")

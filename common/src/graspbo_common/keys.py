@@ -11,6 +11,10 @@ key expression                                         what lives there
 ``graspbo/v1/run/<run_id>/event``                       the optimiser publishes every trial state
                                                         change of a run (``TrialEvent``)
 ``graspbo/v1/optimizer/<run_id>/alive``                 liveliness token of a run's optimiser
+``graspbo/v1/asset/<sha256>``                           queryable of the optimiser that runs on a
+                                                        user's mesh: a ``get`` is answered with its
+                                                        bytes (content-addressed: the key is the
+                                                        SHA-256 of the reply)
 =====================================================  =========================================
 
 Zenoh's ``get`` to a key with several queryables is not a load balancer, so every worker has a
@@ -27,6 +31,7 @@ __all__ = [
     "PREFIX",
     "WORKER_ALIVE_ANY",
     "IdError",
+    "asset",
     "optimizer_alive",
     "run_event",
     "valid_id",
@@ -37,6 +42,7 @@ __all__ = [
 
 PREFIX = "graspbo/v1"
 WORKER_ALIVE_ANY = f"{PREFIX}/worker/*/alive"
+_SHA256 = re.compile(r"^[0-9a-f]{64}$")
 _ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 _WORKER_KEY = re.compile(rf"^{PREFIX}/worker/([A-Za-z0-9_.-]{{1,64}})/alive$")
 
@@ -76,3 +82,10 @@ def worker_id_from_key(key: str) -> str | None:
     """The worker id in a liveliness key, or None for any other key."""
     match = _WORKER_KEY.match(key)
     return match.group(1) if match else None
+
+
+def asset(sha256: str) -> str:
+    """The key of a content-addressed asset (a user's mesh): its lower-case hex SHA-256."""
+    if not _SHA256.match(sha256):
+        raise IdError(f"asset hash {sha256!r} is not a SHA-256: expected 64 lower-case hex digits")
+    return f"{PREFIX}/asset/{sha256}"

@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from graspbo_common.errors import GraspboError
+from graspbo_common.hands import DEFAULT_HAND, HANDS, HandSpec, get_hand
 from graspbo_common.space import Parameter, ParameterError, ParameterSpace
 
 __all__ = [
@@ -73,11 +74,9 @@ __all__ = [
     "object_bounds",
 ]
 
-# How far in front of the palm surface a closing finger reaches (see the module docstring);
-# a test checks it against the hand model.
-REACH_M = 0.105
-# Half the hand's extent across the closing plane (palm box and F1/F2 finger capsules).
-HAND_HALF_WIDTH_M = 0.038
+# The Barrett hand's reach and half-width (see the module docstring and graspbo_common.hands).
+REACH_M = HANDS["barrett"].reach_m
+HAND_HALF_WIDTH_M = HANDS["barrett"].half_width_m
 
 PARAMETER_NAMES = (
     "distance_m",
@@ -385,12 +384,21 @@ def object_bounds(spec: ObjectSpec) -> tuple[Vec3, Vec3]:
     return lo - com, hi - com
 
 
-def _parameter(name: str, spec: ObjectSpec) -> Parameter:
+def _parameter(name: str, spec: ObjectSpec, hand: HandSpec) -> Parameter:
     lo, hi = object_bounds(spec)
-    margin = HAND_HALF_WIDTH_M + 0.01
+    margin = hand.half_width_m + 0.01
+    if name in PARAMETER_NAMES and name not in hand.parameters:
+        raise ParameterError(
+            f"grasp parameter {name!r} does not apply to the {hand.name} hand: expected some "
+            f"of {', '.join(hand.parameters)}"
+        )
     if name == "distance_m":
         return Parameter(
-            name, 0.0, round(REACH_M + 0.005, 4), "m", "palm-to-object gap along the approach axis"
+            name,
+            0.0,
+            round(hand.reach_m + 0.005, 4),
+            "m",
+            "palm-to-object gap along the approach axis",
         )
     if name == "offset_m":
         return Parameter(
@@ -418,18 +426,21 @@ def _parameter(name: str, spec: ObjectSpec) -> Parameter:
     if name == "spread_rad":
         return Parameter(name, 0.0, math.pi, "rad", "F1/F2 spread (0: opposite F3)")
     raise ParameterError(
-        f"unknown grasp parameter {name!r}: expected some of {', '.join(PARAMETER_NAMES)}"
+        f"unknown grasp parameter {name!r}: expected some of {', '.join(hand.parameters)}"
     )
 
 
-def grasp_space(object_name: str, dims: int | Sequence[str] = 2) -> ParameterSpace:
-    """The grasp parameter space of ``object_name``.
+def grasp_space(
+    obj: str | ObjectSpec, dims: int | Sequence[str] = 2, hand: str = DEFAULT_HAND
+) -> ParameterSpace:
+    """The grasp parameter space of an object (a catalogue name or a spec) for ``hand``.
 
     ``dims=1``: ``distance_m`` (the paper's 1-D scans, Figs 5-6); ``dims=2``: ``distance_m``
-    and ``offset_m`` (Figs 7-9); or a list of names from :data:`PARAMETER_NAMES`.
-    Parameters left out take their default (0) in the simulator.
+    and ``offset_m`` (Figs 7-9); or a list of names from :data:`PARAMETER_NAMES` that the
+    hand has. Parameters left out take their default (0) in the simulator.
     """
-    spec = get_object(object_name)
+    spec = get_object(obj) if isinstance(obj, str) else obj
+    hand_spec = get_hand(hand)
     if isinstance(dims, int):
         if dims not in (1, 2):
             raise ParameterError(
@@ -438,7 +449,7 @@ def grasp_space(object_name: str, dims: int | Sequence[str] = 2) -> ParameterSpa
         names: Sequence[str] = PARAMETER_NAMES[:dims]
     else:
         names = list(dims)
-    return ParameterSpace.of(_parameter(n, spec) for n in names)
+    return ParameterSpace.of(_parameter(n, spec, hand_spec) for n in names)
 
 
 def describe(spec: ObjectSpec) -> dict[str, Any]:

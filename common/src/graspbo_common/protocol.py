@@ -50,12 +50,18 @@ class PoseNoiseSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 class ObjectiveSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """What to evaluate: ``name`` is ``grasp``, a synthetic name or ``package.module:function``.
 
-    ``object``, ``noise``, ``closure`` and ``procedure`` apply to the grasp objective (the
-    choices are in :mod:`graspbo_common.grasping`); ``space_file`` to a user function.
+    ``object``, ``object_sha256``, ``hand``, ``noise``, ``closure`` and ``procedure`` apply
+    to the grasp objective (the choices are in :mod:`graspbo_common.grasping` and
+    :mod:`graspbo_common.hands`); ``space_file`` to a user function. With ``object_sha256``
+    the object is a user's mesh, not a catalogue name: the worker fetches its bytes from
+    :func:`graspbo_common.keys.asset` and checks them against the hash (``object`` is then
+    only its display name).
     """
 
     name: str
     object: str | None = None
+    object_sha256: str | None = None
+    hand: str = "barrett"
     noise: PoseNoiseSpec | None = None
     space_file: str | None = None
     closure: str = "rigid"
