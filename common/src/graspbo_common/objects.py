@@ -44,7 +44,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -63,6 +63,7 @@ __all__ = [
     "Cylinder",
     "Mug",
     "ObjectSpec",
+    "Solid",
     "Sphere",
     "StarPrism",
     "UnknownObjectError",
@@ -327,6 +328,19 @@ class StarPrism:
 
 ObjectSpec = Sphere | Cylinder | Cuboid | Mug | WineGlass | StarPrism
 
+
+class Solid(Protocol):
+    """What a grasp space is derived from: a catalogue spec or a user's mesh
+    (:class:`graspbo_common.mesh_object.MeshObject`)."""
+
+    @property
+    def name(self) -> str: ...
+
+    def base_com(self) -> Vec3: ...
+
+    def base_bounds(self) -> tuple[Vec3, Vec3]: ...
+
+
 OBJECTS: dict[str, ObjectSpec] = {
     spec.name: spec
     for spec in (
@@ -377,14 +391,14 @@ def get_object(name: str) -> ObjectSpec:
         ) from None
 
 
-def object_bounds(spec: ObjectSpec) -> tuple[Vec3, Vec3]:
+def object_bounds(spec: Solid) -> tuple[Vec3, Vec3]:
     """Axis-aligned bounds of the object in its frame (origin at the centre of mass)."""
     lo, hi = spec.base_bounds()
     com = spec.base_com()
     return lo - com, hi - com
 
 
-def _parameter(name: str, spec: ObjectSpec, hand: HandSpec) -> Parameter:
+def _parameter(name: str, spec: Solid, hand: HandSpec) -> Parameter:
     lo, hi = object_bounds(spec)
     margin = hand.half_width_m + 0.01
     if name in PARAMETER_NAMES and name not in hand.parameters:
@@ -431,7 +445,7 @@ def _parameter(name: str, spec: ObjectSpec, hand: HandSpec) -> Parameter:
 
 
 def grasp_space(
-    obj: str | ObjectSpec, dims: int | Sequence[str] = 2, hand: str = DEFAULT_HAND
+    obj: str | Solid, dims: int | Sequence[str] = 2, hand: str = DEFAULT_HAND
 ) -> ParameterSpace:
     """The grasp parameter space of an object (a catalogue name or a spec) for ``hand``.
 
