@@ -40,6 +40,7 @@ from graspbo_common.grasping import (
     check_touch,
 )
 from graspbo_common.keys import valid_id
+from graspbo_common.mesh_cli import add_object_file_arguments, load_object_file
 from graspbo_common.writable import check_writable_dir
 
 from graspbo.resuming import DEFINING, OPERATIONAL, ResumePlan, plan_resume, with_defaults
@@ -64,6 +65,7 @@ def _objective_arguments(p: argparse.ArgumentParser) -> None:
         help="grasp (the simulator, default), a synthetic name, or package.module:function",
     )
     g.add_argument("--object", default="mug", help="object to grasp (see `graspbo objects`)")
+    add_object_file_arguments(g)
     g.add_argument(
         "--dims", default="2", help="grasp parameters: 1, 2 or a comma list of names (default 2)"
     )
@@ -230,9 +232,10 @@ def settings_from(args: argparse.Namespace) -> Any:
     max_trials = DEFAULT_MAX_TRIALS if args.max_trials is None else args.max_trials
     if max_trials < 1:
         raise GraspboError(f"--max-trials must be >= 1, got {max_trials}")
+    asset = None
     if args.objective == "grasp":
-        space, objective = _grasp_objective(args)
-        label = args.object
+        space, objective, asset = _grasp_objective(args)
+        label = objective.object
     else:
         loaded = load_objective(args.objective, args.space)
         space = loaded.space
@@ -252,17 +255,23 @@ def settings_from(args: argparse.Namespace) -> Any:
         max_attempts=args.max_attempts,
         wait_for_workers_s=args.wait_for_workers,
         journal_fsync=not args.no_journal_fsync,
+        object_asset=asset,
     )
 
 
-def _grasp_objective(args: argparse.Namespace) -> tuple[Any, Any]:
-    """The grasp space and the grasp objective a run's options describe (checked)."""
+def _grasp_objective(args: argparse.Namespace) -> tuple[Any, Any, bytes | None]:
+    """The grasp space and the grasp objective a run's options describe (checked), and the
+    asset of a user's mesh (``--object-file``)."""
     from graspbo_common.objects import get_object, grasp_space
     from graspbo_common.protocol import ObjectiveSpec, PoseNoiseSpec
 
-    get_object(args.object)
     dims: int | list[str] = int(args.dims) if args.dims.isdigit() else args.dims.split(",")
-    space = grasp_space(args.object, dims)
+    loaded = load_object_file(args)
+    if loaded is None:
+        get_object(args.object)
+        space = grasp_space(args.object, dims)
+    else:
+        space = grasp_space(loaded.mesh, dims)
     noise = PoseNoiseSpec(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
     has_noise = any(
         v > 0 for v in (args.noise_position_m, args.noise_rotation_rad, args.noise_output)
@@ -272,13 +281,14 @@ def _grasp_objective(args: argparse.Namespace) -> tuple[Any, Any]:
             raise GraspboError(f"noise sigmas must be >= 0, got {v}")
     objective = ObjectiveSpec(
         "grasp",
-        object=args.object,
+        object=args.object if loaded is None else loaded.mesh.name,
+        object_sha256=None if loaded is None else loaded.mesh.sha256,
         noise=noise if has_noise else None,
         closure=check_closure(args.closure),
         procedure=check_procedure(args.procedure),
         touch_m=check_touch(args.touch_tolerance_m),
     )
-    return space, objective
+    return space, objective, None if loaded is None else loaded.asset
 
 
 def _with_pose_noise_as_input_noise(args: argparse.Namespace, bo_config: Any, space: Any) -> Any:

@@ -99,10 +99,14 @@ def _conflicts(args: argparse.Namespace, run: Any) -> list[str]:
         if o.name != "grasp":
             out.append(f"--dims {args.dims} (the run's objective {o.name} has no --dims)")
         else:
-            from graspbo_common.objects import grasp_space
+            from graspbo_common.objects import PARAMETER_NAMES, grasp_space
 
             dims: int | list[str] = int(args.dims) if args.dims.isdigit() else args.dims.split(",")
-            if grasp_space(o.object or "mug", dims).names != run.space.names:
+            if o.object_sha256 is not None:  # a user's mesh: its names are the run's question
+                asked = tuple(PARAMETER_NAMES[:dims]) if isinstance(dims, int) else tuple(dims)
+            else:
+                asked = grasp_space(o.object or "mug", dims).names
+            if asked != run.space.names:
                 out.append(f"--dims {args.dims} (the run's: {names})")
     for key, value in bo_changes(args).items():
         had = getattr(run.bo_config, key)
@@ -122,6 +126,11 @@ def plan_resume(args: argparse.Namespace) -> ResumePlan:
         raise GraspboError(f"--max-trials must be >= 1, got {args.max_trials}")
     if args.run_id is not None:
         raise GraspboError("--run-id names a new run: --resume continues the run in RUN_DIR")
+    if args.object_file is not None:
+        raise GraspboError(
+            "--object-file names a new run's object: --resume serves the run's own "
+            "(RUN_DIR/object.obj)"
+        )
     if not run_dir.is_dir():
         raise GraspboError(f"--resume {run_dir}: no such run directory (expected runs/<run-id>)")
     # Refused before a router or a worker is started; the service takes the lock for good.

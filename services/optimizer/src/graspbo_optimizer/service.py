@@ -57,6 +57,7 @@ from graspbo_common.protocol import (
 )
 from graspbo_common.space import ParameterSpace
 
+from graspbo_optimizer import object_asset
 from graspbo_optimizer.journal import Journal, JournalError, JournalWriteError, replay
 from graspbo_optimizer.marginal_likelihood import HyperparameterBounds
 from graspbo_optimizer.observer import RunObserver
@@ -90,6 +91,9 @@ class RunSettings:
     max_attempts: int = 3
     wait_for_workers_s: float = 120.0
     journal_fsync: bool = True
+    # A user's mesh (the objective names its hash): kept as a file in the run folder, not in
+    # the journal; None on resume, where the file is read back.
+    object_asset: bytes | None = field(default=None, repr=False, compare=False)
 
     def to_json(self) -> dict[str, Any]:
         config = asdict(self.bo_config)
@@ -299,6 +303,8 @@ class OptimizerService:
 
     # ------------------------------------------------------------------ setup
     def start_new(self) -> None:
+        if self.settings.object_asset is not None:
+            object_asset.save_object_asset(self.run_dir, self.settings.object_asset)
         self._journal = Journal.create(self.journal_path)
         self._journal.append("run", settings=self.settings.to_json(), started=self.started)
 
@@ -635,6 +641,7 @@ class OptimizerService:
         reason = "interrupted"
         try:
             with (
+                self._serving_the_object(),
                 liveliness.declare_token(keys.optimizer_alive(self.settings.run_id)),
                 liveliness.declare_subscriber(
                     keys.WORKER_ALIVE_ANY, self._on_liveliness, history=True
@@ -648,6 +655,14 @@ class OptimizerService:
         finally:
             summary = self._finish(reason)
         return summary
+
+    def _serving_the_object(self) -> contextlib.AbstractContextManager[None]:
+        """Serve a user's mesh to the workers by its hash (nothing for a catalogue object)."""
+        sha256 = self.settings.objective.object_sha256
+        if sha256 is None:
+            return contextlib.nullcontext()
+        data = object_asset.load_object_asset(self.run_dir, sha256)
+        return object_asset.serve(self.session, sha256, data)
 
     def _loop(self) -> str:
         """Handle events, check deadlines and dispatch until the run stops; why it stopped."""

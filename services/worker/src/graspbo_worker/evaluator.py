@@ -3,7 +3,8 @@
 A worker evaluates whatever objective a request names:
 
 * ``grasp`` — :class:`~graspbo_worker.simulator.GraspSimulator` (PyBullet), built once per
-  process on first use and reused for every trial of every run and object;
+  process on first use and reused for every trial of every run and object; a user's mesh
+  comes by its hash from :class:`~graspbo_worker.asset_cache.MeshCache`;
 * a synthetic benchmark (``branin``, ...) or ``package.module:function`` — resolved once by
   :func:`graspbo_common.objective.load_objective` and cached.
 
@@ -22,8 +23,11 @@ from pathlib import Path
 from typing import Any
 
 from graspbo_common.errors import GraspboError
+from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objective import Objective, load_objective
 from graspbo_common.protocol import GraspData, ObjectiveSpec, TrialRequest
+
+from graspbo_worker.asset_cache import AssetError, MeshCache
 
 __all__ = ["Evaluation", "RequestError", "TrialEvaluator"]
 
@@ -53,8 +57,10 @@ class TrialEvaluator:
         assets_dir: Path | None = None,
         mu: float | None = None,
         allowed: frozenset[str] = frozenset(),
+        meshes: MeshCache | None = None,
     ) -> None:
         self.allowed = allowed
+        self.meshes = meshes if meshes is not None else MeshCache()
         self.assets_dir = assets_dir
         self.mu = mu
         self._simulator: Any = None
@@ -123,9 +129,15 @@ class TrialEvaluator:
                 rotation_sigma_rad=spec.noise.rotation_sigma_rad,
                 output_sigma=spec.noise.output_sigma,
             )
+        obj: str | MeshObject = spec.object
+        if spec.object_sha256 is not None:
+            try:
+                obj = self.meshes.mesh(spec.object_sha256, spec.object)
+            except AssetError as exc:
+                raise RequestError(str(exc)) from None
         sim = self.simulator()
         outcome = sim.evaluate(
-            spec.object,
+            obj,
             params,
             noise=noise,
             seed=noise_seed,

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import ctypes
+import functools
 import logging
 import math
 import os
@@ -48,6 +49,7 @@ from graspbo_common.zenoh_config import (
 if TYPE_CHECKING:
     import zenoh
 
+from graspbo_worker.asset_cache import AssetFetchError, MeshCache
 from graspbo_worker.evaluator import TrialEvaluator
 
 __all__ = ["WorkerService", "main"]
@@ -56,6 +58,23 @@ log = logging.getLogger("graspbo.worker")
 
 
 PARENT_GONE_GRACE_S = 2.0
+# How long a worker waits for a user's mesh (16 MiB at most) from the run's optimiser.
+ASSET_TIMEOUT_S = 10.0
+
+
+def fetch_asset(session: zenoh.Session, timeout_s: float, sha256: str) -> bytes:
+    """The bytes the network answers for an asset's key, or :class:`AssetFetchError`."""
+    refused = []
+    for reply in session.get(keys.asset(sha256), timeout=timeout_s):
+        if reply.ok is not None:
+            return bytes(reply.ok.payload.to_bytes())
+        if reply.err is not None:
+            refused.append(reply.err.payload.to_string())
+    why = f"refused: {'; '.join(refused)}" if refused else f"no answer within {timeout_s:g} s"
+    raise AssetFetchError(
+        f"cannot fetch mesh {sha256[:12]}… ({why}): the run's optimiser serves it while the "
+        "run is live"
+    )
 
 
 class WorkerIdTakenError(GraspboError, RuntimeError):
@@ -97,8 +116,10 @@ class WorkerService:
         config_extra: dict[str, Any] | None = None,
         warmup: bool = True,
         config_file: Path | None = None,
+        asset_timeout_s: float = ASSET_TIMEOUT_S,
     ) -> None:
         self.warmup = warmup
+        self.asset_timeout_s = asset_timeout_s
         self.worker_id = keys.valid_id(worker_id)
         self.connect = connect
         self.lease_ms = lease_ms
@@ -132,6 +153,9 @@ class WorkerService:
         )
         with open_session(config, "client") as session:
             self._refuse_a_taken_id(session)
+            self.evaluator.meshes.fetch = functools.partial(
+                fetch_asset, session, self.asset_timeout_s
+            )
             if self.warmup:
                 # Build the world before announcing: the first trial should not pay for it.
                 self.evaluator.simulator()
@@ -236,6 +260,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--assets", type=Path, default=None, help="assets directory")
     parser.add_argument(
+        "--asset-cache",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="where fetched user meshes are kept (default $GRASPBO_ASSET_CACHE or "
+        "~/.cache/graspbo/assets)",
+    )
+    parser.add_argument(
         "--no-warmup",
         action="store_true",
         help="do not build the simulator before announcing the worker",
@@ -261,7 +293,11 @@ def run(args: argparse.Namespace) -> int:
         worker_id,
         args.connect or (None if args.zenoh_config else [DEFAULT_ENDPOINT]),
         args.lease_ms,
-        TrialEvaluator(assets_dir=args.assets, allowed=frozenset(args.allow)),
+        TrialEvaluator(
+            assets_dir=args.assets,
+            allowed=frozenset(args.allow),
+            meshes=MeshCache(args.asset_cache),
+        ),
         args.parent_pid,
         warmup=not args.no_warmup,
         config_file=args.zenoh_config,

@@ -37,6 +37,7 @@ from graspbo_common.grasping import (
     check_procedure,
     check_touch,
 )
+from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objects import PARAMETER_NAMES, grasp_space
 from numpy.typing import NDArray
 
@@ -213,14 +214,14 @@ def _pose(centre: Vector, rotation: NDArray[np.float64]) -> Pose:
 
 
 def _checked(
-    object_name: str, params: Mapping[str, float], closure: str, procedure: str, touch_m: float
+    obj: str | MeshObject, params: Mapping[str, float], closure: str, procedure: str, touch_m: float
 ) -> dict[str, float]:
     """The grasp parameters, validated against the object's space, and the settings checked."""
     check_closure(closure)
     check_procedure(procedure)
     check_touch(touch_m)
     names = [n for n in PARAMETER_NAMES if n in params]
-    space = grasp_space(object_name, names + sorted(set(params) - set(names)))
+    space = grasp_space(obj, names + sorted(set(params) - set(names)))
     return space.validate(params)
 
 
@@ -250,7 +251,7 @@ class GraspSimulator:
 
     def evaluate(
         self,
-        object_name: str,
+        obj: str | MeshObject,
         params: Mapping[str, float],
         noise: PoseNoise | None = None,
         seed: int | None = None,
@@ -258,23 +259,24 @@ class GraspSimulator:
         procedure: str = DEFAULT_PROCEDURE,
         touch_m: float = DEFAULT_TOUCH_M,
     ) -> GraspOutcome:
-        """Run one grasp trial; ``params`` is any subset of
-        :data:`graspbo_common.objects.PARAMETER_NAMES` (the rest default to 0)."""
+        """Run one grasp trial on a catalogue object (its name) or a user's mesh; ``params`` is
+        any subset of :data:`graspbo_common.objects.PARAMETER_NAMES` (the rest default to 0)."""
         start = time.perf_counter()
-        values = _checked(object_name, params, closure, procedure, touch_m)
+        values = _checked(obj, params, closure, procedure, touch_m)
         world = self._ensure_world()
+        object_name = obj if isinstance(obj, str) else obj.name
         with self._failures(object_name, values):
-            obj = world.object(object_name)
-            centre, rotation, spread, mode = _commanded(obj, values, closure, procedure, touch_m)
+            model = world.object(obj)
+            centre, rotation, spread, mode = _commanded(model, values, closure, procedure, touch_m)
             if noise is not None and not noise.is_zero:
                 rng = np.random.default_rng(seed)
                 exec_centre, exec_rotation, output_noise = apply_noise(centre, rotation, noise, rng)
-                clean = self._trial(world, obj, centre, rotation, spread, *mode)
-                trial = self._trial(world, obj, exec_centre, exec_rotation, spread, *mode)
+                clean = self._trial(world, model, centre, rotation, spread, *mode)
+                trial = self._trial(world, model, exec_centre, exec_rotation, spread, *mode)
                 quality = trial.quality + output_noise
                 quality_noise_free: float | None = clean.quality
             else:
-                trial = self._trial(world, obj, centre, rotation, spread, *mode)
+                trial = self._trial(world, model, centre, rotation, spread, *mode)
                 quality, quality_noise_free = trial.quality, None
             link_poses = self._link_poses(world)
         placement = trial.placement
@@ -304,7 +306,7 @@ class GraspSimulator:
 
     def robust_quality(
         self,
-        object_name: str,
+        obj: str | MeshObject,
         params: Mapping[str, float],
         noise: PoseNoise,
         executions: int,
@@ -319,18 +321,18 @@ class GraspSimulator:
         one seed see the same N errors (common random numbers)."""
         if executions < 1:
             raise EvaluationError(f"robust quality needs at least 1 execution, got {executions}")
-        values = _checked(object_name, params, closure, procedure, touch_m)
+        values = _checked(obj, params, closure, procedure, touch_m)
         world = self._ensure_world()
         pose_noise = PoseNoise(noise.position_sigma_m, noise.rotation_sigma_rad, 0.0)
-        with self._failures(object_name, values):
-            obj = world.object(object_name)
-            centre, rotation, spread, mode = _commanded(obj, values, closure, procedure, touch_m)
-            clean = self._trial(world, obj, centre, rotation, spread, *mode)
+        with self._failures(obj if isinstance(obj, str) else obj.name, values):
+            model = world.object(obj)
+            centre, rotation, spread, mode = _commanded(model, values, closure, procedure, touch_m)
+            clean = self._trial(world, model, centre, rotation, spread, *mode)
             qualities, closures = [], 0
             for j in range(executions):
                 rng = np.random.default_rng([seed, j])
                 c, r, _ = apply_noise(centre, rotation, pose_noise, rng)
-                trial = self._trial(world, obj, c, r, spread, *mode)
+                trial = self._trial(world, model, c, r, spread, *mode)
                 qualities.append(trial.quality)
                 closures += bool(trial.force_closure)
         q = np.asarray(qualities)

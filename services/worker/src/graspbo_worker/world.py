@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 from graspbo_common.errors import GraspboError
+from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objects import OBJECT_NAMES, Sphere, get_object
 from numpy.typing import NDArray
 
@@ -120,6 +121,10 @@ class HandModel:
     joint_index: dict[str, int]  # joint name -> PyBullet joint index
 
 
+def _box(vertices: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    return vertices.min(axis=0), vertices.max(axis=0)
+
+
 def _is_convex(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> bool:
     """A closed mesh is convex when it fills its convex hull (volumes within 1e-6)."""
     from scipy.spatial import ConvexHull
@@ -163,11 +168,18 @@ class World:
         self.hand = HandModel(body, links, joints)
         self._objects: dict[str, ObjectModel] = {}
 
-    def object(self, name: str) -> ObjectModel:
-        """The object's body, created on first use (UnknownObjectError for a bad name)."""
-        cached = self._objects.get(name)
+    def object(self, obj: str | MeshObject) -> ObjectModel:
+        """The object's body, created on first use: a catalogue name (UnknownObjectError for a
+        bad one) or a user's mesh (cached by its hash)."""
+        key = obj if isinstance(obj, str) else f"mesh:{obj.sha256}"
+        cached = self._objects.get(key)
         if cached is not None:
             return cached
+        model = self._catalogue_object(obj) if isinstance(obj, str) else self._mesh_object(obj)
+        self._objects[key] = model
+        return model
+
+    def _catalogue_object(self, name: str) -> ObjectModel:
         import pybullet as pb
 
         spec = get_object(name)
@@ -180,42 +192,67 @@ class World:
                 f"mesh file {path} does not match the manifest's checksum: expected the mesh "
                 f"that `graspbo assets` writes (regenerate, or update {MANIFEST})"
             )
-        if isinstance(spec, Sphere):
-            # The exact primitive: one closest point per query and true normals.
-            shape = pb.createCollisionShape(
-                pb.GEOM_SPHERE, radius=spec.radius_m, physicsClientId=self.client
-            )
-        else:
+        if not isinstance(spec, Sphere):
             shape = pb.createCollisionShape(
                 pb.GEOM_MESH,
                 fileName=str(path),
                 flags=pb.GEOM_FORCE_CONCAVE_TRIMESH,
                 physicsClientId=self.client,
             )
-        if shape < 0:
-            raise AssetError(f"PyBullet cannot make a collision mesh from {path}: {_REGENERATE}")
-        body = pb.createMultiBody(
-            baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=self.client
+            return self._mesh_model(name, shape, vertices, faces, str(path))
+        # The exact primitive: one closest point per query and true normals.
+        shape = pb.createCollisionShape(
+            pb.GEOM_SPHERE, radius=spec.radius_m, physicsClientId=self.client
         )
+        body = self._static_body(shape, str(path))
         rho = float(np.linalg.norm(vertices, axis=1).max())
-        box = (vertices.min(axis=0), vertices.max(axis=0))
-        if isinstance(spec, Sphere):
-            model = ObjectModel(name, body, vertices, rho, None, box)
-        else:
-            hull = self._hull_body(vertices)
-            convex = _is_convex(vertices, faces)
-            model = ObjectModel(
-                name,
-                body,
-                vertices,
-                rho,
-                SmoothNormals.from_mesh(vertices, faces),
-                box,
-                hull_body=hull,
-                convex=convex,
-            )
-        self._objects[name] = model
+        return ObjectModel(name, body, vertices, rho, None, _box(vertices))
+
+    def _mesh_object(self, mesh: MeshObject) -> ObjectModel:
+        import pybullet as pb
+
+        shape = pb.createCollisionShape(
+            pb.GEOM_MESH,
+            vertices=mesh.vertices.tolist(),
+            indices=mesh.faces.reshape(-1).tolist(),
+            flags=pb.GEOM_FORCE_CONCAVE_TRIMESH,
+            physicsClientId=self.client,
+        )
+        model = self._mesh_model(mesh.name, shape, mesh.vertices, mesh.faces, f"mesh {mesh.name}")
+        # A mesh made from vertices gets Bullet's default margin (1 mm), one read from a file
+        # none: the reported contact points must lie on the surface, as the built-in objects'.
+        pb.changeDynamics(model.body, -1, collisionMargin=0.0, physicsClientId=self.client)
         return model
+
+    def _mesh_model(
+        self,
+        name: str,
+        shape: int,
+        vertices: NDArray[np.float64],
+        faces: NDArray[np.int64],
+        source: str,
+    ) -> ObjectModel:
+        return ObjectModel(
+            name,
+            self._static_body(shape, source),
+            vertices,
+            float(np.linalg.norm(vertices, axis=1).max()),
+            SmoothNormals.from_mesh(vertices, faces),
+            _box(vertices),
+            hull_body=self._hull_body(vertices),
+            convex=_is_convex(vertices, faces),
+        )
+
+    def _static_body(self, shape: int, source: str) -> int:
+        import pybullet as pb
+
+        if shape < 0:
+            raise AssetError(f"PyBullet cannot make a collision shape from {source}")
+        return int(
+            pb.createMultiBody(
+                baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=self.client
+            )
+        )
 
     def _hull_body(self, vertices: NDArray[np.float64]) -> int:
         import pybullet as pb
