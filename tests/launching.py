@@ -8,11 +8,14 @@ import os
 import signal
 import subprocess
 import textwrap
+import threading
 import time
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import pytest
+from graspbo_common import keys
 from graspbo_optimizer.journal import read_journal
 from support import GRASPBO
 
@@ -29,6 +32,16 @@ SLOW_OBJECTIVE = textwrap.dedent(
                             {"name": "b", "low": 0.0, "high": 1.0}]}
     """
 )
+
+
+def wait_for_worker(router: Any, worker_id: str) -> None:
+    """Until ``worker_id`` announces itself on the router's session (at most 60 s)."""
+    alive = threading.Event()
+    sub = router.liveliness().declare_subscriber(
+        keys.worker_alive(worker_id), lambda _s: alive.set(), history=True
+    )
+    assert alive.wait(60), f"worker {worker_id} never announced itself"
+    sub.undeclare()
 
 
 def pid_alive(pid: int) -> bool:

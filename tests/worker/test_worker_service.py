@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -23,19 +22,10 @@ from graspbo_common.protocol import (
     encode,
 )
 from graspbo_common.zenoh_config import session_config
-from launching import SLOW_OBJECTIVE, pid_alive
+from launching import SLOW_OBJECTIVE, pid_alive, wait_for_worker
 from support import GRASPBO
 
 from graspbo.launch import free_port
-
-
-def wait_for_worker(router: Any, worker_id: str) -> None:
-    alive = threading.Event()
-    sub = router.liveliness().declare_subscriber(
-        keys.worker_alive(worker_id), lambda _s: alive.set(), history=True
-    )
-    assert alive.wait(60), f"worker {worker_id} never announced itself"
-    sub.undeclare()
 
 
 @pytest.fixture(scope="module")

@@ -300,6 +300,7 @@ class OptimizerService:
         self.journal_path = self.run_dir / "trials.jsonl"
         self._journal: Journal | None = None
         self._event_key = keys.run_event(settings.run_id)
+        self._object_data: bytes | None = None
 
     # ------------------------------------------------------------------ setup
     def start_new(self) -> None:
@@ -327,6 +328,7 @@ class OptimizerService:
             if max_trials is not None:
                 changes["max_trials"] = max_trials
             service = cls._replayed(session, run_dir, records, changes, **kwargs)
+            service._object_data = service._object_asset()  # before the journal says resumed
         except BaseException:
             journal.close()
             raise
@@ -656,12 +658,21 @@ class OptimizerService:
             summary = self._finish(reason)
         return summary
 
-    def _serving_the_object(self) -> contextlib.AbstractContextManager[None]:
-        """Serve a user's mesh to the workers by its hash (nothing for a catalogue object)."""
+    def _object_asset(self) -> bytes | None:
+        """The run's user mesh as its trial requests name it (None: a catalogue object)."""
         sha256 = self.settings.objective.object_sha256
         if sha256 is None:
+            return None
+        if self._object_data is None:
+            self._object_data = object_asset.load_object_asset(self.run_dir, sha256)
+        return self._object_data
+
+    def _serving_the_object(self) -> contextlib.AbstractContextManager[None]:
+        """Serve a user's mesh to the workers by its hash (nothing for a catalogue object)."""
+        data = self._object_asset()
+        sha256 = self.settings.objective.object_sha256
+        if data is None or sha256 is None:
             return contextlib.nullcontext()
-        data = object_asset.load_object_asset(self.run_dir, sha256)
         return object_asset.serve(self.session, sha256, data)
 
     def _loop(self) -> str:

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from graspbo_common import keys
-from graspbo_common.cli_types import OneLineParser, int_at_least
+from graspbo_common.cli_types import OneLineParser, int_at_least, positive_float
 from graspbo_common.errors import GraspboError
 from graspbo_common.protocol import (
     ProtocolError,
@@ -268,6 +268,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "~/.cache/graspbo/assets)",
     )
     parser.add_argument(
+        "--asset-timeout",
+        type=positive_float,
+        default=ASSET_TIMEOUT_S,
+        metavar="S",
+        help=f"how long to wait for a user's mesh from the optimiser (default {ASSET_TIMEOUT_S:g})",
+    )
+    parser.add_argument(
         "--no-warmup",
         action="store_true",
         help="do not build the simulator before announcing the worker",
@@ -301,6 +308,7 @@ def run(args: argparse.Namespace) -> int:
         args.parent_pid,
         warmup=not args.no_warmup,
         config_file=args.zenoh_config,
+        asset_timeout_s=args.asset_timeout,
     )
 
     def stop(signum: int, _frame: Any) -> None:
