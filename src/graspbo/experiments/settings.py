@@ -31,62 +31,47 @@ def noise_seed(seed: int, trial: int) -> int:
 
 @dataclass(frozen=True)
 class Plan:
-    """Sizes of every experiment."""
+    """Sizes of every experiment; the defaults are the full runs (``FULL``)."""
 
-    truth_grid: int  # per axis of the 2-D noise-free scan
-    scan1d_grid: int  # the 1-D noise-free reference curve
-    scan1d_max_trials: int  # 1-D BO budget (the EI stop rule normally ends it first)
-    table1_seeds: int
-    table1_max_trials: int  # budget cap of a Table I run (the stop rule normally ends it)
-    table1_workers: int  # worker processes per run (the brief: 2)
-    table1_parallel_runs: int  # `graspbo run` processes at once
-    curve_trials: int  # trials of every BO vs random / peer run (the paper: 60)
-    random_seeds: int  # seeds of BO and of random search
-    peer_seeds: tuple[tuple[str, int], ...]  # seeds of each peer (the GP peers are slow)
-    processes: int  # in-process runs at once (one simulator each)
-    robust_seeds: int  # seeds of each method in the robust experiment
-    robust_trials: int  # trials of every robust-experiment run
-    robust_executions: int  # executions that score a reported grasp's robust quality
-    robust_map_grid: int  # per axis of the robust scan (each point costs N + 1 closings)
-    robust_map_executions: int
-    robust_3d_objects: tuple[str, ...]  # objects of the 3-D space
+    truth_grid: int = 101  # per axis of the 2-D noise-free scan
+    scan1d_grid: int = 281  # the 1-D noise-free reference curve
+    scan1d_max_trials: int = 60  # 1-D BO budget (the EI stop rule normally ends it first)
+    table1_seeds: int = 10
+    table1_max_trials: int = 600  # budget cap of a Table I run (the stop rule normally ends it)
+    table1_workers: int = 2  # worker processes per run (the brief: 2)
+    table1_parallel_runs: int = 2  # `graspbo run` processes at once
+    curve_trials: int = 60  # trials of every BO vs random / peer run (the paper: 60)
+    random_seeds: int = 20  # seeds of BO and of random search
+    # Seeds of each peer (the GP peers are slow).
+    peer_seeds: tuple[tuple[str, int], ...] = (
+        ("skopt_gp", 20),
+        ("optuna_tpe", 20),
+        ("optuna_gp", 20),
+    )
+    processes: int = 2  # in-process runs at once (one simulator each)
+    robust_seeds: int = 20  # seeds of each method in the robust experiment
+    robust_trials: int = 60  # trials of every robust-experiment run
+    robust_executions: int = 64  # executions that score a reported grasp's robust quality
+    robust_map_grid: int = 41  # per axis of the robust scan (each point costs N + 1 closings)
+    robust_map_executions: int = 32
+    robust_3d_objects: tuple[str, ...] = ("sphere", "mug", "star_prism")  # of the 3-D space
 
     def peer_seed_count(self, peer: str) -> int:
         return dict(self.peer_seeds)[peer]
 
 
-FULL = Plan(
-    truth_grid=101,
-    scan1d_grid=281,
-    scan1d_max_trials=60,
-    table1_seeds=10,
-    table1_max_trials=600,
-    table1_workers=2,
-    table1_parallel_runs=2,
-    curve_trials=60,
-    random_seeds=20,
-    peer_seeds=(("skopt_gp", 20), ("optuna_tpe", 20), ("optuna_gp", 20)),
-    processes=2,
-    robust_seeds=20,
-    robust_trials=60,
-    robust_executions=64,
-    robust_map_grid=41,
-    robust_map_executions=32,
-    robust_3d_objects=("sphere", "mug", "star_prism"),
-)
+FULL = Plan()
 
-QUICK = Plan(
+QUICK = replace(
+    FULL,
     truth_grid=21,
     scan1d_grid=71,
     scan1d_max_trials=12,
     table1_seeds=1,
     table1_max_trials=12,
-    table1_workers=2,
-    table1_parallel_runs=2,
     curve_trials=12,
     random_seeds=2,
     peer_seeds=(("skopt_gp", 1), ("optuna_tpe", 2), ("optuna_gp", 1)),
-    processes=2,
     robust_seeds=2,
     robust_trials=12,
     robust_executions=8,
