@@ -16,7 +16,7 @@ from typing import Any
 from graspbo_common.objects import OBJECT_NAMES
 
 from graspbo.experiments.markdown import header, tally, verdict_text
-from graspbo.experiments.report_robust import robust_summary, section_robust
+from graspbo.experiments.report_robust import robust_section, robust_summary
 from graspbo.experiments.searchers import LABELS, PEERS
 from graspbo.experiments.settings import NOISE, Plan
 
@@ -753,7 +753,10 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
         *_section_table1(table1),
         *_section_random(random, link),
         *_section_peers(peers, link),
-        *section_robust(robust, link),
+        "## 6. Grasps under pose noise: unscented BO (beyond the paper)",
+        "",
+        robust_section(robust, link) if robust else "Not run yet (`graspbo experiment robust`).",
+        "",
         *_section_left_out(budget),
     ]
     return "\n".join(lines).rstrip() + "\n"
