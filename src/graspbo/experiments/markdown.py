@@ -10,7 +10,7 @@ from importlib.resources import files
 from string import Template
 from typing import Any
 
-__all__ = ["fill", "fragments", "header", "image", "table", "tally", "verdict_text"]
+__all__ = ["fill", "fragments", "image", "table", "tally", "verdict_text"]
 
 TEMPLATE = "report_template.md"
 _FRAGMENT = re.compile(r"^<!-- fragment: (\w+) -->\n", re.MULTILINE)
@@ -57,10 +57,6 @@ def table(headers: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
             raise ValueError(f"{len(cells)} cells under {len(headers)} headers: {cells}")
         lines.append(_row(cells))
     return "\n".join(lines)
-
-
-def header(*names: str) -> list[str]:
-    return ["| " + " | ".join(names) + " |", "|" + " --- |" * len(names)]
 
 
 def _row(cells: Sequence[str]) -> str:

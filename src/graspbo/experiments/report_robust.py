@@ -8,7 +8,7 @@ from typing import Any
 
 from graspbo.experiments.markdown import fill, image, table, tally, verdict_text
 
-__all__ = ["robust_section", "robust_summary"]
+__all__ = ["robust_summary", "robust_values"]
 
 NAMES = {
     "random": "random",
@@ -64,30 +64,28 @@ def robust_summary(robust: dict[str, Any]) -> list[str]:
     return lines
 
 
-def robust_section(robust: dict[str, Any], link: Callable[[str], str]) -> str:
+def robust_values(robust: dict[str, Any], link: Callable[[str], str]) -> dict[str, str]:
+    """The values of the fragment ``robust``: the section's numbers, tables and parts."""
     noise, inputs, m = robust["noise"], robust["ubo_input_noise"], robust["map"]
     settings = [_setting(robust, name, entry, link) for name, entry in robust["settings"].items()]
-    return fill(
-        "robust",
-        {
-            "trials": str(robust["trials"]),
-            "seeds": str(robust["seeds"]),
-            "position_mm": f"{noise['position_m'] * 1000:g}",
-            "rotation_rad": f"{noise['rotation_rad']:g}",
-            "output": f"{noise['output']:g}",
-            "executions": str(robust["executions"]),
-            "robust_seed": str(robust["robust_seed"]),
-            "input_noise_2d": ", ".join(f"{v:g}" for v in inputs["2d"]),
-            "input_noise_3d": ", ".join(f"{v:g}" for v in inputs["3d"]),
-            "command": robust["command"],
-            "settings": "\n\n".join(settings),
-            "summary": "\n".join(robust_summary(robust)),
-            "grid": str(m["grid"]),
-            "map_executions": str(m["executions"]),
-            "map_command": next(iter(m["commands"].values())),
-            "maps": "\n\n".join(_maps(robust, link)),
-        },
-    )
+    return {
+        "trials": str(robust["trials"]),
+        "seeds": str(robust["seeds"]),
+        "position_mm": f"{noise['position_m'] * 1000:g}",
+        "rotation_rad": f"{noise['rotation_rad']:g}",
+        "output": f"{noise['output']:g}",
+        "executions": str(robust["executions"]),
+        "robust_seed": str(robust["robust_seed"]),
+        "input_noise_2d": ", ".join(f"{v:g}" for v in inputs["2d"]),
+        "input_noise_3d": ", ".join(f"{v:g}" for v in inputs["3d"]),
+        "command": robust["command"],
+        "settings": "\n\n".join(settings),
+        "summary": "\n".join(robust_summary(robust)),
+        "grid": str(m["grid"]),
+        "map_executions": str(m["executions"]),
+        "map_command": next(iter(m["commands"].values())),
+        "maps": "\n\n".join(_maps(robust, link)),
+    }
 
 
 def _setting(
@@ -149,7 +147,8 @@ def _maps(robust: dict[str, Any], link: Callable[[str], str]) -> list[str]:
         misses = _no_win(entry)
         values = {
             "title": entry["title"],
-            "figure": image(f"maps, {name}", link(figure)),
+            "name": name,
+            "figure": link(figure),
             "table": _map_table(entry),
             "misses": fill("robust_misses", {"title": entry["title"], "bullets": misses})
             if misses
