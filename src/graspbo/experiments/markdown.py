@@ -8,7 +8,8 @@ from collections.abc import Iterable, Mapping, Sequence
 from functools import cache
 from importlib.resources import files
 from string import Template
-from typing import Any
+
+from graspbo.experiments.report_json import Verdict
 
 __all__ = ["fill", "fragments", "image", "table", "tally", "verdict_text"]
 
@@ -67,11 +68,11 @@ def image(alt: str, target: str) -> str:
     return f"![{alt}]({target})"
 
 
-def verdict_text(v: dict[str, Any]) -> str:
+def verdict_text(v: Verdict) -> str:
     return f"{v['result']} (p = {v['p']:.2g})"
 
 
-def tally(verdicts: list[dict[str, Any]]) -> str:
+def tally(verdicts: list[Verdict]) -> str:
     counts = {k: sum(v["result"] == k for v in verdicts) for k in ("better", "worse")}
     rest = len(verdicts) - counts["better"] - counts["worse"]
     return (

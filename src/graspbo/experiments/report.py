@@ -17,6 +17,7 @@ from typing import Any
 from graspbo_common.objects import OBJECT_NAMES
 
 from graspbo.experiments.markdown import fill, image, table, tally, verdict_text
+from graspbo.experiments.report_json import Count, Grasp
 from graspbo.experiments.report_robust import robust_summary, robust_values
 from graspbo.experiments.searchers import LABELS, PEERS
 from graspbo.experiments.settings import NOISE, Plan
@@ -35,7 +36,7 @@ def _load(out: Path, relative: str) -> dict[str, Any] | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def _count(summary: dict[str, Any], budget: int | str | None) -> str:
+def _count(summary: Count, budget: int | str | None) -> str:
     """``median [q25-q75]``; a quantile decided by runs that never got there is ``>budget``,
     or ``never`` when the runs end at the stop rule (``budget`` None)."""
 
@@ -56,7 +57,7 @@ def _in_order(objects: dict[str, Any]) -> list[tuple[str, Any]]:
     return [(o, objects[o]) for o in OBJECT_NAMES]
 
 
-def _mm(grasp: dict[str, float]) -> str:
+def _mm(grasp: Grasp) -> str:
     return f"({grasp['distance_m'] * 1000:.1f}, {grasp['offset_m'] * 1000:.1f}) mm"
 
 

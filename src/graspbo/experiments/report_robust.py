@@ -7,6 +7,7 @@ from collections.abc import Callable
 from typing import Any
 
 from graspbo.experiments.markdown import fill, image, table, tally, verdict_text
+from graspbo.experiments.report_json import Grasp
 
 __all__ = ["robust_summary", "robust_values"]
 
@@ -187,7 +188,7 @@ def _values(values: list[float]) -> str:
     return ", ".join(f"{v:.3g}" for v in values)
 
 
-def _mm(grasp: dict[str, float]) -> str:
+def _mm(grasp: Grasp) -> str:
     return f"({grasp['distance_m'] * 1000:.0f}, {grasp['offset_m'] * 1000:.0f}) mm"
 
 
