@@ -410,3 +410,20 @@ def test_runs_with_more_than_two_parameters_are_recorded_without_maps(out: Path)
     assert len(rows(run.recording, "/metrics/quality", "Scalars:scalars")) == 8
     assert "/metrics/acquisition" in paths
     assert not any(p.startswith("/model") or p.startswith("/world") for p in paths)
+
+
+def test_a_run_on_a_users_mesh_draws_that_mesh(out: Path) -> None:
+    import numpy as np
+    import trimesh
+
+    path = out / "capsule.stl"
+    capsule = trimesh.creation.capsule(height=0.05, radius=0.02, count=[24, 12])
+    capsule.apply_scale([1.0, 0.8, 1.0])  # an oval section: none of the built-in objects
+    capsule.export(path)
+    run = start(out, "mesh", "--object-file", str(path), "--max-trials", "4", "--stop-ei", "0")
+    asset = (run.run_dir / "object.obj").read_text()
+    vertices = [line for line in asset.splitlines() if line.startswith("v ")]
+    (positions,) = [v for _, v in rows(run.recording, "/world/object", "Mesh3D:vertex_positions")]
+    assert len(positions) == len(vertices)
+    expected = np.array([[float(x) for x in v.split()[1:]] for v in vertices])
+    np.testing.assert_allclose(np.array(positions), expected, atol=1e-6)

@@ -23,7 +23,7 @@ N = 5
 
 
 def _run() -> RunInfo:
-    return RunInfo("synthetic", "sphere", stop_ei=1e-4, ard=True, grid_2d=N, unscented=False)
+    return RunInfo("synthetic", "sphere", None, stop_ei=1e-4, ard=True, grid_2d=N, unscented=False)
 
 
 IDENTITY = [0.0, 0.0, 0.0, 1.0]

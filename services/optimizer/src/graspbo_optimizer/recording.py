@@ -80,6 +80,7 @@ import numpy as np
 
 from graspbo_optimizer.blas import blas_threads
 from graspbo_optimizer.model_maps import GRID_2D, ModelSnapshot, snapshot_map
+from graspbo_optimizer.object_asset import OBJECT_ASSET
 from graspbo_optimizer.observer import RunObserver
 from graspbo_optimizer.recording_messages import (
     Acquisition,
@@ -210,6 +211,7 @@ class RerunRecorder(RunObserver):
         run = RunInfo(
             run_id=settings.run_id,
             object=objective.object if objective.name == "grasp" else None,
+            object_mesh=self.run_dir / OBJECT_ASSET if objective.object_sha256 else None,
             stop_ei=config.stop_ei,
             ard=config.uses_ard(settings.space.dim),
             grid_2d=GRID_2D,

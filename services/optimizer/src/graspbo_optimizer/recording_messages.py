@@ -34,6 +34,7 @@ class RunInfo:
 
     run_id: str
     object: str | None  # the grasped object; None when the objective is not a grasp
+    object_mesh: Path | None  # a user's mesh (the run folder's asset); None: the catalogue's
     stop_ei: float  # the EI stop rule's bar (standardised), drawn beside max EI
     ard: bool  # one length scale per parameter (named in the hyperparameter plot)
     grid_2d: int  # cells per axis of the 2-D model maps

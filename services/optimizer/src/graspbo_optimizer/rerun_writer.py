@@ -133,7 +133,7 @@ class RerunWriter:
                 self._log_map_ticks(key, space)
                 self._log_map_legend(key, colormap)
         if run.object is not None:
-            self._log_scene(run.object)
+            self._log_scene(run.object, run.object_mesh)
 
     # ----------------------------------------------------------------- entries
     def at(self, trial: int | None, wall: float) -> None:
@@ -268,11 +268,11 @@ class RerunWriter:
             static=True,
         )
 
-    def _log_scene(self, object_name: str) -> None:
+    def _log_scene(self, object_name: str, object_mesh: Path | None) -> None:
         root = self.assets
         try:
             manifest = json.loads((root / "manifest.json").read_text())
-            mesh_file = root / manifest["objects"][object_name]["mesh"]
+            mesh_file = object_mesh or root / manifest["objects"][object_name]["mesh"]
             vertices, faces = grasp_scene.parse_obj(mesh_file.read_text())
             self._hand = grasp_scene.hand_primitives((root / manifest["hand"]).read_text())
         except (OSError, KeyError, ValueError) as exc:

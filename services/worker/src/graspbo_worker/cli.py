@@ -9,6 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from graspbo_common.cli_types import int_at_least, non_negative_float
+from graspbo_common.mesh_cli import add_object_file_arguments, load_object_file
+from graspbo_common.mesh_object import MeshObject
 from graspbo_common.space import ParameterError
 from graspbo_common.writable import check_writable_file
 
@@ -16,10 +18,12 @@ from graspbo_common.writable import check_writable_file
 def register(sub: Any) -> None:
     objects = sub.add_parser("objects", help="list the objects, their sizes and grasp spaces")
     objects.add_argument("--json", action="store_true", help="print JSON")
+    add_object_file_arguments(objects)
     objects.set_defaults(handler=_objects)
 
     evaluate = sub.add_parser("evaluate", help="simulate one grasp trial")
-    evaluate.add_argument("--object", required=True, help="object name (see `graspbo objects`)")
+    evaluate.add_argument("--object", default=None, help="object name (see `graspbo objects`)")
+    add_object_file_arguments(evaluate)
     evaluate.add_argument(
         "--set",
         action="append",
@@ -46,7 +50,8 @@ def register(sub: Any) -> None:
     evaluate.set_defaults(handler=_evaluate)
 
     scan = sub.add_parser("scan", help="dense grid of grasp qualities and a heat map")
-    scan.add_argument("--object", required=True)
+    scan.add_argument("--object", default=None, help="object name (see `graspbo objects`)")
+    add_object_file_arguments(scan)
     scan.add_argument("--grid", type=int_at_least(2), default=101, help="points per axis")
     scan.add_argument("--dims", type=int, choices=(1, 2), default=2)
     scan.add_argument("--out", type=Path, required=True, help="output .npz")
@@ -79,15 +84,34 @@ def _grasping_arguments(p: argparse.ArgumentParser) -> None:
     add_grasping_arguments(p)
 
 
+def _grasped(args: argparse.Namespace) -> str | MeshObject:
+    """What a command grasps: ``--object NAME`` or the mesh of ``--object-file`` (checked)."""
+    from graspbo_common.objects import get_object
+
+    loaded = load_object_file(args)
+    if loaded is not None:
+        if args.object is not None:
+            raise ParameterError("--object and --object-file name two objects: give one")
+        return loaded.mesh  # type: ignore[no-any-return]
+    if args.object is None:
+        raise ParameterError("name the object: --object NAME (see `graspbo objects`) or "
+                             "--object-file PATH")  # fmt: skip
+    get_object(args.object)
+    return str(args.object)
+
+
 def _objects(args: argparse.Namespace) -> int:
     from graspbo_common.objects import OBJECTS, describe, grasp_space
 
+    loaded = load_object_file(args)
+    described = [(OBJECTS[n], describe(OBJECTS[n])) for n in OBJECTS]
+    if loaded is not None:
+        described = [(loaded.mesh, loaded.describe())]
     rows = []
-    for name in OBJECTS:
-        row = describe(OBJECTS[name])
+    for obj, row in described:
         row["grasp_space"] = {
-            "1d": grasp_space(name, 1).to_dict(),
-            "2d": grasp_space(name, 2).to_dict(),
+            "1d": grasp_space(obj, 1).to_dict(),
+            "2d": grasp_space(obj, 2).to_dict(),
         }
         rows.append(row)
     if args.json:
@@ -120,12 +144,11 @@ def _parse_sets(items: list[str]) -> dict[str, float]:
 
 def _evaluate(args: argparse.Namespace) -> int:
     from graspbo_common.grasping import check_closure, check_procedure, check_touch
-    from graspbo_common.objects import get_object
 
     from graspbo_worker.pose import PoseNoise
     from graspbo_worker.simulator import GraspSimulator
 
-    get_object(args.object)
+    obj = _grasped(args)
     check_closure(args.closure)
     check_procedure(args.procedure)
     check_touch(args.touch_tolerance_m)
@@ -138,7 +161,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         )
     with GraspSimulator(args.assets) as sim:
         outcome = sim.evaluate(
-            args.object,
+            obj,
             params,
             noise=noise,
             seed=args.seed,
@@ -150,7 +173,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             None
             if args.robust is None
             else sim.robust_quality(
-                args.object,
+                obj,
                 params,
                 noise,
                 args.robust,
@@ -202,11 +225,10 @@ def _evaluation_summary(data: dict[str, Any]) -> dict[str, Any]:
 
 def _scan(args: argparse.Namespace) -> int:
     from graspbo_common.grasping import check_closure, check_procedure, check_touch
-    from graspbo_common.objects import get_object
 
     from graspbo_worker.scan import RobustSettings, plot_scan, scan
 
-    get_object(args.object)
+    obj = _grasped(args)
     check_closure(args.closure)
     check_procedure(args.procedure)
     check_touch(args.touch_tolerance_m)
@@ -228,7 +250,7 @@ def _scan(args: argparse.Namespace) -> int:
             args.robust, args.noise_position_m, args.noise_rotation_rad, args.seed
         )
     result = scan(
-        args.object,
+        obj,
         args.grid,
         args.dims,
         args.workers,
@@ -242,7 +264,7 @@ def _scan(args: argparse.Namespace) -> int:
     if args.png is not None:
         plot_scan(result, args.png)
     print(
-        f"{args.object}: {result.quality.size} grasps in {result.seconds:.1f} s on "
+        f"{result.object_name}: {result.quality.size} grasps in {result.seconds:.1f} s on "
         f"{result.workers} processes, force closure {int(result.force_closure.sum())}, "
         f"collision {int(result.collision.sum())}, best {result.quality.max():.4f} -> {out}",
         file=sys.stderr,

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objects import grasp_space
 from numpy.typing import NDArray
 
@@ -104,7 +105,7 @@ def _init_worker(assets_dir: str | None) -> None:
 
 
 def _evaluate_chunk(
-    task: tuple[str, list[dict[str, float]], str, str, float, RobustSettings | None],
+    task: tuple[str | MeshObject, list[dict[str, float]], str, str, float, RobustSettings | None],
 ) -> list[tuple[float, bool, bool, int, float, float]]:
     from graspbo_worker.pose import PoseNoise
 
@@ -132,7 +133,7 @@ def _evaluate_chunk(
 
 
 def scan(
-    object_name: str,
+    obj: str | MeshObject,
     grid: int = 101,
     dims: int = 2,
     workers: int | None = None,
@@ -143,8 +144,8 @@ def scan(
     robust: RobustSettings | None = None,
 ) -> ScanResult:
     """Evaluate ``grid`` (per axis) points spanning the bounds of ``grasp_space(obj, dims)``;
-    with ``robust``, also each point's robust quality."""
-    space = grasp_space(object_name, dims)
+    with ``robust``, also each point's robust quality. ``obj``: a catalogue name or a mesh."""
+    space = grasp_space(obj, dims)
     axes = tuple(np.linspace(p.low, p.high, grid) for p in space.parameters)
     mesh = np.meshgrid(*axes, indexing="ij")
     flat = [
@@ -154,7 +155,7 @@ def scan(
     workers = max(1, workers or os.cpu_count() or 1)
     chunk = max(1, min(grid, len(flat) // (8 * workers) or 1))
     tasks = [
-        (object_name, flat[i : i + chunk], closure, procedure, touch_m, robust)
+        (obj, flat[i : i + chunk], closure, procedure, touch_m, robust)
         for i in range(0, len(flat), chunk)
     ]
     start = time.perf_counter()
@@ -172,7 +173,7 @@ def scan(
     shape = mesh[0].shape
     maps = None if robust is None else _robust_maps(rows, shape, robust)
     return ScanResult(
-        object_name=object_name,
+        object_name=obj if isinstance(obj, str) else obj.name,
         names=space.names,
         axes=axes,
         quality=np.array([r[0] for r in rows]).reshape(shape),
