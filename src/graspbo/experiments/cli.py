@@ -1,4 +1,4 @@
-"""``graspbo experiment truth|scan1d|table1|random|peers|robust|all|report``.
+"""``graspbo experiment truth|scan1d|table1|random|peers|robust|highdim|all|report``.
 
 Every experiment writes its data and figures under ``--out`` (default ``results/``) and
 its wall time to ``<out>/timing.json``; every run ends by regenerating the report
@@ -18,7 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-EXPERIMENTS = ("truth", "scan1d", "table1", "random", "peers", "robust")
+EXPERIMENTS = ("truth", "scan1d", "table1", "random", "peers", "robust", "highdim")
 DEFAULT_OUT = Path("results")
 
 
@@ -71,6 +71,10 @@ def _runner(name: str) -> Callable[[Path, Any, str], Any]:
         from graspbo.experiments.peers import run_peers
 
         return run_peers
+    if name == "highdim":
+        from graspbo.experiments.highdim import run_highdim
+
+        return run_highdim
     from graspbo.experiments.robust import run_robust
 
     return run_robust

@@ -1,6 +1,7 @@
 """In-process runs of search methods on the noisy grasp objective, on all cores.
 
-A run is ``(method, object, seed)``: the method makes ``n`` trials of the 2-D grasp space;
+A run is ``(method, object, seed)``: the method makes ``n`` trials of a grasp space (the
+2-D one of the paper unless the run names other parameters);
 trial k is evaluated by the simulator with the experiment noise drawn from
 ``noise_seed(seed, k)``, and its observed value, noise-free value and unit point are kept.
 Runs go to ``processes`` spawned processes (PyBullet is not fork-safe), one simulator and
@@ -36,6 +37,7 @@ class CurveRun:
     object_name: str
     seed: int
     n_trials: int
+    parameters: tuple[str, ...] = ("distance_m", "offset_m")  # the grasp space's axes
 
 
 def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64], float]:
@@ -44,7 +46,7 @@ def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64
     from graspbo.experiments.searchers import search
 
     noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, NOISE.output)
-    space = grasp_space(run.object_name, 2)
+    space = grasp_space(run.object_name, list(run.parameters))
     observed: list[float] = []
     noise_free: list[float] = []
     units: list[Array] = []

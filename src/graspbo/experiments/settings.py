@@ -55,6 +55,10 @@ class Plan:
     robust_map_grid: int = 41  # per axis of the robust scan (each point costs N + 1 closings)
     robust_map_executions: int = 32
     robust_3d_objects: tuple[str, ...] = ("sphere", "mug", "star_prism")  # of the 3-D space
+    highdim_seeds: int = 20  # seeds of BO and of random search in the 4-D and 6-D spaces
+    highdim_trials: int = 100
+    # Objects with no symmetry that would make roll, spread or elevation redundant.
+    highdim_objects: tuple[str, ...] = ("mug", "cuboid", "star_prism")
 
     def peer_seed_count(self, peer: str) -> int:
         return dict(self.peer_seeds)[peer]
@@ -78,6 +82,9 @@ QUICK = replace(
     robust_map_grid=9,
     robust_map_executions=4,
     robust_3d_objects=("sphere",),
+    highdim_seeds=2,
+    highdim_trials=12,
+    highdim_objects=("mug",),
 )
 
 
@@ -91,5 +98,6 @@ def plan_for(quick: bool, seeds: int | None = None) -> Plan:
         table1_seeds=seeds,
         random_seeds=seeds,
         robust_seeds=seeds,
+        highdim_seeds=seeds,
         peer_seeds=tuple((name, seeds) for name, _ in plan.peer_seeds),
     )

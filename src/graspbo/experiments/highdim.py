@@ -1,0 +1,130 @@
+"""Experiment 7, higher-dimensional grasp spaces: BO against random search in 4-D and 6-D.
+
+The paper searches two parameters. Here the same two methods search
+
+* ``4d``: ``distance_m``, ``offset_m``, ``roll_rad``, ``spread_rad`` (the pose in the
+  closing plane, the hand's roll about the approach and the Barrett hand's closure strategy,
+  its finger spread);
+* ``6d``: those and ``lateral_m`` and ``elevation_rad`` (the palm beside the centre line,
+  the approach from above or below),
+
+each ``highdim_trials`` (100) trials on the noisy objective of Table I (trial k of seed s
+draws its noise from ``noise_seed(s, k)``), ``highdim_seeds`` (20) seeds, on objects
+without a symmetry that would make roll, spread or elevation redundant. The score is, as in
+the BO-vs-random experiment, the noise-free quality of the incumbent after every trial.
+There is no dense truth scan of a 4-D or 6-D space; the best of the 2-D truth map
+(``distance_m``, ``offset_m``, the others at 0: a plane inside both spaces) is drawn as a
+level either method can reach and may pass. BO runs with its defaults: above three
+parameters that is the paper's isotropic kernel (ARD is the default up to three, see
+``docs/optimizer.md``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from graspbo.experiments.comparison import curve_matrix, picked_curve_matrix, verdict
+from graspbo.experiments.curve_plots import Line, plot_curves_with_lines
+from graspbo.experiments.curves import CurveRun, run_curves, save_curves
+from graspbo.experiments.files import write_json
+from graspbo.experiments.settings import NOISE, Plan
+from graspbo.experiments.truth import load_truth
+
+__all__ = ["HIGHDIM_DIR", "SPACES", "run_highdim"]
+
+HIGHDIM_DIR = "highdim"
+SPACES: dict[str, tuple[str, ...]] = {
+    "4d": ("distance_m", "offset_m", "roll_rad", "spread_rad"),
+    "6d": ("distance_m", "offset_m", "lateral_m", "elevation_rad", "roll_rad", "spread_rad"),
+}
+METHODS = ("bo", "random")
+
+
+def run_highdim(out: Path, plan: Plan, command: str) -> dict[str, Any]:
+    truth = load_truth(out)["objects"]
+    folder = out / HIGHDIM_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    spaces: dict[str, Any] = {}
+    for name, parameters in SPACES.items():
+        runs = [
+            CurveRun(method, o, s, plan.highdim_trials, parameters)
+            for method in METHODS
+            for o in plan.highdim_objects
+            for s in range(plan.highdim_seeds)
+        ]
+        curves = run_curves(runs, plan.processes)
+        save_curves(folder / f"curves_{name}.npz", curves)
+        spaces[name] = _summarise_space(name, parameters, curves, plan, truth, folder)
+    record = {
+        "command": command,
+        "seeds": plan.highdim_seeds,
+        "trials": plan.highdim_trials,
+        "objects": list(plan.highdim_objects),
+        "noise": vars(NOISE),
+        "spaces": spaces,
+    }
+    write_json(folder / "highdim.json", record)
+    return record
+
+
+def _summary(C: np.ndarray) -> dict[str, float]:
+    area = C.mean(axis=1)
+    return {
+        "final_median": float(np.median(C[:, -1])),
+        "final_mean": float(C[:, -1].mean()),
+        "final_sd": float(C[:, -1].std(ddof=1)) if len(C) > 1 else 0.0,
+        "area_mean": float(area.mean()),
+    }
+
+
+def _summarise_space(
+    name: str,
+    parameters: tuple[str, ...],
+    curves: dict[str, Any],
+    plan: Plan,
+    truth: dict[str, Any],
+    folder: Path,
+) -> dict[str, Any]:
+    """Per object: each method's curve summary, BO's verdict against random, and the figure."""
+    panels: dict[str, dict[str, np.ndarray]] = {}
+    objects: dict[str, Any] = {}
+    for o in plan.highdim_objects:
+        C = {
+            m: curve_matrix(curves[f"{m}/{o}"]["observed"], curves[f"{m}/{o}"]["noise_free"])
+            for m in METHODS
+        }
+        bo = curves[f"bo/{o}"]
+        picked = picked_curve_matrix(bo["noise_free"], bo["posterior_pick"])
+        panels[o] = C
+        objects[o] = {
+            **{m: _summary(C[m]) for m in METHODS},
+            "bo_posterior_mean": _summary(picked),
+            "bo_vs_random": verdict(C["bo"], C["random"]),
+            "bo_posterior_mean_vs_random": verdict(picked, C["random"]),
+            "best_2d_map": float(truth[o]["max"]),
+            "run_seconds": {m: float(curves[f"{m}/{o}"]["seconds"].mean()) for m in METHODS},
+        }
+    lines: dict[str, list[Line]] = {
+        o: [(objects[o]["best_2d_map"], "best of the 2-D map (others at 0)", "0.3", "--")]
+        for o in panels
+    }
+    spans = {
+        o: (
+            objects[o]["best_2d_map"],
+            max(objects[o]["best_2d_map"], *(float(C.mean(axis=0).max()) for C in p.values())),
+        )
+        for o, p in panels.items()
+    }
+    figure = f"{HIGHDIM_DIR}/bo_vs_random_{name}.png"
+    plot_curves_with_lines(
+        panels,
+        lines,
+        spans,
+        folder.parent / figure,
+        f"{name.upper()} ({', '.join(parameters)}): incumbent quality, mean ± sd over "
+        f"{plan.highdim_seeds} seeds",
+    )
+    return {"parameters": list(parameters), "figure": figure, "objects": objects}
