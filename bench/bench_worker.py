@@ -3,6 +3,7 @@
     uv run python bench/bench_worker.py                 # evaluations + the mug scan
     uv run python bench/bench_worker.py --scan all      # + every object's scan
     uv run python bench/bench_worker.py --scan none --n 200 --repeats 5
+    uv run python bench/bench_worker.py --scan none --user-meshes 20000   # + user meshes
 
 Evaluations: ``--n`` grasps drawn uniformly (seeded) from each object's 2-D space
 (``distance_m``, ``offset_m``) in one process, after one warm-up per object (first use
@@ -21,30 +22,53 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 
-def bench_evaluations(n: int, seed: int, repeats: int) -> None:
-    from graspbo_common.objects import OBJECT_NAMES, grasp_space
+def user_meshes(faces: int, folder: Path) -> dict[str, Any]:
+    """Two generated user meshes of about ``faces`` triangles, loaded as `--object-file`
+    loads them: a convex ellipsoid (60 x 48 x 84 mm) and a concave ring stood on its edge
+    (84 mm across, 24 mm thick, its hole facing the hand)."""
+    import trimesh
+    from graspbo_common.mesh_object import load_mesh_file
+
+    level = max(1, round(np.log(faces / 20) / np.log(4)))  # an icosphere has 20 * 4^k faces
+    ellipsoid = trimesh.creation.icosphere(subdivisions=level, radius=0.03)
+    ellipsoid.apply_scale([1.0, 0.8, 1.4])
+    sections = max(8, round(np.sqrt(faces / 8)))  # a torus has 2 * major * minor faces
+    ring = trimesh.creation.torus(0.03, 0.012, major_sections=4 * sections, minor_sections=sections)
+    ring.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1.0, 0.0, 0.0]))
+    meshes = {}
+    for label, mesh in (("ellipsoid", ellipsoid), ("ring", ring)):
+        path = folder / f"{label}.stl"
+        mesh.export(path)
+        loaded = load_mesh_file(path)
+        meshes[f"{label} ({len(loaded.mesh.faces)} f)"] = loaded.mesh
+    return meshes
+
+
+def bench_evaluations(n: int, seed: int, repeats: int, objects: dict[str, Any]) -> None:
+    from graspbo_common.objects import grasp_space
     from graspbo_worker.simulator import GraspSimulator
 
     rng = np.random.default_rng(seed)
     sim = GraspSimulator()
     points = {}
-    for name in OBJECT_NAMES:
-        space = grasp_space(name, 2)
+    for name, obj in objects.items():
+        space = grasp_space(obj, 2)
         points[name] = [space.from_unit(u) for u in rng.random((n, space.dim))]
-        sim.evaluate(name, points[name][0])  # warm-up: mesh load
+        sim.evaluate(obj, points[name][0])  # warm-up: mesh load
     # Round k times the same grasps on every object in turn: a burst of load on this shared
     # machine then hits every object alike, and the median over rounds discards it.
-    times: dict[str, list[float]] = {name: [] for name in OBJECT_NAMES}
-    kinds: dict[str, list[int]] = {name: [0, 0, 0] for name in OBJECT_NAMES}
+    times: dict[str, list[float]] = {name: [] for name in objects}
+    kinds: dict[str, list[int]] = {name: [0, 0, 0] for name in objects}
     for round_ in range(repeats):
-        for name in OBJECT_NAMES:
+        for name, obj in objects.items():
             for params in points[name]:
                 start = time.perf_counter()
-                outcome = sim.evaluate(name, params)
+                outcome = sim.evaluate(obj, params)
                 times[name].append(time.perf_counter() - start)
                 if round_ == 0:
                     kinds[name][2 if outcome.collision else (0 if outcome.n_contacts else 1)] += 1
@@ -53,20 +77,20 @@ def bench_evaluations(n: int, seed: int, repeats: int) -> None:
         f"CPU: {_cpu()}"
     )
     print(
-        f"{'object':15s} {'median ms':>9s} {'rounds':>17s} {'p90 ms':>8s} {'max ms':>8s}"
+        f"{'object':22s} {'median ms':>9s} {'rounds':>17s} {'p90 ms':>8s} {'max ms':>8s}"
         "  touch/none/backed off"
     )
     medians = []
-    for name in OBJECT_NAMES:
+    for name in objects:
         t = np.array(times[name]) * 1e3
         per_round = [float(np.median(r)) for r in t.reshape(repeats, n)]
         medians.append(np.median(t))
         spread = f"{min(per_round):.2f}..{max(per_round):.2f}"
         print(
-            f"{name:15s} {np.median(t):9.2f} {spread:>17s} {np.percentile(t, 90):8.2f} "
+            f"{name:22s} {np.median(t):9.2f} {spread:>17s} {np.percentile(t, 90):8.2f} "
             f"{t.max():8.2f}  {kinds[name][0]}/{kinds[name][1]}/{kinds[name][2]}"
         )
-    print(f"{'all objects':15s} {np.median(medians):9.2f} (median of the medians)")
+    print(f"{'all objects':22s} {np.median(medians):9.2f} (median of the medians)")
     sim.close()
 
 
@@ -114,8 +138,19 @@ def main() -> int:
     parser.add_argument("--grid", type=int, default=101)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=3, help="rounds over all objects")
+    parser.add_argument(
+        "--user-meshes",
+        type=int,
+        default=0,
+        metavar="FACES",
+        help="also two generated user meshes of about FACES triangles (e.g. 20000)",
+    )
     args = parser.parse_args()
-    bench_evaluations(args.n, args.seed, args.repeats)
+    objects: dict[str, Any] = {name: name for name in OBJECT_NAMES}
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.user_meshes:
+            objects.update(user_meshes(args.user_meshes, Path(tmp)))
+        bench_evaluations(args.n, args.seed, args.repeats, objects)
     if args.scan != "none":
         objects = list(OBJECT_NAMES) if args.scan == "all" else [args.scan]
         bench_scan(objects, args.workers, args.grid)

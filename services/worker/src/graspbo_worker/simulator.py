@@ -409,10 +409,9 @@ class GraspSimulator:
             world.hand.body,
             world.hand.link_index,
             world.hand.joint_index,
-            # A convex mesh's distances are its hull's: one point per query.
-            model.hull_body if model.convex and model.hull_body is not None else model.body,
+            model.obstacle,
             model.box,
-            None if model.convex else model.hull_body,
+            model.bound,
         )
         joints = grasper.open_hand(spread)
         if procedure == "approach":

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -112,6 +113,22 @@ class ObjectModel:
     # queries than the mesh queries they save.)
     hull_body: int | None = None
     convex: bool = True
+    # A dense mesh's hull has thousands of vertices and one GJK query on it costs ~0.2 ms: a
+    # polytope of KDOP_DIRECTIONS faces round it (distances within ~1 mm of the hull's, never
+    # above) then stands in as the cheap lower bound. None for the built-in objects.
+    bound_body: int | None = None
+
+    @property
+    def obstacle(self) -> int:
+        """The body whose closest points are exact: a convex mesh's hull, else the mesh."""
+        return self.hull_body if self.convex and self.hull_body is not None else self.body
+
+    @property
+    def bound(self) -> int | None:
+        """A cheaper body whose distance bounds the obstacle's from below, or None."""
+        if self.bound_body is not None:
+            return self.bound_body
+        return None if self.convex else self.hull_body
 
 
 @dataclass(frozen=True)
@@ -119,6 +136,30 @@ class HandModel:
     body: int
     link_index: dict[str, int]  # link name -> PyBullet link index (palm = -1)
     joint_index: dict[str, int]  # joint name -> PyBullet joint index
+
+
+# The built-in objects' hulls have at most 224 vertices (the wine glass) and keep their
+# exact hull as the bound; a denser user mesh gets a bounding polytope.
+MAX_HULL_VERTICES = 256
+KDOP_DIRECTIONS = 128
+
+
+def _bounding_polytope(hull_points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The vertices of the polytope of ``KDOP_DIRECTIONS`` half-spaces (directions spread
+    evenly over the sphere) that touch the hull: it holds the mesh, so its distance to any
+    point is at most the mesh's."""
+    from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+    i = np.arange(KDOP_DIRECTIONS) + 0.5
+    polar = np.arccos(1 - 2 * i / KDOP_DIRECTIONS)
+    turn = math.pi * (1 + math.sqrt(5)) * i  # the golden angle: a Fibonacci sphere
+    directions = np.column_stack(
+        [np.cos(turn) * np.sin(polar), np.sin(turn) * np.sin(polar), np.cos(polar)]
+    )
+    support = (hull_points @ directions.T).max(axis=0)
+    halfspaces = np.column_stack([directions, -support])  # n . x - h <= 0
+    corners = HalfspaceIntersection(halfspaces, hull_points.mean(axis=0)).intersections
+    return np.asarray(corners[ConvexHull(corners).vertices], dtype=float)
 
 
 def _box(vertices: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -232,15 +273,23 @@ class World:
         faces: NDArray[np.int64],
         source: str,
     ) -> ObjectModel:
+        from scipy.spatial import ConvexHull
+
+        body = self._static_body(shape, source)
+        hull = ConvexHull(vertices)
+        dense = len(hull.vertices) > MAX_HULL_VERTICES
         return ObjectModel(
             name,
-            self._static_body(shape, source),
+            body,
             vertices,
             float(np.linalg.norm(vertices, axis=1).max()),
             SmoothNormals.from_mesh(vertices, faces),
             _box(vertices),
             hull_body=self._hull_body(vertices),
             convex=_is_convex(vertices, faces),
+            bound_body=self._hull_body(_bounding_polytope(vertices[hull.vertices]))
+            if dense
+            else None,
         )
 
     def _static_body(self, shape: int, source: str) -> int:
