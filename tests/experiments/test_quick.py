@@ -148,6 +148,26 @@ def test_robust_experiment_scores_every_reported_grasp(quick: Path):
         assert (quick / figure).stat().st_size > 10_000
 
 
+def test_highdim_searches_the_4d_and_6d_spaces(quick: Path):
+    from graspbo.experiments.highdim import SPACES
+
+    record = json.loads((quick / "highdim" / "highdim.json").read_text())
+    n, seeds = record["trials"], record["seeds"]
+    for name, parameters in SPACES.items():
+        assert record["spaces"][name]["parameters"] == list(parameters)
+        with np.load(quick / "highdim" / f"curves_{name}.npz") as curves:
+            for method in ("bo", "random"):
+                unit = curves[f"{method}/mug/unit"]
+                assert unit.shape == (seeds, n, len(parameters))
+                assert ((unit >= 0) & (unit <= 1)).all()
+                assert np.isfinite(curves[f"{method}/mug/noise_free"]).all()
+            # Every parameter is searched, not only the paper's two.
+            assert curves["random/mug/unit"][..., 2:].std() > 0.1
+        mug = record["spaces"][name]["objects"]["mug"]
+        assert mug["bo_vs_random"]["result"] in ("better", "worse", "no clear difference")
+        assert (quick / record["spaces"][name]["figure"]).stat().st_size > 10_000
+
+
 def test_report_is_generated_with_links_that_resolve(quick: Path):
     doc = quick / "results.md"
     text = doc.read_text()

@@ -17,6 +17,7 @@ from typing import Any
 from graspbo_common.objects import OBJECT_NAMES
 
 from graspbo.experiments.markdown import fill, image, table, tally, verdict_text
+from graspbo.experiments.report_highdim import highdim_values
 from graspbo.experiments.report_json import Count, Grasp
 from graspbo.experiments.report_robust import robust_summary, robust_values
 from graspbo.experiments.searchers import LABELS, PEERS
@@ -570,6 +571,7 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
     random = _load(out, "random/random.json")
     peers = _load(out, "peers/peers.json")
     robust = _load(out, "robust/robust.json")
+    highdim = _load(out, "highdim/highdim.json")
     # What the results were made with, where they say it; the plan otherwise.
     budget = table1["max_trials"] if table1 else plan.table1_max_trials
     grid = truth["grid"] if truth else plan.truth_grid
@@ -592,6 +594,7 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
         "random": _section("random", random, lambda r: _random_values(r, link)),
         "peers": _section("peers", peers, lambda p: _peers_values(p, link)),
         "robust": _section("robust", robust, lambda r: robust_values(r, link)),
+        "highdim": _section("highdim", highdim, lambda h: highdim_values(h, link)),
     }
     return fill("report", values) + "\n"
 
