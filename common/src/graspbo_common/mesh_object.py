@@ -267,10 +267,10 @@ def _urdf_mesh(path: Path) -> Any:
         for element in elements:
             origin = element.find("origin")
             xyz = _floats(origin.get("xyz") if origin is not None else None, 3, 0.0)
-            rpy = _floats(origin.get("rpy") if origin is not None else None, 3, 0.0)
+            r, p, y = _floats(origin.get("rpy") if origin is not None else None, 3, 0.0)
             part = _urdf_geometry(path, element.find("geometry"))
             transform = np.eye(4)
-            transform[:3, :3], transform[:3, 3] = _rpy_matrix(rpy), xyz  # type: ignore[assignment]
+            transform[:3, :3], transform[:3, 3] = _rpy_matrix((r, p, y)), xyz
             parts.append(part.apply_transform(transform))
     except ValueError as exc:
         raise MeshFileError(f"URDF {path}: {exc}") from None

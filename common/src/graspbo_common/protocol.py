@@ -25,6 +25,7 @@ __all__ = [
     "ProtocolError",
     "TrialError",
     "TrialEvent",
+    "TrialEventKind",
     "TrialRequest",
     "TrialResult",
     "decode_reply",
@@ -115,11 +116,14 @@ class TrialError(msgspec.Struct, frozen=True, tag="trial_error"):
     version: int = PROTOCOL_VERSION
 
 
+TrialEventKind = Literal["issued", "completed", "failed", "reissued"]
+
+
 class TrialEvent(msgspec.Struct, frozen=True, tag="trial_event"):
     """A trial state change as the optimiser journals and publishes it."""
 
     run_id: str
-    event: Literal["issued", "completed", "failed", "reissued"]
+    event: TrialEventKind
     trial: int
     attempt: int
     worker_id: str | None = None

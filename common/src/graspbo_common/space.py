@@ -146,10 +146,12 @@ class ParameterSpace:
 
     def from_unit(self, u: NDArray[np.float64] | Iterable[float]) -> dict[str, float]:
         """A point of the unit cube -> physical values, clipped onto the bounds."""
-        u = np.clip(np.asarray(u, dtype=float).reshape(-1), 0.0, 1.0)
-        if u.shape[0] != self.dim:
-            raise ParameterError(f"expected a point with {self.dim} coordinates, got {u.shape[0]}")
-        x = self.lows + u * (self.highs - self.lows)
+        unit = np.clip(np.asarray(u, dtype=float).reshape(-1), 0.0, 1.0)
+        if unit.shape[0] != self.dim:
+            raise ParameterError(
+                f"expected a point with {self.dim} coordinates, got {unit.shape[0]}"
+            )
+        x = self.lows + unit * (self.highs - self.lows)
         return {n: float(v) for n, v in zip(self.names, x, strict=True)}
 
     def to_dict(self) -> dict[str, Any]:

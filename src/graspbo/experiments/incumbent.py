@@ -58,7 +58,7 @@ def threshold(global_max: float, global_min: float, percent: float) -> float:
     return global_max - (percent / 100.0) * (global_max - global_min)
 
 
-def trials_to_within(incumbent: Sequence[float], level: float) -> int | None:
+def trials_to_within(incumbent: Sequence[float] | NDArray[np.float64], level: float) -> int | None:
     """The 1-based trial count at which the incumbent quality first reaches ``level``."""
     hits = np.flatnonzero(np.asarray(incumbent, dtype=float) >= level)
     return int(hits[0]) + 1 if hits.size else None

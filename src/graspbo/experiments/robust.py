@@ -31,7 +31,7 @@ closings), which the figures draw with the grasps the runs reported.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -387,7 +387,7 @@ def _draw(
     plan: Plan,
     curves: dict[str, dict[str, Array]],
     maps: dict[str, dict[str, Any]],
-    objects_of: dict[str, Sequence[str]],
+    objects_of: Mapping[str, Sequence[str]],
 ) -> dict[str, str]:
     """The curves of every setting and the maps of the 2-D ones; their paths under ``out``."""
     from graspbo.experiments.robust_plots import plot_maps, plot_robust_curves

@@ -161,9 +161,9 @@ def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     runs_dir = out / "raw" / TABLE1_DIR
     jobs = [(o, s) for o in OBJECT_NAMES for s in range(plan.table1_seeds)]
     with ThreadPoolExecutor(max_workers=plan.table1_parallel_runs) as pool:
-        finished = list(pool.map(lambda job: _run_one(*job, plan, runs_dir), jobs))
+        finished = list(pool.map(lambda job: _run_one(job[0], job[1], plan, runs_dir), jobs))
     rows: list[dict[str, Any]] = []
-    curves: dict[str, np.ndarray] = {}
+    curves: dict[str, Any] = {}  # numpy's stub would match ndarray values to allow_pickle
     for (object_name, seed), done in zip(jobs, finished, strict=True):
         row, curves[f"{object_name}/s{seed}"] = _row(object_name, seed, done, truth[object_name])
         rows.append(row)

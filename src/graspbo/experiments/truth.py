@@ -59,7 +59,7 @@ def shares(quality: np.ndarray, collision: np.ndarray, n_contacts: np.ndarray) -
 def summarise_scan(distance_m: np.ndarray, offset_m: np.ndarray, quality: np.ndarray) -> dict:
     """Maxima, their grasps and the minimum of one 2-D quality map ``quality[i, j]``."""
 
-    def at(index: tuple[int, ...]) -> dict[str, float]:
+    def at(index: tuple[np.integer[Any] | int, ...]) -> dict[str, float]:
         return {"distance_m": float(distance_m[index[0]]), "offset_m": float(offset_m[index[1]])}
 
     best = np.unravel_index(int(np.argmax(quality)), quality.shape)

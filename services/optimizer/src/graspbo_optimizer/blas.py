@@ -22,6 +22,7 @@ def _controller() -> ThreadpoolController:
     return ThreadpoolController()
 
 
-def blas_threads(limit: int) -> AbstractContextManager[Any]:
-    """A context in which the BLAS libraries use at most ``limit`` threads."""
+def blas_threads(limit: int | None) -> AbstractContextManager[Any]:
+    """A context in which the BLAS libraries use at most ``limit`` threads (None: as many
+    as they like)."""
     return _controller().limit(limits=limit, user_api="blas")

@@ -50,6 +50,7 @@ from graspbo_common.protocol import (
     ProtocolError,
     TrialError,
     TrialEvent,
+    TrialEventKind,
     TrialRequest,
     TrialResult,
     decode_reply,
@@ -421,7 +422,7 @@ class OptimizerService:
 
     # ------------------------------------------------------------ bookkeeping
     def _log_event(
-        self, event: str, trial: int, attempt: int, worker: str | None, **fields: Any
+        self, event: TrialEventKind, trial: int, attempt: int, worker: str | None, **fields: Any
     ) -> None:
         assert self._journal is not None
         # A trial counts as done once its completed/failed line is on disk; issue lines are

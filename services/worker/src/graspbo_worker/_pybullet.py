@@ -8,6 +8,7 @@ to /dev/null instead (C's stdio buffer is flushed before stdout is restored).
 from __future__ import annotations
 
 import ctypes
+import importlib
 import os
 import sys
 from types import ModuleType
@@ -35,21 +36,18 @@ LINK_FRAME_ORIENTATION = 5
 
 
 def pybullet() -> ModuleType:
-    module = sys.modules.get("pybullet")
-    if module is not None:
-        return module
+    loaded = sys.modules.get("pybullet")
+    if loaded is not None:
+        return loaded
     sys.stdout.flush()
     try:
         saved = os.dup(1)
     except OSError:  # no usable stdout: nothing to protect
-        import pybullet as module
-
-        return module
+        return importlib.import_module("pybullet")
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
         os.dup2(devnull, 1)
-        import pybullet as module
-
+        module = importlib.import_module("pybullet")
         ctypes.CDLL(None).fflush(None)
     finally:
         os.dup2(saved, 1)

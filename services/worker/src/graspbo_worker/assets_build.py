@@ -80,7 +80,8 @@ def _star_prism(spec: StarPrism) -> Any:
     n = len(xy)
     bottom = np.column_stack([xy, np.zeros(n)])
     top = np.column_stack([xy, np.full(n, spec.height_m)])
-    vertices = np.vstack([bottom, top, [[0, 0, 0], [0, 0, spec.height_m]]])
+    centres = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, spec.height_m]])
+    vertices = np.vstack([bottom, top, centres])
     cb, ct = 2 * n, 2 * n + 1
     faces = []
     for i in range(n):

@@ -27,7 +27,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 from graspbo_common import keys
 from graspbo_common.cli_types import OneLineParser, int_at_least, positive_float
@@ -224,7 +224,9 @@ class WorkerService:
         try:
             evaluation = self.evaluator.evaluate(request)
         except GraspboError as exc:
-            kind = "evaluation" if type(exc).__name__ == "EvaluationError" else "bad_request"
+            kind: Literal["evaluation", "bad_request"] = (
+                "evaluation" if type(exc).__name__ == "EvaluationError" else "bad_request"
+            )
             return TrialError(**base, error=str(exc), kind=kind)
         except Exception as exc:
             log.exception("trial %d of run %s failed", request.trial, request.run_id)
