@@ -112,6 +112,13 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
         help="draw the GP model maps every K trials (default 1)",
     )
     r.add_argument(
+        "--record-slice",
+        default=None,
+        metavar="NAME,NAME",
+        help="with more than two parameters the maps are a 2-D slice through the incumbent: "
+        "the two parameters that span it (default: the first two)",
+    )
+    r.add_argument(
         "--rerun-connect",
         default=None,
         metavar="URL",
@@ -168,6 +175,7 @@ def _recorders(
             model_every=args.record_every,
             connect_url=args.rerun_connect,
             on_writer_started=None if processes is None else writer_started,
+            slice_names=args.record_slice,
         )
     ]
 
@@ -551,10 +559,24 @@ def _plan(args: argparse.Namespace) -> tuple[ResumePlan | None, Any]:
     """Everything checked before a process or a file is started: the resume's plan, or the
     new run's settings."""
     if args.resume is not None:
-        return plan_resume(args), None
+        plan = plan_resume(args)
+        _check_record_slice(args, plan.space)
+        return plan, None
     settings = settings_from(args)
+    _check_record_slice(args, settings.space)
     check_writable_dir(args.out, "--out")
     return None, settings
+
+
+def _check_record_slice(args: argparse.Namespace, space: Any) -> None:
+    """--record-slice names two of the run's parameters (of a run with more than two)."""
+    if args.record_slice is None:
+        return
+    if args.no_record:
+        raise GraspboError("--record-slice picks what the recording draws: drop --no-record or it")
+    from graspbo_optimizer.recording import slice_axes
+
+    slice_axes(space, args.record_slice)
 
 
 def _open_service(

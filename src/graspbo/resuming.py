@@ -56,10 +56,12 @@ def with_defaults(args: argparse.Namespace) -> argparse.Namespace:
 
 @dataclass
 class ResumePlan:
-    """``finished``: why there is nothing to do; else the settings a resume changes."""
+    """``finished``: why there is nothing to do; else the settings a resume changes;
+    ``space``: the run's parameter space (from its journal)."""
 
     finished: str | None = None
     overrides: dict[str, Any] = field(default_factory=dict)
+    space: Any = None
 
 
 def _flag(dest: str) -> str:
@@ -149,7 +151,8 @@ def plan_resume(args: argparse.Namespace) -> ResumePlan:
     if stopped is not None and not wants_more:
         return ResumePlan(
             finished=f"run {run.run_id} is finished (stopped by {stopped} after {done} trials); "
-            f"nothing was changed: ask for more with --max-trials N (N > {done})"
+            f"nothing was changed: ask for more with --max-trials N (N > {done})",
+            space=run.space,
         )
     overrides = {
         setting: getattr(args, dest)
@@ -158,4 +161,4 @@ def plan_resume(args: argparse.Namespace) -> ResumePlan:
     }
     if args.no_journal_fsync:
         overrides["journal_fsync"] = False
-    return ResumePlan(overrides=overrides)
+    return ResumePlan(overrides=overrides, space=run.space)

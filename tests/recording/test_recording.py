@@ -393,7 +393,7 @@ def test_rerun_connect_without_a_viewer_is_a_one_line_error(out: Path) -> None:
     ]
 
 
-def test_runs_with_more_than_two_parameters_are_recorded_without_maps(out: Path) -> None:
+def test_a_three_parameter_function_gets_slice_maps_and_no_scene(out: Path) -> None:
     run = start(
         out,
         "three-d",
@@ -409,7 +409,10 @@ def test_runs_with_more_than_two_parameters_are_recorded_without_maps(out: Path)
     paths = entity_paths(run.recording)
     assert len(rows(run.recording, "/metrics/quality", "Scalars:scalars")) == 8
     assert "/metrics/acquisition" in paths
-    assert not any(p.startswith("/model") or p.startswith("/world") for p in paths)
+    # The model on the slice through the incumbent (tests/recording/test_recording_slices.py);
+    # a function is no grasp: no scene.
+    assert {"/model/mean/map", "/model/ei/map", "/model/slice"} <= paths
+    assert not any(p.startswith("/world") for p in paths)
 
 
 def test_a_run_on_a_users_mesh_draws_that_mesh(out: Path) -> None:

@@ -18,6 +18,15 @@ gets the unscented mean (the weighted GP mean over each point's sigma points, wh
 reports its best by) and the unscented EI that its DIRECT maximised, ``y_sd`` times the
 criterion on the standardised scale.
 
+With more than two parameters the maps are drawn on a 2-D slice of the unit cube
+(:class:`Slice`): two parameters ``axes = (i, j)`` span the grid, every other one is held
+at the value of a point ``through`` (the recorder passes the run's incumbent)::
+
+    G[k] = through,  except  G[k, i] = t_a,  G[k, j] = t_b      (t on GRID_2D ticks)
+
+so that the map is the d-dimensional model itself, read along that plane; nothing is
+marginalised or re-fitted.
+
 The maps are drawn with the optimiser's current hyperparameters and never refit them, so
 drawing them does not change the run.
 """
@@ -42,7 +51,9 @@ __all__ = [
     "GRID_2D",
     "ModelMap",
     "ModelSnapshot",
+    "Slice",
     "model_map",
+    "slice_grid",
     "snapshot_map",
     "unit_grid",
 ]
@@ -51,6 +62,26 @@ Array = NDArray[np.float64]
 GRID_1D = 201
 # 31 x 31 keeps a heat map at a few milliseconds (two posteriors on 961 points).
 GRID_2D = 31
+
+
+@dataclass(frozen=True)
+class Slice:
+    """A 2-D slice of the unit cube for a run with d > 2 parameters: parameters ``axes``
+    (i, j; i along x) span it, every other parameter is held at ``through``'s value.
+
+    ``through`` (d,) is a unit-cube point on the slice (its own i and j coordinates do not
+    matter); ``incumbent`` is the trial it is, None when no trial is complete (the box
+    centre)."""
+
+    axes: tuple[int, int]
+    through: Array
+    incumbent: int | None = None
+
+    def __post_init__(self) -> None:
+        i, j = self.axes
+        d = len(self.through)
+        if i == j or not (0 <= i < d and 0 <= j < d):
+            raise ValueError(f"a slice needs two different axes of 0..{d - 1}, got {self.axes}")
 
 
 @dataclass(frozen=True)
@@ -75,6 +106,7 @@ class ModelSnapshot:
     alpha: float = 0.0  # and its spread penalty
     trials: tuple[int, ...] = ()  # the trial number of each row of X
     degenerate: str | None = None  # why the fit is degenerate (a bound, all noise), or None
+    slice_at: Slice | None = None  # d > 2: the slice the maps are drawn on
 
 
 @dataclass(frozen=True)
@@ -98,7 +130,17 @@ def unit_grid(d: int, per_axis: int) -> Array:
     if d == 2:
         u0, u1 = np.meshgrid(ticks, ticks)
         return np.column_stack([u0.ravel(), u1.ravel()])
-    raise ValueError(f"model maps are drawn for 1 or 2 parameters, got {d}")
+    raise ValueError(f"model maps are drawn for 1 or 2 parameters, got {d}: use slice_grid")
+
+
+def slice_grid(cut: Slice, per_axis: int) -> Array:
+    """(per_axis^2, d) grid on ``cut``: ``cut.through`` with its coordinates ``cut.axes``
+    replaced by those of :func:`unit_grid` ``(2, per_axis)`` (the first axis fastest)."""
+    plane = unit_grid(2, per_axis)
+    grid = np.tile(np.asarray(cut.through, dtype=float), (len(plane), 1))
+    grid[:, cut.axes[0]] = plane[:, 0]
+    grid[:, cut.axes[1]] = plane[:, 1]
+    return grid
 
 
 def model_map(
@@ -138,14 +180,20 @@ def model_map(
 
 
 def snapshot_map(snap: ModelSnapshot, xi_mode: XiMode, xi_fixed: float) -> tuple[Array, ModelMap]:
-    """The grid (``GRID_1D`` or ``GRID_2D`` per axis) and the maps of ``snap``; a snapshot
-    without a margin gets the optimiser's own, eq. (19) as configured."""
+    """The grid (``GRID_1D`` or ``GRID_2D`` per axis; for d > 2, ``GRID_2D`` per axis on
+    ``snap.slice_at``) and the maps of ``snap``; a snapshot without a margin gets the
+    optimiser's own, eq. (19) as configured."""
     d = snap.X.shape[1]
     xi = snap.xi
     if xi is None:
         gp = GaussianProcess.fit(snap.X, (snap.y - snap.y_mean) / snap.y_sd, snap.hyperparameters)
         xi = exploration_margin(xi_mode, gp.quadratic_form(), gp.n, xi_fixed)
-    grid = unit_grid(d, GRID_1D if d == 1 else GRID_2D)
+    if d <= 2:
+        grid = unit_grid(d, GRID_1D if d == 1 else GRID_2D)
+    elif snap.slice_at is None:
+        raise ValueError(f"a model of {d} parameters is drawn on a slice: snap.slice_at is None")
+    else:
+        grid = slice_grid(snap.slice_at, GRID_2D)
     maps = model_map(
         snap.X,
         snap.y,

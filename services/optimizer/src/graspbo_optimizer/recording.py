@@ -35,6 +35,10 @@ Entity paths (object frame, metres)::
                                    UBO runs (2-D): the unscented mean it reports its best by
                                    and the unscented EI its DIRECT maximised (1-D runs: both
                                    as curves in model/curves, orange and cyan)
+    model/slice                    runs with d > 2: the same maps on a 2-D slice through the
+                                   incumbent (two parameters span it, ``--record-slice``;
+                                   the others held at the incumbent's values), with a label
+                                   saying where, and the held values as AnyValues
     events                         text log: run started or resumed, workers joined and lost,
                                    re-issued and failed trials, completions, stop and reason
 
@@ -43,7 +47,10 @@ and once more when the run stops (at trial = number of trials), from the GP that
 it: the optimiser's hyperparameters, its pending trials as believers (see
 :mod:`graspbo_optimizer.model_maps`). They never refit, so recording does not change a run.
 When the run stops the scene shows the reported grasp again (the best observation, or with
-``--incumbent posterior_mean`` the observed point with the best posterior mean).
+``--incumbent posterior_mean`` the observed point with the best posterior mean). With more
+than two parameters each drawing is on the slice through the incumbent of that moment
+(:meth:`Optimizer.incumbent`, the grasp the run would report; the box centre before any
+trial is complete), so the slice moves with the incumbent.
 
 Cost: the hooks run on the service's thread, after the trial's request has been sent, and
 copy what they need (a few arrays, the worker's reply) onto a queue; the model maps are
@@ -79,7 +86,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from graspbo_optimizer.blas import blas_threads
-from graspbo_optimizer.model_maps import GRID_2D, ModelSnapshot, snapshot_map
+from graspbo_optimizer.model_maps import GRID_1D, GRID_2D, ModelSnapshot, Slice, snapshot_map
 from graspbo_optimizer.object_asset import OBJECT_ASSET
 from graspbo_optimizer.observer import RunObserver
 from graspbo_optimizer.recording_messages import (
@@ -97,10 +104,19 @@ from graspbo_optimizer.writer_process import start_writer
 
 if TYPE_CHECKING:
     from graspbo_common.protocol import GraspData, TrialResult
+    from graspbo_common.space import ParameterSpace
 
     from graspbo_optimizer.optimizer import Optimizer
 
-__all__ = ["RECORDING_NAME", "RerunRecorder", "assets_dir", "check_viewer", "recording_path"]
+__all__ = [
+    "RECORDING_NAME",
+    "RerunRecorder",
+    "assets_dir",
+    "check_viewer",
+    "incumbent_slice",
+    "recording_path",
+    "slice_axes",
+]
 
 log = logging.getLogger("graspbo.recording")
 
@@ -127,6 +143,53 @@ def assets_dir() -> Path:
         if (parent / "assets" / "manifest.json").is_file():
             return parent / "assets"
     return Path.cwd() / "assets"
+
+
+def slice_axes(space: ParameterSpace, names: str | None = None) -> tuple[int, int] | None:
+    """The two parameters (indices, x then y) whose plane the model maps of a run with more
+    than two parameters are drawn on: ``names`` (``--record-slice NAME,NAME``) or, without
+    it, the first two of the space; None for a 1-D or 2-D run, drawn whole.
+
+    GraspboError for a pair on a 1-D or 2-D run, an unknown or repeated name, or not two."""
+    from graspbo_common.errors import GraspboError
+
+    known = ", ".join(space.names)
+    if names is None:
+        return (0, 1) if space.dim > 2 else None
+    if space.dim <= 2:
+        raise GraspboError(
+            f"--record-slice {names}: this run has {space.dim} parameter"
+            f"{'s' if space.dim > 1 else ''} ({known}), drawn whole; a slice is for runs "
+            "with more than two: drop --record-slice"
+        )
+    pair = [n.strip() for n in names.split(",")]
+    if len(pair) != 2 or not all(pair):
+        raise GraspboError(
+            f"--record-slice {names}: expected two parameter names, NAME,NAME, of {known}"
+        )
+    unknown = [n for n in pair if n not in space.names]
+    if unknown:
+        raise GraspboError(
+            f"--record-slice {names}: unknown parameter {unknown[0]!r}: expected two of {known}"
+        )
+    if pair[0] == pair[1]:
+        raise GraspboError(
+            f"--record-slice {names}: {pair[0]} twice: expected two different parameters of {known}"
+        )
+    return space.names.index(pair[0]), space.names.index(pair[1])
+
+
+def incumbent_slice(optimizer: Optimizer, axes: tuple[int, int]) -> Slice:
+    """The slice spanned by ``axes`` through the optimiser's incumbent now (the grasp it
+    would report, :meth:`Optimizer.incumbent`), or through the box centre while no trial is
+    complete."""
+    # The observed rule reads a field; a model's rule (posterior or unscented mean) costs a
+    # fit on the complete trials, a fraction of the maps' own.
+    with blas_threads(optimizer.config.blas_threads):
+        chosen = optimizer.incumbent()
+    if chosen is None:
+        return Slice(axes, np.full(optimizer.space.dim, 0.5))
+    return Slice(axes, np.array(chosen.unit, dtype=float), chosen.trial)
 
 
 def check_viewer(url: str, timeout_s: float = 2.0) -> None:
@@ -163,9 +226,12 @@ class RerunRecorder(RunObserver):
         connect_url: str | None = None,
         assets: Path | None = None,
         on_writer_started: Callable[[int], None] | None = None,
+        slice_names: str | None = None,
     ) -> None:
         """``on_writer_started(pid)`` is called (from the feeder thread) once the writer
-        process runs, so that a launcher can list it with the processes it started."""
+        process runs, so that a launcher can list it with the processes it started;
+        ``slice_names`` (``NAME,NAME``) picks the slice of a run with d > 2 parameters
+        (default: the first two; :func:`slice_axes`)."""
         if model_every < 1:
             from graspbo_common.errors import GraspboError
 
@@ -190,7 +256,8 @@ class RerunRecorder(RunObserver):
         self._writer: subprocess.Popen[bytes] | None = None
         self._on_writer_started = on_writer_started
         self._config: Any = None
-        self._maps = False
+        self.slice_names = slice_names
+        self._slice_axes: tuple[int, int] | None = None
         self._run_id: str | None = None
         # The writer starts when the first worker has joined: its import of Rerun (about
         # half a second of CPU) then never competes with the workers' own start-up.
@@ -202,8 +269,14 @@ class RerunRecorder(RunObserver):
     def run_started(self, settings: Any, optimizer: Optimizer) -> None:
         self._optimizer = optimizer
         self._run_id = settings.run_id
-        # Maps along one parameter or over two; higher-dimensional runs get none.
-        self._maps = settings.space.dim <= 2
+        from graspbo_common.errors import GraspboError
+
+        # Maps along one parameter, over two, or on a slice through the incumbent.
+        try:
+            self._slice_axes = slice_axes(settings.space, self.slice_names)
+        except GraspboError as exc:  # the launchers check it first: this is a library caller
+            log.warning("%s; the slice is drawn over the first two", exc)
+            self._slice_axes = slice_axes(settings.space)
         self.path = recording_path(self.run_dir)
         trials = len(optimizer.trials)
         config = self._config = optimizer.config
@@ -216,6 +289,7 @@ class RerunRecorder(RunObserver):
             ard=config.uses_ard(settings.space.dim),
             grid_2d=GRID_2D,
             unscented=optimizer.sigma_points is not None,
+            slice_axes=self._slice_axes,
         )
         self._put(trials, Start(self.path, run, settings.space, self.connect_url, self.assets))
         self._put(
@@ -249,7 +323,7 @@ class RerunRecorder(RunObserver):
         if proposal is None or proposal.source != "ei":
             return
         self._put(trial, Acquisition(proposal.max_ei, proposal.xi, proposal.hyperparameters or {}))
-        if self._maps and trial % self.model_every == 0:
+        if trial % self.model_every == 0:
             self._put(trial, Model(self._drawing(self._snapshot(trial, proposal.xi, record.unit))))
 
     def trial_completed(self, trial: int, result: TrialResult, optimizer: Optimizer) -> None:
@@ -275,7 +349,7 @@ class RerunRecorder(RunObserver):
         if self._optimizer is None:
             return
         n = len(self._optimizer.trials)
-        if self._maps and self._optimizer.strategy != "random" and self._optimizer.n_complete >= 1:
+        if self._optimizer.strategy != "random" and self._optimizer.n_complete >= 1:
             self._put(n, Model(self._drawing(self._snapshot(n, None, None))))
         best, chosen = summary.get("best"), summary.get("incumbent") or summary.get("best")
         if chosen is not None and chosen["trial"] in self._grasps:
@@ -364,6 +438,7 @@ class RerunRecorder(RunObserver):
             alpha=opt.config.ubo_alpha,
             trials=tuple(r.trial for r in done),
             degenerate=opt.degenerate,
+            slice_at=None if self._slice_axes is None else incumbent_slice(opt, self._slice_axes),
         )
 
     def _drawing(self, snap: ModelSnapshot) -> dict[str, Any]:
@@ -372,15 +447,23 @@ class RerunRecorder(RunObserver):
         # One BLAS thread, as the optimiser: more only fight over the workers' cores.
         with blas_threads(config.blas_threads):
             grid, maps = snapshot_map(snap, config.xi_mode, config.xi_fixed)
-        unscented = {}
+        extra: dict[str, Any] = {}
         if maps.unscented_mean is not None:
-            unscented = {"unscented_mean": maps.unscented_mean, "unscented_ei": maps.unscented_ei}
+            extra = {"unscented_mean": maps.unscented_mean, "unscented_ei": maps.unscented_ei}
+        if snap.slice_at is not None:
+            # Where the maps are: the pair that spans them and the point they pass through.
+            cut = snap.slice_at
+            extra["slice"] = {
+                "axes": cut.axes,
+                "through": cut.through,
+                "incumbent": cut.incumbent,
+            }
         return {
-            "n": round(len(grid) ** (1 / grid.shape[1])),
+            "n": GRID_1D if grid.shape[1] == 1 else GRID_2D,
             "mean": maps.mean,
             "sd": maps.sd,
             "ei": maps.ei,
-            **unscented,
+            **extra,
             "X": snap.X,
             "y": snap.y,
             "trials": snap.trials,

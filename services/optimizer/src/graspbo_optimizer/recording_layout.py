@@ -1,7 +1,8 @@
 """The recording's default layout (a Rerun blueprint): what a reader sees on opening it.
 
 Left, the grasp in the object frame over the event log; right, the time series over the
-model: the 1-D canvas (:mod:`.rerun_writer` draws it in these units) or the 2-D maps.
+model: the 1-D canvas (:mod:`.rerun_writer` draws it in these units), the 2-D maps, or with
+more than two parameters the same maps on a slice through the incumbent.
 """
 
 from __future__ import annotations
@@ -16,7 +17,16 @@ if TYPE_CHECKING:
 
     from graspbo_optimizer.recording_messages import RunInfo
 
-__all__ = ["EI_H", "EI_TOP", "PLOT_H", "PLOT_W", "ColourMap", "blueprint", "map_kinds"]
+__all__ = [
+    "EI_H",
+    "EI_TOP",
+    "PLOT_H",
+    "PLOT_W",
+    "SLICE_LABEL_Y",
+    "ColourMap",
+    "blueprint",
+    "map_kinds",
+]
 
 ColourMap = Literal["viridis", "magma", "plasma"]
 
@@ -25,6 +35,10 @@ PLOT_W = 600.0
 PLOT_H = 300.0
 EI_TOP = 340.0
 EI_H = 110.0
+
+# 2-D maps (grid cells): a slice's label sits above the map, this high.
+SLICE_LABEL_Y = -12.0
+SLICE_TOP = -17.0
 
 
 def map_kinds(unscented: bool) -> list[tuple[str, str, ColourMap]]:
@@ -112,7 +126,8 @@ def _series_views() -> rrb.Vertical:
 
 
 def _model_view(run: RunInfo, dim: int) -> Any:
-    """The 1-D canvas, the 2-D maps side by side (UBO's five on a grid), or nothing."""
+    """The 1-D canvas, the 2-D maps side by side (UBO's five on a grid), or the same maps
+    on a slice for d > 2 (titled so; room above them for where the slice is)."""
     if dim == 1:
         return rrb.Spatial2DView(
             name="GP: mean ±2σ (red), EI (blue)",
@@ -121,17 +136,20 @@ def _model_view(run: RunInfo, dim: int) -> Any:
                 x_range=(-60.0, PLOT_W + 30.0), y_range=(-20.0, EI_TOP + EI_H + 60.0)
             ),
         )
-    if dim != 2:
+    sliced = dim > 2 and run.slice_axes is not None
+    if dim != 2 and not sliced:
         return None
     grid = float(run.grid_2d)
+    shared = ["$origin/**", "/model/points/**", *(["/model/slice"] if sliced else [])]
     views = [
         rrb.Spatial2DView(
-            name=title,
+            name=f"{title}, slice" if sliced else title,
             origin=f"model/{key}",
-            contents=["$origin/**", "/model/points/**"],
-            # The map, its ticks, colour bar and key, and no more.
+            contents=shared,
+            # The map, its ticks, colour bar and key (and where a slice is), and no more.
             visual_bounds=rrb.VisualBounds2D(
-                x_range=(-9.0, grid + 10.0), y_range=(-5.0, grid + 14.0)
+                x_range=(-9.0, grid + 10.0),
+                y_range=(SLICE_TOP if sliced else -5.0, grid + 14.0),
             ),
         )
         for key, title, _ in map_kinds(run.unscented)

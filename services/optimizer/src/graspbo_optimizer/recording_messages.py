@@ -39,6 +39,8 @@ class RunInfo:
     ard: bool  # one length scale per parameter (named in the hyperparameter plot)
     grid_2d: int  # cells per axis of the 2-D model maps
     unscented: bool  # a UBO run: its unscented mean and EI are drawn too
+    # d > 2: the two parameters (indices, x then y) whose slice the maps are drawn on
+    slice_axes: tuple[int, int] | None = None
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,7 @@ from graspbo_optimizer.recording_layout import (
     EI_TOP,
     PLOT_H,
     PLOT_W,
+    SLICE_LABEL_Y,
     ColourMap,
     blueprint,
     map_kinds,
@@ -88,6 +89,7 @@ CYAN = (23, 190, 207)
 GREEN = (44, 160, 44)
 ORANGE = (255, 127, 14)
 GREY = (150, 150, 150)
+YELLOW = (255, 221, 0)  # the incumbent on a slice's maps
 BLACK = (0, 0, 0)
 WHITE = (255, 255, 255)
 DARK = (40, 40, 40)  # label text on the viewer's light label boxes
@@ -117,6 +119,8 @@ class RerunWriter:
         self._hand: list[grasp_scene.HandPrimitive] = []
         self._object_size = DEFAULT_SIZE_M
         self._notice = False  # a degenerate-model notice is on screen
+        # The parameters along the maps' x and y: the two of a 2-D run, a slice's pair.
+        self._axes = (0, 1) if space.dim == 2 else run.slice_axes
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=run.run_id)
         sinks: list[Any] = [rr.FileSink(str(path))]
         if connect_url:
@@ -128,7 +132,7 @@ class RerunWriter:
         self._static_styles()
         if space.dim == 1:
             self._log_axes_1d()
-        if space.dim == 2:
+        if space.dim >= 2 and self._axes is not None:
             for key, _, colormap in self._map_kinds():
                 self._log_map_ticks(key, space)
                 self._log_map_legend(key, colormap)
@@ -193,12 +197,16 @@ class RerunWriter:
 
     def model(self, drawing: dict[str, Any]) -> None:
         """The GP's maps (Figs 5-9), computed by the recorder: ``mean``, ``sd`` and ``ei`` on
-        the grid, observed ``X``, ``y``, pending ``P`` (unit cube) and the ``chosen`` point."""
+        the grid, observed ``X``, ``y``, pending ``P`` (unit cube) and the ``chosen`` point;
+        for d > 2 the grid is on ``slice`` (its ``axes``, the point ``through`` it and the
+        ``incumbent`` trial that is)."""
         X, P, chosen = drawing["X"], drawing["P"], drawing["chosen"]
         if self.space.dim == 1:
             self._log_model_1d(drawing, X[:, 0], drawing["y"], P[:, 0], chosen)
         else:
             self._log_model_2d(drawing, X, P, chosen)
+            if "slice" in drawing:
+                self._log_slice(drawing["slice"], int(drawing["n"]))
 
     def close(self) -> bool:
         """Flush and disconnect; False if the file is incomplete."""
@@ -607,14 +615,21 @@ class RerunWriter:
         n: int,
     ) -> None:
         """One set of points (observed white, in flight grey, next red) in every map view;
-        hover one for its trial, its parameters and its quality."""
-        U = np.vstack([X, P, np.zeros((0, 2)) if chosen is None else chosen.reshape(1, 2)])
-        pixels = np.column_stack([U[:, 0] * (n - 1) + 0.5, (1.0 - U[:, 1]) * (n - 1) + 0.5])
+        hover one for its trial, its parameters (all of them) and its quality. On a slice
+        every trial is drawn projected onto it, the incumbent (on the slice) in yellow."""
+        assert self._axes is not None
+        i, j = self._axes
+        d = self.space.dim
+        U = np.vstack([X, P, np.zeros((0, d)) if chosen is None else chosen.reshape(1, d)])
+        pixels = np.column_stack([U[:, i] * (n - 1) + 0.5, (1.0 - U[:, j]) * (n - 1) + 0.5])
         k = 0 if chosen is None else 1
         trials = list(maps.get("trials") or [None] * len(X))
+        incumbent = maps["slice"]["incumbent"] if "slice" in maps else None
+        on_slice = [incumbent is not None and t == incumbent for t in trials]
         labels = [
-            f"{trial_name(t)}{self._where(u)}, quality {v:.4g}"
-            for t, u, v in zip(trials, X, maps["y"], strict=True)
+            f"{trial_name(t)}{', the incumbent (on the slice)' if at else ''}{self._where(u)}, "
+            f"quality {v:.4g}"
+            for t, at, u, v in zip(trials, on_slice, X, maps["y"], strict=True)
         ]
         labels += [f"in flight{self._where(u)}" for u in P]
         labels += [f"next trial{self._where(u)}" for u in U[len(X) + len(P) :]]
@@ -622,12 +637,43 @@ class RerunWriter:
             "model/points",
             rr.Points2D(
                 pixels,
-                radii=[0.6] * (len(X) + len(P)) + [0.9] * k,
-                colors=[WHITE] * len(X) + [GREY] * len(P) + [RED] * k,
+                radii=[0.9 if at else 0.6 for at in on_slice] + [0.6] * len(P) + [0.9] * k,
+                colors=[YELLOW if at else WHITE for at in on_slice] + [GREY] * len(P) + [RED] * k,
                 labels=labels,
                 show_labels=False,
                 draw_order=10.0,
             ),
+        )
+
+    def _log_slice(self, cut: dict[str, Any], n: int) -> None:
+        """Where a slice is: a label above the maps (the incumbent's trial and the values the
+        other parameters are held at, in their units), and those values as AnyValues
+        (``held_<name>``, physical units; ``incumbent_trial``) for readers of the file."""
+        i, j = cut["axes"]
+        params = self.space.from_unit(np.clip(np.asarray(cut["through"], dtype=float), 0, 1))
+        held = [p for k, p in enumerate(self.space.parameters) if k not in (i, j)]
+        trial = cut["incumbent"]
+        who = (
+            "the box centre (no trial complete yet)"
+            if trial is None
+            else f"the incumbent, trial {trial}"
+        )
+        # Two held values a line: a map view is narrow, and a 6-D run holds four.
+        texts = [physical_text(p.name, params[p.name], p.unit) for p in held]
+        where = ",\n".join(", ".join(texts[k : k + 2]) for k in range(0, len(texts), 2))
+        values: dict[str, Any] = {f"held_{p.name}": params[p.name] for p in held}
+        if trial is not None:
+            values["incumbent_trial"] = trial
+        self._rec.log(
+            "model/slice",
+            rr.Points2D(
+                [(n / 2, SLICE_LABEL_Y)],
+                radii=0.05,
+                colors=[DARK],
+                labels=[f"slice through {who}:\n{where}"],
+                show_labels=True,
+            ),
+            rr.AnyValues(**values),
         )
 
     def _log_notice(self, entity: str, at: tuple[float, float], degenerate: str | None) -> None:
@@ -673,8 +719,9 @@ class RerunWriter:
 
     def _log_map_ticks(self, key: str, space: Any) -> None:
         """Axis ticks and titles of a heat map (static), in the parameters' units (mm for a
-        length), and what the points mean."""
-        p, q = space.parameters[:2]
+        length), and what the points mean (on a slice: every trial, projected onto it)."""
+        assert self._axes is not None
+        p, q = (space.parameters[k] for k in self._axes)
         n = float(self.run.grid_2d)
         ticks = np.linspace(0.0, 1.0, TICKS)
         positions = [(0.5 + t * (n - 1), n + 3.0) for t in ticks]
@@ -696,7 +743,12 @@ class RerunWriter:
                 [(n / 2, n + 11.5)],
                 radii=0.05,
                 colors=[DARK],
-                labels=["white: observed, grey: running, red: next"],
+                labels=[
+                    "white: observed, grey: running, red: next"
+                    if space.dim == 2
+                    else "every trial, projected onto the slice\nwhite: observed, grey: running,"
+                    "\nred: next, yellow: the incumbent"
+                ],
                 show_labels=True,
             ),
             static=True,
