@@ -294,6 +294,15 @@ def test_2d_heat_maps_every_k_trials_and_at_the_end(run_2d: Run) -> None:
     assert len(points[12]) == 12  # every trial observed, none pending, no next one
 
 
+def test_a_2d_run_draws_its_maps_whole_without_a_slice(run_2d: Run) -> None:
+    paths = entity_paths(run_2d.recording)
+    assert "/model/mean/map" in paths and "/model/slice" not in paths
+    ((key,),) = [v for _, v in rows(run_2d.recording, "/model/mean/axes/key", "Points2D:labels")]
+    assert key == "white: observed, grey: running, red: next"
+    colours = dict(rows(run_2d.recording, "/model/points", "Points2D:colors"))
+    assert set(colours[12]) == {0xFFFFFFFF}  # white, no incumbent marked
+
+
 def test_resume_writes_a_second_file_of_the_same_recording(out: Path) -> None:
     first = start(out, "resumed", *SPHERE, "--dims", "1", "--max-trials", "4")
     done = run_graspbo(
