@@ -1,6 +1,7 @@
 """What the Rerun recording costs: the default run with and without it, side by side.
 
     uv run python bench/bench_recording.py [--repeats 5] [--trials 60] [--object mug]
+        [--dims 2 | --dims distance_m,offset_m,lateral_m,elevation_rad,roll_rad,spread_rad]
 
 Runs ``graspbo run --object mug --max-trials 60 --workers 2 --stop-ei 0`` (the default run,
 held to its full budget so every run does the same number of trials), alternating
@@ -8,6 +9,8 @@ held to its full budget so every run does the same number of trials), alternatin
 and prints the median and p90 of the command's wall time and of the service's own run time
 (``summary.json``: first ask to stop, without process start-up), the ratio of the medians,
 and the recording's size. Goal: recording costs at most 10 % of the default run.
+``--dims`` times another grasp space (with more than two parameters the maps are slices
+through the incumbent, ``docs/recording.md``).
 """
 
 from __future__ import annotations
@@ -39,6 +42,8 @@ def run_once(out: Path, run_id: str, args: argparse.Namespace, extra: list[str])
         "0",
         "--seed",
         str(args.seed),
+        "--dims",
+        args.dims,
         "--out",
         str(out),
         "--run-id",
@@ -80,6 +85,7 @@ def main() -> int:
     parser.add_argument("--trials", type=int, default=60)
     parser.add_argument("--object", default="mug")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--dims", default="2", help="grasp parameters, as `graspbo run --dims`")
     parser.add_argument(
         "--record-every",
         type=int,
@@ -111,8 +117,8 @@ def main() -> int:
     base_wall = statistics.median(x["wall_s"] for x in results["no recording"])
     base_service = statistics.median(x["service_s"] for x in results["no recording"])
     print(
-        f"\ngraspbo run --object {args.object} --max-trials {args.trials} --workers 2 "
-        f"--stop-ei 0, {args.repeats} repeats"
+        f"\ngraspbo run --object {args.object} --dims {args.dims} --max-trials {args.trials} "
+        f"--workers 2 --stop-ei 0, {args.repeats} repeats"
     )
     print(
         f"{'variant':>22}  {'wall median':>11}  {'wall p90':>8}  {'ratio':>6}  "

@@ -162,6 +162,7 @@ def test_every_trial_is_drawn_projected_onto_the_slice_the_incumbent_in_yellow(
     positions = rows(run_4d.recording, "/model/points", "Points2D:positions")[8]
     colours = rows(run_4d.recording, "/model/points", "Points2D:colors")[8]
     assert len(labels) == len(positions) == 8  # all eight, none in flight, no next one
+    assert trial_of(labels[-1]) == incumbent  # drawn last, on top of the trials piled on it
     for text, xy, colour in zip(labels, positions, colours, strict=True):
         trial = trial_of(text)
         u = space.to_unit(run_4d.params(trial))

@@ -633,12 +633,20 @@ class RerunWriter:
         ]
         labels += [f"in flight{self._where(u)}" for u in P]
         labels += [f"next trial{self._where(u)}" for u in U[len(X) + len(P) :]]
+        radii = [0.9 if at else 0.6 for at in on_slice] + [0.6] * len(P) + [0.9] * k
+        colours = [YELLOW if at else WHITE for at in on_slice] + [GREY] * len(P) + [RED] * k
+        if any(on_slice):
+            # The incumbent last, drawn on top: projected trials often pile up on it.
+            order = [r for r in range(len(U)) if r != on_slice.index(True)]
+            order.append(on_slice.index(True))
+            pixels = pixels[order]
+            labels, radii, colours = ([v[r] for r in order] for v in (labels, radii, colours))
         self._rec.log(
             "model/points",
             rr.Points2D(
                 pixels,
-                radii=[0.9 if at else 0.6 for at in on_slice] + [0.6] * len(P) + [0.9] * k,
-                colors=[YELLOW if at else WHITE for at in on_slice] + [GREY] * len(P) + [RED] * k,
+                radii=radii,
+                colors=colours,
                 labels=labels,
                 show_labels=False,
                 draw_order=10.0,
