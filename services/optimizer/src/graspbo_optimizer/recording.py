@@ -184,9 +184,8 @@ def incumbent_slice(optimizer: Optimizer, axes: tuple[int, int]) -> Slice:
     would report, :meth:`Optimizer.incumbent`), or through the box centre while no trial is
     complete."""
     # The observed rule reads a field; a model's rule (posterior or unscented mean) costs a
-    # fit on the complete trials, a fraction of the maps' own.
-    with blas_threads(optimizer.config.blas_threads):
-        chosen = optimizer.incumbent()
+    # fit on the complete trials (on the optimiser's BLAS threads), a fraction of the maps'.
+    chosen = optimizer.incumbent()
     if chosen is None:
         return Slice(axes, np.full(optimizer.space.dim, 0.5))
     return Slice(axes, np.array(chosen.unit, dtype=float), chosen.trial)

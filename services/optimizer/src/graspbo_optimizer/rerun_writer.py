@@ -132,7 +132,7 @@ class RerunWriter:
         self._static_styles()
         if space.dim == 1:
             self._log_axes_1d()
-        if space.dim >= 2 and self._axes is not None:
+        if self._axes is not None:
             for key, _, colormap in self._map_kinds():
                 self._log_map_ticks(key, space)
                 self._log_map_legend(key, colormap)
@@ -198,8 +198,8 @@ class RerunWriter:
     def model(self, drawing: dict[str, Any]) -> None:
         """The GP's maps (Figs 5-9), computed by the recorder: ``mean``, ``sd`` and ``ei`` on
         the grid, observed ``X``, ``y``, pending ``P`` (unit cube) and the ``chosen`` point;
-        for d > 2 the grid is on ``slice`` (its ``axes``, the point ``through`` it and the
-        ``incumbent`` trial that is)."""
+        for d > 2 the grid is on ``slice``: its ``axes``, the point it passes ``through`` and
+        that point's trial, ``incumbent``."""
         X, P, chosen = drawing["X"], drawing["P"], drawing["chosen"]
         if self.space.dim == 1:
             self._log_model_1d(drawing, X[:, 0], drawing["y"], P[:, 0], chosen)
