@@ -294,6 +294,15 @@ def test_2d_heat_maps_every_k_trials_and_at_the_end(run_2d: Run) -> None:
     assert len(points[12]) == 12  # every trial observed, none pending, no next one
 
 
+def test_a_2d_run_draws_its_maps_whole_without_a_slice(run_2d: Run) -> None:
+    paths = entity_paths(run_2d.recording)
+    assert "/model/mean/map" in paths and "/model/slice" not in paths
+    ((key,),) = [v for _, v in rows(run_2d.recording, "/model/mean/axes/key", "Points2D:labels")]
+    assert key == "white: observed, grey: running, red: next"
+    colours = dict(rows(run_2d.recording, "/model/points", "Points2D:colors"))
+    assert set(colours[12]) == {0xFFFFFFFF}  # white, no incumbent marked
+
+
 def test_resume_writes_a_second_file_of_the_same_recording(out: Path) -> None:
     first = start(out, "resumed", *SPHERE, "--dims", "1", "--max-trials", "4")
     done = run_graspbo(
@@ -393,7 +402,7 @@ def test_rerun_connect_without_a_viewer_is_a_one_line_error(out: Path) -> None:
     ]
 
 
-def test_runs_with_more_than_two_parameters_are_recorded_without_maps(out: Path) -> None:
+def test_a_three_parameter_function_gets_slice_maps_and_no_scene(out: Path) -> None:
     run = start(
         out,
         "three-d",
@@ -409,7 +418,10 @@ def test_runs_with_more_than_two_parameters_are_recorded_without_maps(out: Path)
     paths = entity_paths(run.recording)
     assert len(rows(run.recording, "/metrics/quality", "Scalars:scalars")) == 8
     assert "/metrics/acquisition" in paths
-    assert not any(p.startswith("/model") or p.startswith("/world") for p in paths)
+    # The model on the slice through the incumbent (tests/recording/test_recording_slices.py);
+    # a function is no grasp: no scene.
+    assert {"/model/mean/map", "/model/ei/map", "/model/slice"} <= paths
+    assert not any(p.startswith("/world") for p in paths)
 
 
 def test_a_run_on_a_users_mesh_draws_that_mesh(out: Path) -> None:
