@@ -640,7 +640,9 @@ class RerunWriter:
             order = [r for r in range(len(U)) if r != on_slice.index(True)]
             order.append(on_slice.index(True))
             pixels = pixels[order]
-            labels, radii, colours = ([v[r] for r in order] for v in (labels, radii, colours))
+            labels = [labels[r] for r in order]
+            radii = [radii[r] for r in order]
+            colours = [colours[r] for r in order]
         self._rec.log(
             "model/points",
             rr.Points2D(
