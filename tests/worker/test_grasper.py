@@ -7,8 +7,8 @@ import itertools
 import numpy as np
 import pytest
 from graspbo_common.objects import OBJECT_NAMES, grasp_space
-from graspbo_worker import hand
 from graspbo_worker.contacts import MAX_CONTACTS, MERGE_RADIUS_M, select_contacts
+from graspbo_worker.hands import barrett as hand
 from graspbo_worker.quality import grasp_quality
 from graspbo_worker.simulator import GraspOutcome, GraspSimulator
 
@@ -26,8 +26,8 @@ def _deepest_self_overlap(sim: GraspSimulator) -> float:
 
     world = sim._world
     assert world is not None
-    body, deepest = world.hand.body, 0.0
-    for (a, ia), (b, ib) in itertools.combinations(world.hand.link_index.items(), 2):
+    body, deepest = world.hand().body, 0.0
+    for (a, ia), (b, ib) in itertools.combinations(world.hand().link_index.items(), 2):
         if frozenset({a, b}) in hand.ADJACENT_LINKS:
             continue
         for p in pb.getClosestPoints(
@@ -43,7 +43,7 @@ def _object_overlap(sim: GraspSimulator, name: str) -> float:
     world = sim._world
     assert world is not None
     points = pb.getClosestPoints(
-        world.hand.body, world.object(name).body, 0.0, physicsClientId=world.client
+        world.hand().body, world.object(name).body, 0.0, physicsClientId=world.client
     )
     return max((-p[8] for p in points), default=0.0)
 
@@ -148,10 +148,10 @@ def test_knuckle_contact_is_reported_when_the_knuckle_touches(sim: GraspSimulato
     assert world is not None
     for f in hand.FINGERS:
         touching = pb.getClosestPoints(
-            world.hand.body,
+            world.hand().body,
             world.object("cuboid").body,
             1e-4,
-            linkIndexA=world.hand.link_index[f"{f}_knuckle"],
+            linkIndexA=world.hand().link_index[f"{f}_knuckle"],
             physicsClientId=world.client,
         )
         reported = any(c.link == f"{f}_knuckle" for c in outcome.contacts)

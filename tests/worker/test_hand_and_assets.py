@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import trimesh
 from graspbo_common.objects import OBJECT_NAMES, OBJECTS, REACH_M, grasp_space, object_bounds
-from graspbo_worker import hand
 from graspbo_worker.assets_build import build_all, default_assets_dir
+from graspbo_worker.hands import barrett as hand
 from graspbo_worker.world import World
 
 ASSETS = default_assets_dir()
@@ -28,16 +28,16 @@ def _joint(world: World, name: str) -> tuple:
     import pybullet as pb
 
     return pb.getJointInfo(
-        world.hand.body, world.hand.joint_index[name], physicsClientId=world.client
+        world.hand().body, world.hand().joint_index[name], physicsClientId=world.client
     )
 
 
 def _link_position(world: World, link: str) -> np.ndarray:
     import pybullet as pb
 
-    index = world.hand.link_index[link]
+    index = world.hand().link_index[link]
     state = pb.getLinkState(
-        world.hand.body, index, computeForwardKinematics=True, physicsClientId=world.client
+        world.hand().body, index, computeForwardKinematics=True, physicsClientId=world.client
     )
     return np.array(state[4])
 
@@ -46,12 +46,12 @@ def _set(world: World, **joints: float) -> None:
     import pybullet as pb
 
     pb.resetBasePositionAndOrientation(
-        world.hand.body, [0, 0, 0], [0, 0, 0, 1], physicsClientId=world.client
+        world.hand().body, [0, 0, 0], [0, 0, 0, 1], physicsClientId=world.client
     )
-    for name, index in world.hand.joint_index.items():
+    for name, index in world.hand().joint_index.items():
         if "base" not in name:
             value = joints.get(name, 0.0)
-            pb.resetJointState(world.hand.body, index, value, physicsClientId=world.client)
+            pb.resetJointState(world.hand().body, index, value, physicsClientId=world.client)
 
 
 def _direction(world: World, link: str) -> np.ndarray:
@@ -59,8 +59,8 @@ def _direction(world: World, link: str) -> np.ndarray:
     import pybullet as pb
 
     state = pb.getLinkState(
-        world.hand.body,
-        world.hand.link_index[link],
+        world.hand().body,
+        world.hand().link_index[link],
         computeForwardKinematics=True,
         physicsClientId=world.client,
     )
@@ -92,7 +92,7 @@ def test_joint_ranges_match_openrave(world: World) -> None:
     for f in ("f1", "f2"):
         spread = _joint(world, f"{f}_spread")
         assert (spread[8], spread[9]) == pytest.approx((0.0, math.pi), abs=1e-6)
-    assert "f3_spread" not in world.hand.joint_index  # F3 does not spread
+    assert "f3_spread" not in world.hand().joint_index  # F3 does not spread
 
 
 @pytest.mark.parametrize("degrees", [0.0, 70.0, 140.0])
@@ -184,11 +184,11 @@ def test_link_hull_points_contain_the_collision_shapes(world: World) -> None:
         for f in hand.FINGERS:
             joints[f"{f}_proximal"], joints[f"{f}_distal"] = q, hand.coupled_distal(q)
         _set(world, **joints)
-        for link, index in world.hand.link_index.items():
+        for link, index in world.hand().link_index.items():
             points, radius = hand.link_hull_points(link, spread, joints)
             lo = np.min(points, axis=0) - radius
             hi = np.max(points, axis=0) + radius
-            aabb = np.array(pb.getAABB(world.hand.body, index, physicsClientId=world.client))
+            aabb = np.array(pb.getAABB(world.hand().body, index, physicsClientId=world.client))
             if radius == 0.0:  # a box: PyBullet's AABB is the tight one (plus a small margin)
                 assert aabb[0] == pytest.approx(lo, abs=2e-3), link
                 assert aabb[1] == pytest.approx(hi, abs=2e-3), link
@@ -220,10 +220,10 @@ def test_proximal_links_never_reach_the_palm(world: World) -> None:
             _open(world, spread=float(spread), proximal=float(q))
             for f in hand.FINGERS:
                 points = pb.getClosestPoints(
-                    world.hand.body,
-                    world.hand.body,
+                    world.hand().body,
+                    world.hand().body,
                     0.01,
-                    linkIndexA=world.hand.link_index[f"{f}_proximal"],
+                    linkIndexA=world.hand().link_index[f"{f}_proximal"],
                     linkIndexB=-1,
                     physicsClientId=world.client,
                 )

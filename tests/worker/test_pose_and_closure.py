@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 from graspbo_worker import closure
+from graspbo_worker.hands.barrett import FingerSpeeds
 from graspbo_worker.pose import (
     PoseNoise,
     apply_noise,
@@ -110,6 +111,6 @@ def test_first_contact_does_not_tunnel_through_a_thin_feature() -> None:
 
 
 def test_finger_speed_bounds_cover_the_links() -> None:
-    speeds = closure.FingerSpeeds.of_hand()
+    speeds = FingerSpeeds.of_hand()
     assert speeds.distal_coupled > speeds.proximal_coupled > speeds.distal_alone > 0
     assert math.isfinite(speeds.distal_coupled)

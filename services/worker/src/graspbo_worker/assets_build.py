@@ -1,6 +1,6 @@
 """``graspbo assets``: build the hand URDF and the seven object meshes, deterministically.
 
-Everything comes from two specs: the hand's constants (:mod:`graspbo_worker.hand`) and the
+Everything comes from two specs: the hands' models (:mod:`graspbo_worker.hands`) and the
 object catalogue (:mod:`graspbo_common.objects`). Each mesh is built in its base frame
 (trimesh primitives, revolved profiles, an extruded star; manifold3d for the mug's handle),
 moved so that its centre of mass (uniform density) is the origin, rounded to 1 µm and written
@@ -37,7 +37,7 @@ from graspbo_common.objects import (
 )
 from numpy.typing import NDArray
 
-from graspbo_worker import hand
+from graspbo_worker.hands import MODELS
 
 __all__ = ["build_all", "build_mesh", "default_assets_dir", "obj_text"]
 
@@ -48,7 +48,6 @@ REVOLVE_SECTIONS = 32
 TORUS_SECTIONS = (36, 12)
 
 MANIFEST = "manifest.json"
-URDF_NAME = "barrett_like.urdf"
 
 
 def default_assets_dir() -> Path:
@@ -167,7 +166,10 @@ def build_all(out_dir: Path | None = None) -> dict[str, Any]:
     out_dir = Path(out_dir) if out_dir is not None else default_assets_dir()
     (out_dir / "hand").mkdir(parents=True, exist_ok=True)
     (out_dir / "objects").mkdir(parents=True, exist_ok=True)
-    (out_dir / "hand" / URDF_NAME).write_text(hand.urdf())
+    hands = {}
+    for name, model in MODELS.items():
+        (out_dir / "hand" / model.urdf_name).write_text(model.urdf())
+        hands[name] = f"hand/{model.urdf_name}"
     objects: dict[str, Any] = {}
     for name, spec in OBJECTS.items():
         mesh, com = _centred(spec)
@@ -191,6 +193,6 @@ def build_all(out_dir: Path | None = None) -> dict[str, Any]:
                 "high": [round(float(x), 6) for x in vertices.max(axis=0)],
             },
         }
-    manifest = {"hand": f"hand/{URDF_NAME}", "objects": objects}
+    manifest = {"hand": hands["barrett"], "objects": objects}
     (out_dir / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
     return manifest

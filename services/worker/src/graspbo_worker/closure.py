@@ -1,31 +1,28 @@
-"""Kinematic finger closure like OpenRAVE's grasper (plugins/grasper/grasperplanner.cpp).
+"""Closing a finger until it touches, as every hand does it (conservative advancement).
 
-Each finger, one after the other, closes its proximal joint ``q`` with the distal joint
-rigidly coupled (``q / 3 + 0.8727``, :func:`graspbo_worker.hand.coupled_distal`) until any
-of its links touches the object or another link of the hand, or ``q`` reaches its limit
-(``rigid``, OpenRAVE's behaviour and the default). ``breakaway`` models the real BH8-280's
-TorqueSwitch instead: once the proximal link is stopped (or at its limit), the distal joint
-keeps closing alone until it touches or reaches its own limit.
+A hand (:mod:`graspbo_worker.hands`) closes each of its fingers along one parameter ``q`` (a
+joint angle in radians, or a jaw's travel in metres) until one of the links it moves touches
+the object (or, for a hand whose fingers can meet, another link of the hand), or ``q``
+reaches its limit. How the joints move with ``q`` is the hand's: OpenRAVE's BarrettHand
+closes its proximal joint with the distal rigidly coupled, the parallel-jaw gripper slides a
+jaw.
 
 "Touches" means the link's closest distance to the obstacle reaches ``TARGET_GAP_M`` (within
 ``GAP_TOLERANCE_M``), found by conservative advancement: no point of a link moves faster
-than ``v`` metres per radian of its joint (``v`` = its farthest point from the axis, summed
-over the joints that move it), so closing by ``s = (d - TARGET_GAP_M) / v`` cannot pass
-through the object (nor the hand: its other links stand still while one finger closes).
-Secant steps (capped at ``SECANT_CAP`` CA steps) speed up the approach, and an overshoot
-is bracketed and solved by false position (Illinois). Hitting the target gap precisely,
-rather than stepping by a fixed angle, makes the contact set a continuous function of the
-grasp parameters, so the quality landscape has no stepping noise.
+than ``v`` metres per unit of ``q`` (the hand gives ``v``: a link's farthest point from a
+joint's axis summed over the joints that move it, or 1 for a translation), so advancing
+by ``s = (d - TARGET_GAP_M) / v`` cannot pass through the object. Secant steps (capped at
+``SECANT_CAP`` CA steps) speed up the approach, and an overshoot is bracketed and solved by
+false position (Illinois). Hitting the target gap precisely, rather than stepping by a fixed
+amount, makes the contact set a continuous function of the grasp parameters, so the quality
+landscape has no stepping noise.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 from graspbo_common.grasping import DEFAULT_TOUCH_M
-
-from graspbo_worker import hand
 
 __all__ = [
     "GAP_TOLERANCE_M",
@@ -33,8 +30,6 @@ __all__ = [
     "QUERY_RADIUS_M",
     "TARGET_GAP_M",
     "TOUCH_M",
-    "FingerSpeeds",
-    "coupled_distal",
     "first_contact",
 ]
 
@@ -49,25 +44,6 @@ SECANT_CAP = 3.0
 MAX_STEPS = 60
 
 
-@dataclass(frozen=True)
-class FingerSpeeds:
-    """Largest speed (m/rad) of a point of each link per radian of the moving joint."""
-
-    proximal_coupled: float
-    distal_coupled: float
-    distal_alone: float
-
-    @classmethod
-    def of_hand(cls) -> FingerSpeeds:
-        lp = hand.PROXIMAL_LENGTH_M + hand.PROXIMAL_RADIUS_M
-        ld = hand.DISTAL_LENGTH_M
-        return cls(
-            proximal_coupled=lp,
-            distal_coupled=hand.PROXIMAL_LENGTH_M + ld + hand.DISTAL_COUPLING * ld,
-            distal_alone=ld,
-        )
-
-
 SafeAngle = Callable[[float], tuple[float, float, bool]]
 
 
@@ -75,9 +51,9 @@ def first_contact(safe_angle: SafeAngle, q0: float, q_max: float) -> tuple[float
     """Smallest ``q`` in ``[q0, q_max]`` where a link touches, or ``(q_max, False)``.
 
     ``safe_angle(q) -> (s, err, exact)``: ``s`` = min over the moving links of
-    ``(d - TARGET_GAP_M) / v`` (rad, a safe step), ``err`` = ``d - TARGET_GAP_M`` of that
-    link (m), ``exact`` = False when nothing was within the query radius (``s`` is then
-    only a lower bound). Touching = ``|err| <= GAP_TOLERANCE_M``.
+    ``(d - TARGET_GAP_M) / v`` (a safe step, in units of ``q``), ``err`` =
+    ``d - TARGET_GAP_M`` of that link (m), ``exact`` = False when nothing was within the
+    query radius (``s`` is then only a lower bound). Touching = ``|err| <= GAP_TOLERANCE_M``.
     """
     q = q0
     s, err, exact = safe_angle(q)
@@ -127,11 +103,3 @@ def _bracket(
         if b - a < 1e-7:
             break
     return a, True
-
-
-def coupled_distal(q: float) -> float:
-    return min(hand.coupled_distal(q), hand.DISTAL_RANGE_RAD[1])
-
-
-PROXIMAL_MAX = hand.PROXIMAL_RANGE_RAD[1]
-DISTAL_MAX = hand.DISTAL_RANGE_RAD[1]

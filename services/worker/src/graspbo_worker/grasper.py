@@ -1,7 +1,7 @@
-"""OpenRAVE's grasper (plugins/grasper/grasperplanner.cpp) on the PyBullet hand: bring the
-open hand to its start pose, then close the fingers one after the other.
+"""OpenRAVE's grasper (plugins/grasper/grasperplanner.cpp) on a PyBullet hand: bring the
+open hand to its start pose; the hand (:mod:`graspbo_worker.hands`) then closes on the object.
 
-Procedures (:mod:`graspbo_common.grasping`):
+Procedures (:mod:`graspbo_common.grasping`), the same for every hand:
 
 - ``place``: the palm at the commanded pose. A start pose in which the open hand overlaps
   the object by more than ``PENETRATION_M`` is backed off along -approach until it is free,
@@ -14,26 +14,27 @@ Procedures (:mod:`graspbo_common.grasping`):
   conservative advancement) until a link touches, then backs off by the standoff; a hand
   that has passed the whole object without touching is a no-contact grasp.
 
-Closing (:mod:`graspbo_worker.closure`): per finger, the proximal joint with the distal
-coupled, until any of its links touches the object or another hand link (the links joined
-to it excepted, and any that the open finger already overlaps: primitive knuckles can meet
-F3's base near spread 150°, which the real hand's shapes avoid).
+A :class:`Grasper` holds one trial's hand body, object and hand model; the hand's closing
+uses its pose and joints (:meth:`set_joint`, :attr:`joints`) and its free box bound
+(:meth:`points_gap`). A grasp that touched nothing measures its gap with the hand at the
+model's fixed configurations (:meth:`closing_gap`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from graspbo_common.errors import GraspboError
 from numpy.typing import NDArray
 
-from graspbo_worker import closure, hand
-from graspbo_worker._pybullet import DISTANCE, LINK_INDEX_B
+from graspbo_worker import closure
+from graspbo_worker._pybullet import DISTANCE
+from graspbo_worker.hands.base import HandModel
 from graspbo_worker.pose import matrix_to_quaternion
-from graspbo_worker.probes import FAR_QUERY_RADIUS_M, Probe, Track, nearest
+from graspbo_worker.probes import Probe, Track
 
 __all__ = [
     "APPROACH_START_M",
@@ -45,9 +46,10 @@ __all__ = [
 
 Vector = NDArray[np.float64]
 
-APPROACH_START_M = 0.06  # in front of the bounding plane: past the open fingertips (0.039)
+# In front of the bounding plane: past the Barrett's open fingertips (0.039), and the
+# parallel gripper's open hand has nothing in front of its pads' inner faces.
+APPROACH_START_M = 0.06
 BACKOFF_TOLERANCE_M = 5e-5
-_SPEEDS = closure.FingerSpeeds.of_hand()
 
 
 class GraspFailedError(GraspboError, RuntimeError):
@@ -65,18 +67,12 @@ class HandPlacement:
     touched: bool  # approach: a link touched during the guarded move (else it passed)
 
 
-@dataclass(frozen=True)
-class FingerClosure:
-    proximal_rad: float
-    distal_rad: float
-    stopped_by: str  # "object", "hand" or "limit"
-
-
 class Grasper:
     """One trial's hand and object in one PyBullet client."""
 
     def __init__(
         self,
+        model: HandModel,
         client: int,
         body: int,
         link_index: dict[str, int],
@@ -85,6 +81,7 @@ class Grasper:
         obstacle_box: tuple[Vector, Vector],
         hull: int | None = None,
     ) -> None:
+        self.model = model
         self.client = client
         self.body = body
         self.link_index = link_index
@@ -114,20 +111,12 @@ class Grasper:
         self._joints[name] = value
         pb.resetJointState(self.body, self.joint_index[name], value, physicsClientId=self.client)
 
-    def _box_gap(self, finger: str, distal: bool) -> float:
-        """Lower bound of a finger link's distance to the object: the gap between the link's
-        bounding box and the object's (forward kinematics in Python, no engine call)."""
-        segments = hand.finger_segments(
-            finger,
-            self._joints["f1_spread"],
-            self._joints[f"{finger}_proximal"],
-            self._joints[f"{finger}_distal"],
-        )
-        if distal:
-            return self._points_gap(segments[1]) - hand.DISTAL_RADIUS_M
-        return self._points_gap(segments[0]) - hand.PROXIMAL_RADIUS_M
+    @property
+    def joints(self) -> dict[str, float]:
+        """The joint values set so far this trial (name -> rad, or m for a prismatic joint)."""
+        return self._joints
 
-    def _points_gap(self, points: Sequence[Sequence[float]]) -> float:
+    def points_gap(self, points: Sequence[Sequence[float]]) -> float:
         """Gap between the bounding box of hand-frame ``points`` (placed at the palm pose)
         and the object's bounding box."""
         lo, hi = self._box
@@ -137,16 +126,6 @@ class Grasper:
             gap = max(low - max(xs), min(xs) - high, 0.0)
             total += gap * gap
         return math.sqrt(total)
-
-    def open_hand(self, spread: float) -> dict[str, float]:
-        """OpenRAVE's ReleaseFingers: every finger flat (JF = 0), spread as commanded."""
-        joints = {"f1_spread": spread, "f2_spread": spread}
-        for f in hand.FINGERS:
-            joints[f"{f}_proximal"] = 0.0
-            joints[f"{f}_distal"] = closure.coupled_distal(0.0)
-        for name, value in joints.items():
-            self.set_joint(name, value)
-        return joints
 
     # -- the open hand against the object ----------------------------------------------------
 
@@ -214,156 +193,44 @@ class Grasper:
         backoff = placement.backoff_m
         return HandPlacement(centre, rotation, placement.start_collision, backoff, True)
 
-    # -- closing ------------------------------------------------------------------------------
+    # -- a grasp that touched nothing --------------------------------------------------------
 
-    def _self_probes(self, finger: str) -> tuple[Probe | None, Probe | None]:
-        """The finger's proximal and distal links, each against the links of the hand it
-        could meet (or None when there are none).
-
-        Left out: the links joined to it (:data:`hand.ADJACENT_LINKS`); those that the open
-        finger already overlaps (primitive knuckles can meet F3's base near spread 150°,
-        which the real hand's shapes avoid); and those lying clear of the plane the finger
-        closes in by more than its radius, which it cannot reach however far it closes (the
-        other links stand still meanwhile): at spread 0 F1 and F2 close beside each other
-        and F3 between them.
-        """
-        import pybullet as pb
-
-        spread = self._joints["f1_spread"]
-        (ox, oy, _), (nx, ny, _) = hand.finger_plane(finger, spread)  # the normal is level
-        clearance: dict[int, float] = {}  # other link -> its gap to the plane, less its radius
-        for other, other_index in self.link_index.items():
-            if other.startswith(finger):
-                continue
-            points, radius = hand.link_hull_points(other, spread, self._joints)
-            sides = [nx * (p[0] - ox) + ny * (p[1] - oy) for p in points]
-            low, high = min(sides), max(sides)
-            gap = 0.0 if low < 0 < high else min(abs(low), abs(high))
-            clearance[other_index] = gap - radius
-        own_knuckle = self.link_index[f"{finger}_knuckle"]
-        clearance[own_knuckle] = 0.0
-        probes: list[Probe | None] = []
-        for part in ("proximal", "distal"):
-            link = f"{finger}_{part}"
-            index = self.link_index[link]
-            skip = {index}
-            for pair in hand.ADJACENT_LINKS:
-                if link in pair:
-                    skip |= {self.link_index[other] for other in pair if other != link}
-            for p in pb.getClosestPoints(
-                self.body, self.body, 0.0, linkIndexA=index, physicsClientId=self.client
-            ):
-                if p[DISTANCE] < -closure.PENETRATION_M:
-                    skip.add(p[LINK_INDEX_B])
-            reach = hand.LINK_GEOMETRY[link].radius_m + closure.TARGET_GAP_M
-            targets = [
-                other
-                for other, gap in clearance.items()
-                if other not in skip and gap - reach <= closure.GAP_TOLERANCE_M
-            ]
-            probes.append(
-                Probe(
-                    self.client,
-                    self.body,
-                    index,
-                    self.body,
-                    targets,
-                    max_radius_m=FAR_QUERY_RADIUS_M,
-                )
-                if targets
-                else None
-            )
-        return probes[0], probes[1]
-
-    def close_finger(self, finger: str, breakaway: bool) -> FingerClosure:
-        target = closure.TARGET_GAP_M
-        prox_name, dist_name = f"{finger}_proximal", f"{finger}_distal"
-        # A convex obstacle answers with one point per query, a mesh with one per triangle.
-        radius = FAR_QUERY_RADIUS_M if self.hull is None else closure.QUERY_RADIUS_M
-        prox_obj = Probe(
-            self.client, self.body, self.link_index[prox_name], self.obstacle,
-            bound=lambda: self._box_gap(finger, distal=False), hull=self.hull,
-            max_radius_m=radius,
-        )  # fmt: skip
-        dist_obj = Probe(
-            self.client, self.body, self.link_index[dist_name], self.obstacle,
-            bound=lambda: self._box_gap(finger, distal=True), hull=self.hull,
-            max_radius_m=radius,
-        )  # fmt: skip
-        prox_self, dist_self = self._self_probes(finger)
-        prox_tracks = [
-            Track(probe, _SPEEDS.proximal_coupled) for probe in (prox_obj, prox_self) if probe
-        ]
-        dist_tracks = [
-            Track(probe, _SPEEDS.distal_coupled) for probe in (dist_obj, dist_self) if probe
-        ]
-        tracks = prox_tracks + dist_tracks
-        binding: dict[float, Track] = {}  # angle -> the track nearest there
-
-        def coupled(q: float) -> tuple[float, float, bool]:
-            self.set_joint(prox_name, q)
-            self.set_joint(dist_name, closure.coupled_distal(q))
-            return _step(tracks, q, target, binding)
-
-        q_p, touched = closure.first_contact(coupled, 0.0, closure.PROXIMAL_MAX)
-        q_d = closure.coupled_distal(q_p)
-        self.set_joint(prox_name, q_p)
-        self.set_joint(dist_name, q_d)
-        stop = binding.get(q_p)
-        stopped_by = "limit" if not touched or stop is None else _obstacle(stop)
-        if not breakaway or (touched and stop in dist_tracks):
-            return FingerClosure(q_p, q_d, stopped_by)
-
-        # TorqueSwitch: the proximal link is held, the distal closes on alone.
-        alone = [t.restart(_SPEEDS.distal_alone) for t in dist_tracks]
-        binding.clear()
-
-        def distal_alone(qd: float) -> tuple[float, float, bool]:
-            self.set_joint(dist_name, qd)
-            return _step(alone, qd, target, binding)
-
-        q_d, touched = closure.first_contact(distal_alone, q_d, closure.DISTAL_MAX)
-        self.set_joint(dist_name, q_d)
-        stop = binding.get(q_d)
-        if touched and stop is not None:
-            stopped_by = _obstacle(stop)
-        return FingerClosure(q_p, q_d, stopped_by)
-
-    def closing_gap(self, spread: float) -> float:
+    def closing_gap(self, params: Mapping[str, float]) -> float:
         """How near a closing hand comes to the object: the smallest hand-object distance over
-        the fingers closed together to ``CLOSING_GAP_ANGLES`` (rigid coupling).
+        the hand's fixed closing configurations (:meth:`HandModel.gap_configurations`).
 
-        A fixed set of angles makes it a continuous function of the pose (a minimum of
-        continuous functions), where the closest approach seen by the closing steps would
-        depend on where the steps fell; and it keeps a slope where the open hand is already
-        farther than ρ from the object, which would saturate ``no_contact_quality``.
+        A fixed set makes it a continuous function of the pose (a minimum of continuous
+        functions), where the closest approach seen by the closing steps would depend on
+        where the steps fell; and it keeps a slope where the open hand is already farther
+        than ρ from the object, which would saturate ``no_contact_quality``.
         """
         import pybullet as pb
 
-        self.open_hand(spread)
+        self.model.open(self, params)
+        configurations = self.model.gap_configurations(params)
 
-        def close_to(q: float) -> None:
-            for f in hand.FINGERS:
-                self.set_joint(f"{f}_proximal", q)
-                self.set_joint(f"{f}_distal", closure.coupled_distal(q))
+        def close_to(joints: Mapping[str, float]) -> None:
+            for name, value in joints.items():
+                self.set_joint(name, value)
 
         best = _FAR_M
         if self.hull is None:
-            for q in CLOSING_GAP_ANGLES:
-                close_to(q)
+            for joints in configurations:
+                close_to(joints)
                 best = min(best, self.hand_gap(best))
             return best
-        # A concave mesh: the hull's distance at each angle (one query each) bounds the mesh's
-        # from below; the mesh is measured nearest-first, only where it could still win.
+        # A concave mesh: the hull's distance at each configuration (one query each) bounds
+        # the mesh's from below; the mesh is measured nearest-first, only where it could
+        # still win.
         lower = []
-        for q in CLOSING_GAP_ANGLES:
-            close_to(q)
+        for k, joints in enumerate(configurations):
+            close_to(joints)
             points = pb.getClosestPoints(self.body, self.hull, _FAR_M, physicsClientId=self.client)
-            lower.append((min((p[DISTANCE] for p in points), default=_FAR_M), q))
-        for bound, q in sorted(lower):
+            lower.append((min((p[DISTANCE] for p in points), default=_FAR_M), k))
+        for bound, k in sorted(lower):
             if bound >= best:
                 break
-            close_to(q)
+            close_to(configurations[k])
             best = min(best, self.hand_gap(best))
         return best
 
@@ -378,12 +245,7 @@ class Grasper:
         """
         import pybullet as pb
 
-        palm_region = self._points_gap(_PALM_REGION_CORNERS)
-        candidates = [(palm_region, self.link_index["palm"])]
-        candidates += [(palm_region, self.link_index[f"{f}_knuckle"]) for f in hand.FINGERS]
-        for f in hand.FINGERS:
-            candidates.append((self._box_gap(f, distal=False), self.link_index[f"{f}_proximal"]))
-            candidates.append((self._box_gap(f, distal=True), self.link_index[f"{f}_distal"]))
+        candidates = self.model.link_bounds(self)
         best = min(_FAR_M, known)
         for box_bound, link in sorted(candidates):
             if box_bound >= best:
@@ -413,32 +275,4 @@ class Grasper:
         return max(best, 0.0)
 
 
-# Palm and knuckles at any spread, in the hand frame: |x| <= 0.025 + |(0.05, 0.012)|,
-# |y| <= |(0.05, 0.012)|, from the knuckles' underside to the palm surface.
-_REACH_XY = math.hypot(hand.KNUCKLE_OFFSET_M, hand.KNUCKLE_WIDTH_M / 2)
-_PALM_REGION_CORNERS = [
-    (sx * (hand.F12_BASE_X_M + _REACH_XY), sy * _REACH_XY, z)
-    for sx in (-1.0, 1.0)
-    for sy in (-1.0, 1.0)
-    for z in (-2 * hand.PROXIMAL_RADIUS_M, 0.0)
-]
-CLOSING_GAP_ANGLES = tuple(math.radians(a) for a in range(0, 141, 20))
 _FAR_M = 0.5  # a hand this far away is as far as it matters (no_contact_quality saturates)
-
-
-def _step(
-    tracks: list[Track], q: float, target: float, binding: dict[float, Track]
-) -> tuple[float, float, bool]:
-    """One conservative-advancement answer for :func:`closure.first_contact`. It is marked
-    exact (secant steps allowed) only when the nearest track is the one that was nearest at
-    the previous angle: a secant through two different links' distances extrapolates
-    nothing and could step through a thin part of the object."""
-    best, step = nearest(tracks, q, target)
-    # Dicts keep insertion order: the last entry is the previous angle's.
-    previous = next(reversed(binding.values()), None)
-    binding[q] = best
-    return step, best.d - target, best.exact and previous is best
-
-
-def _obstacle(track: Track) -> str:
-    return "hand" if track.probe.is_self else "object"

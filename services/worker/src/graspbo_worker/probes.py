@@ -2,13 +2,14 @@
 
 A :class:`Probe` asks PyBullet for one link's (or the whole hand's) closest distance to one
 obstacle: the object, or the rest of the hand (every link but the probed one and those
-joined to it, :data:`graspbo_worker.hand.ADJACENT_LINKS`). A concave mesh answers with one
-point per triangle within the query radius, and those points are what costs; so the radius
-starts just above a guess of the distance and grows by ``RADIUS_GROWTH`` while nothing
-answers, up to ``max_radius_m`` (then all that is known is ``d >= max_radius_m``). A probe
-may carry a free lower bound of its distance (a link's bounding box against the object's):
-while that bound exceeds the query radius, PyBullet is not asked at all; and a concave
-object's convex hull, whose distance bounds the mesh's from below at the cost of one point.
+joined to it, e.g. :data:`graspbo_worker.hands.barrett.ADJACENT_LINKS`). A concave mesh
+answers with one point per triangle within the query radius, and those points are what
+costs; so the radius starts just above a guess of the distance and grows by
+``RADIUS_GROWTH`` while nothing answers, up to ``max_radius_m`` (then all that is known is
+``d >= max_radius_m``). A probe may carry a free lower bound of its distance (a link's
+bounding box against the object's): while that bound exceeds the query radius, PyBullet is
+not asked at all; and a concave object's convex hull, whose distance bounds the mesh's from
+below at the cost of one point.
 
 A :class:`Track` follows one probe along a motion parameterised by ``q`` (a joint angle in
 radians, or a translation in metres) whose points move at most ``speed`` per unit of ``q``:
@@ -24,7 +25,7 @@ from collections.abc import Callable, Iterable
 from graspbo_worker import closure
 from graspbo_worker._pybullet import DISTANCE
 
-__all__ = ["FAR_QUERY_RADIUS_M", "HULL_NEAR_M", "Probe", "Track", "nearest"]
+__all__ = ["FAR_QUERY_RADIUS_M", "HULL_NEAR_M", "Probe", "Track", "conservative_step", "nearest"]
 
 HULL_NEAR_M = 0.002
 # Radius for queries that answer with one point (primitives, convex hulls): far out is cheap
@@ -175,3 +176,18 @@ def nearest(tracks: list[Track], q: float, target: float) -> tuple[Track, float]
         if track.safe(target) < best_safe:
             best, best_safe = track, track.safe(target)
     return best, best_safe
+
+
+def conservative_step(
+    tracks: list[Track], q: float, target: float, binding: dict[float, Track]
+) -> tuple[float, float, bool]:
+    """One conservative-advancement answer for :func:`closure.first_contact`. It is marked
+    exact (secant steps allowed) only when the nearest track is the one that was nearest at
+    the previous ``q``: a secant through two different links' distances extrapolates
+    nothing and could step through a thin part of the object. ``binding`` records, per
+    ``q`` asked, the track that was nearest there (the one a stop is blamed on)."""
+    best, step = nearest(tracks, q, target)
+    # Dicts keep insertion order: the last entry is the previous q's.
+    previous = next(reversed(binding.values()), None)
+    binding[q] = best
+    return step, best.d - target, best.exact and previous is best

@@ -3,8 +3,9 @@
 ``GraspSimulator.evaluate(object, params)`` computes the commanded palm pose (see
 :mod:`graspbo_worker.pose`), possibly disturbed by seeded execution noise, brings the open
 hand there by the chosen procedure (``place`` or ``approach``, :mod:`graspbo_worker.grasper`),
-closes the fingers one after the other (``rigid`` or ``breakaway``) and rates the contacts
-with the wrench-space quality (:mod:`graspbo_worker.quality`):
+closes the hand by its own rule (:mod:`graspbo_worker.hands`: the BarrettHand's fingers one
+after the other, ``rigid`` or ``breakaway``; the parallel gripper's two jaws) and rates the
+contacts with the wrench-space quality (:mod:`graspbo_worker.quality`):
 
     no contact after closing     -> no_contact_quality(gap, rho)    gap = closest approach
     k >= 1 contacts              -> grasp_quality(points, normals, rho, mu)
@@ -15,7 +16,8 @@ the object, its point on the object (``positionOnB``) and inward normal
 (:mod:`graspbo_worker.contacts`). All poses and contacts are in the object frame (= world
 frame: the object sits at the origin, centre of mass there, +z up).
 
-One simulator per process; the world is built once and only reset between trials.
+One simulator per process; the world is built once and only reset between trials (each
+hand's body is loaded on its first trial).
 """
 
 from __future__ import annotations
@@ -37,10 +39,10 @@ from graspbo_common.grasping import (
     check_procedure,
     check_touch,
 )
+from graspbo_common.hands import DEFAULT_HAND
 from graspbo_common.objects import PARAMETER_NAMES, grasp_space
 from numpy.typing import NDArray
 
-from graspbo_worker import hand
 from graspbo_worker._pybullet import (
     DISTANCE,
     LINK_FRAME_ORIENTATION,
@@ -52,6 +54,7 @@ from graspbo_worker._pybullet import (
 from graspbo_worker.assets_build import default_assets_dir
 from graspbo_worker.contacts import select_contacts
 from graspbo_worker.grasper import APPROACH_START_M, Grasper, GraspFailedError, HandPlacement
+from graspbo_worker.hands import HandModel, hand_model
 from graspbo_worker.pose import (
     DEFAULTS,
     PoseNoise,
@@ -60,7 +63,7 @@ from graspbo_worker.pose import (
     palm_pose,
 )
 from graspbo_worker.quality import DEFAULT_MU, grasp_quality, no_contact_quality
-from graspbo_worker.world import ObjectModel, World
+from graspbo_worker.world import HandBody, ObjectModel, World
 
 __all__ = ["Contact", "EvaluationError", "GraspOutcome", "GraspSimulator", "PoseNoise"]
 
@@ -93,9 +96,11 @@ Pose = dict[str, list[float]]
 
 @dataclass(frozen=True)
 class GraspOutcome:
-    """Everything one trial measured, as plain data (object frame, metres, radians)."""
+    """Everything one trial measured, as plain data (object frame, metres, radians; a
+    prismatic joint's value, the parallel gripper's jaw opening, in metres)."""
 
     object_name: str
+    hand: str
     params: dict[str, float]
     quality: float
     force_closure: bool
@@ -108,7 +113,7 @@ class GraspOutcome:
     gap_m: float  # closest hand-object approach when nothing touched, else 0
     closure: str
     procedure: str
-    finger_stops: dict[str, str]  # finger -> "object", "hand" or "limit"
+    finger_stops: dict[str, str]  # finger (or jaw) -> "object", "hand" or "limit"
     commanded_pose: Pose
     executed_pose: Pose  # the palm where the fingers closed (noise, back-off, approach)
     joint_angles_rad: dict[str, float]
@@ -120,6 +125,7 @@ class GraspOutcome:
     def to_dict(self) -> dict[str, Any]:
         return {
             "object": self.object_name,
+            "hand": self.hand,
             "params": dict(self.params),
             "quality": self.quality,
             "force_closure": self.force_closure,
@@ -213,29 +219,54 @@ def _pose(centre: Vector, rotation: NDArray[np.float64]) -> Pose:
 
 
 def _checked(
-    object_name: str, params: Mapping[str, float], closure: str, procedure: str, touch_m: float
-) -> dict[str, float]:
-    """The grasp parameters, validated against the object's space, and the settings checked."""
+    object_name: str,
+    params: Mapping[str, float],
+    closure: str,
+    procedure: str,
+    touch_m: float,
+    hand: str,
+) -> tuple[dict[str, float], HandModel]:
+    """The grasp parameters, validated against the object's space for the hand, the settings
+    checked, and the hand's model."""
+    model = hand_model(hand)
     check_closure(closure)
     check_procedure(procedure)
     check_touch(touch_m)
     names = [n for n in PARAMETER_NAMES if n in params]
-    space = grasp_space(object_name, names + sorted(set(params) - set(names)))
-    return space.validate(params)
+    space = grasp_space(object_name, names + sorted(set(params) - set(names)), hand=hand)
+    return space.validate(params), model
+
+
+@dataclass(frozen=True)
+class _Mode:
+    """How one grasp is closed: the hand, its grasp parameters (the hand's preshape reads
+    its own, e.g. the Barrett's spread), the closure, the procedure and its standoff, and
+    the touch tolerance."""
+
+    model: HandModel
+    params: Mapping[str, float]
+    closure: str
+    procedure: str
+    standoff_m: float
+    touch_m: float
 
 
 def _commanded(
-    obj: ObjectModel, values: Mapping[str, float], closure: str, procedure: str, touch_m: float
-) -> tuple[Vector, NDArray[np.float64], float, tuple[bool, str, float, float]]:
-    """The commanded palm pose, finger spread and closing mode of a grasp (``_trial``'s
-    arguments after the pose)."""
+    obj: ObjectModel,
+    values: Mapping[str, float],
+    model: HandModel,
+    closure: str,
+    procedure: str,
+    touch_m: float,
+) -> tuple[Vector, NDArray[np.float64], _Mode]:
+    """The commanded palm pose and the closing mode of a grasp (``_trial``'s arguments)."""
     centre, rotation = palm_pose(values, obj.vertices)
-    spread = values.get("spread_rad", DEFAULTS["spread_rad"])
     standoff = values.get("distance_m", DEFAULTS["distance_m"])
-    return centre, rotation, spread, (closure == "breakaway", procedure, standoff, touch_m)
+    return centre, rotation, _Mode(model, values, closure, procedure, standoff, touch_m)
 
 
-_LINK_GEOMETRY = {name: geom.to_dict() for name, geom in hand.LINK_GEOMETRY.items()}
+def _link_geometry(model: HandModel) -> dict[str, dict[str, Any]]:
+    return {name: geom.to_dict() for name, geom in model.links.items()}
 
 
 class GraspSimulator:
@@ -257,29 +288,32 @@ class GraspSimulator:
         closure: str = DEFAULT_CLOSURE,
         procedure: str = DEFAULT_PROCEDURE,
         touch_m: float = DEFAULT_TOUCH_M,
+        hand: str = DEFAULT_HAND,
     ) -> GraspOutcome:
-        """Run one grasp trial; ``params`` is any subset of
-        :data:`graspbo_common.objects.PARAMETER_NAMES` (the rest default to 0)."""
+        """Run one grasp trial with ``hand`` (:data:`graspbo_common.hands.HANDS`); ``params``
+        is any subset of the hand's grasp parameters (the rest default to 0)."""
         start = time.perf_counter()
-        values = _checked(object_name, params, closure, procedure, touch_m)
+        values, model = _checked(object_name, params, closure, procedure, touch_m, hand)
         world = self._ensure_world()
         with self._failures(object_name, values):
+            body = world.hand(hand)
             obj = world.object(object_name)
-            centre, rotation, spread, mode = _commanded(obj, values, closure, procedure, touch_m)
+            centre, rotation, mode = _commanded(obj, values, model, closure, procedure, touch_m)
             if noise is not None and not noise.is_zero:
                 rng = np.random.default_rng(seed)
                 exec_centre, exec_rotation, output_noise = apply_noise(centre, rotation, noise, rng)
-                clean = self._trial(world, obj, centre, rotation, spread, *mode)
-                trial = self._trial(world, obj, exec_centre, exec_rotation, spread, *mode)
+                clean = self._trial(world, body, obj, centre, rotation, mode)
+                trial = self._trial(world, body, obj, exec_centre, exec_rotation, mode)
                 quality = trial.quality + output_noise
                 quality_noise_free: float | None = clean.quality
             else:
-                trial = self._trial(world, obj, centre, rotation, spread, *mode)
+                trial = self._trial(world, body, obj, centre, rotation, mode)
                 quality, quality_noise_free = trial.quality, None
-            link_poses = self._link_poses(world)
+            link_poses = self._link_poses(world, body)
         placement = trial.placement
         return GraspOutcome(
             object_name=object_name,
+            hand=hand,
             params=values,
             quality=float(quality),
             force_closure=trial.force_closure,
@@ -297,7 +331,7 @@ class GraspSimulator:
             executed_pose=_pose(placement.centre, placement.rotation),
             joint_angles_rad=trial.joints,
             link_poses=link_poses,
-            link_geometry=_LINK_GEOMETRY,
+            link_geometry=_link_geometry(model),
             quality_noise_free=quality_noise_free,
             seconds=time.perf_counter() - start,
         )
@@ -312,6 +346,7 @@ class GraspSimulator:
         closure: str = DEFAULT_CLOSURE,
         procedure: str = DEFAULT_PROCEDURE,
         touch_m: float = DEFAULT_TOUCH_M,
+        hand: str = DEFAULT_HAND,
     ) -> RobustQuality:
         """The quality of a commanded grasp over ``executions`` executions with the pose
         noise (its output noise is not applied: this is what the executed grasp is worth).
@@ -319,18 +354,19 @@ class GraspSimulator:
         one seed see the same N errors (common random numbers)."""
         if executions < 1:
             raise EvaluationError(f"robust quality needs at least 1 execution, got {executions}")
-        values = _checked(object_name, params, closure, procedure, touch_m)
+        values, model = _checked(object_name, params, closure, procedure, touch_m, hand)
         world = self._ensure_world()
         pose_noise = PoseNoise(noise.position_sigma_m, noise.rotation_sigma_rad, 0.0)
         with self._failures(object_name, values):
+            body = world.hand(hand)
             obj = world.object(object_name)
-            centre, rotation, spread, mode = _commanded(obj, values, closure, procedure, touch_m)
-            clean = self._trial(world, obj, centre, rotation, spread, *mode)
+            centre, rotation, mode = _commanded(obj, values, model, closure, procedure, touch_m)
+            clean = self._trial(world, body, obj, centre, rotation, mode)
             qualities, closures = [], 0
             for j in range(executions):
                 rng = np.random.default_rng([seed, j])
                 c, r, _ = apply_noise(centre, rotation, pose_noise, rng)
-                trial = self._trial(world, obj, c, r, spread, *mode)
+                trial = self._trial(world, body, obj, c, r, mode)
                 qualities.append(trial.quality)
                 closures += bool(trial.force_closure)
         q = np.asarray(qualities)
@@ -393,45 +429,39 @@ class GraspSimulator:
     def _trial(
         self,
         world: World,
+        body: HandBody,
         model: ObjectModel,
         centre: Vector,
         rotation: NDArray[np.float64],
-        spread: float,
-        breakaway: bool,
-        procedure: str,
-        standoff_m: float,
-        touch_m: float,
+        mode: _Mode,
     ) -> _Trial:
+        hand = mode.model
         grasper = Grasper(
+            hand,
             world.client,
-            world.hand.body,
-            world.hand.link_index,
-            world.hand.joint_index,
+            body.body,
+            body.link_index,
+            body.joint_index,
             # A convex mesh's distances are its hull's: one point per query.
             model.hull_body if model.convex and model.hull_body is not None else model.body,
             model.box,
             None if model.convex else model.hull_body,
         )
-        joints = grasper.open_hand(spread)
-        if procedure == "approach":
-            placement, missed_by = _approach(grasper, model, centre, rotation, standoff_m)
+        joints = hand.open(grasper, mode.params)
+        if mode.procedure == "approach":
+            placement, missed_by = _approach(grasper, model, centre, rotation, mode.standoff_m)
             if missed_by is not None:
                 return _Trial.untouched(
-                    model.rho_m, placement, missed_by, joints, {f: "limit" for f in hand.FINGERS}
+                    model.rho_m, placement, missed_by, joints, {f: "limit" for f in hand.fingers}
                 )
         else:
             placement = grasper.back_off(centre, rotation, limit_m=_DISTANCE_LIMIT_M)
 
-        stops: dict[str, str] = {}
-        for f in hand.FINGERS:
-            finger = grasper.close_finger(f, breakaway)
-            joints[f"{f}_proximal"] = finger.proximal_rad
-            joints[f"{f}_distal"] = finger.distal_rad
-            stops[f] = finger.stopped_by
+        joints, stops = hand.close(grasper, mode.closure)
 
-        contacts = self._contacts(world, model, touch_m)
+        contacts = self._contacts(world, body, model, mode.touch_m)
         if not contacts:
-            gap = grasper.closing_gap(spread)
+            gap = grasper.closing_gap(mode.params)
             for name, value in joints.items():
                 grasper.set_joint(name, value)
             return _Trial.untouched(model.rho_m, placement, gap, joints, stops)
@@ -451,14 +481,14 @@ class GraspSimulator:
         )
 
     @staticmethod
-    def _contacts(world: World, model: ObjectModel, touch_m: float) -> tuple[Contact, ...]:
+    def _contacts(
+        world: World, body: HandBody, model: ObjectModel, touch_m: float
+    ) -> tuple[Contact, ...]:
         """Every hand point within ``touch_m`` of the object, merged and subsampled, with the
         inward normal of the smooth surface there (of the contact itself on a crease)."""
         import pybullet as pb
 
-        raw = pb.getClosestPoints(
-            world.hand.body, model.body, touch_m, physicsClientId=world.client
-        )
+        raw = pb.getClosestPoints(body.body, model.body, touch_m, physicsClientId=world.client)
         found = [
             _Touch(
                 p[LINK_INDEX_A],
@@ -475,7 +505,7 @@ class GraspSimulator:
         keep = select_contacts(
             np.array([f.point for f in found]), np.array([f.gap_m for f in found])
         )
-        names = {i: n for n, i in world.hand.link_index.items()}
+        names = {i: n for n, i in body.link_index.items()}
         contacts = []
         for k in keep:
             link, point, outward, gap = found[int(k)]
@@ -494,17 +524,17 @@ class GraspSimulator:
         return tuple(contacts)
 
     @staticmethod
-    def _link_poses(world: World) -> dict[str, Pose]:
+    def _link_poses(world: World, hand: HandBody) -> dict[str, Pose]:
         import pybullet as pb
 
         c = world.client
-        body = world.hand.body
+        body = hand.body
         out: dict[str, Pose] = {}
         position, orientation = pb.getBasePositionAndOrientation(body, physicsClientId=c)
         out["palm"] = {"position": list(position), "quaternion_xyzw": list(orientation)}
-        indices = [i for n, i in world.hand.link_index.items() if n != "palm"]
+        indices = [i for n, i in hand.link_index.items() if n != "palm"]
         states = pb.getLinkStates(body, indices, computeForwardKinematics=True, physicsClientId=c)
-        names = {i: n for n, i in world.hand.link_index.items()}
+        names = {i: n for n, i in hand.link_index.items()}
         for index, state in zip(indices, states, strict=True):
             out[names[index]] = {
                 "position": list(state[LINK_FRAME_POSITION]),

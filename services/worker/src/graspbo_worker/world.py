@@ -1,11 +1,12 @@
-"""The PyBullet world of one worker process: the hand and the objects, built once.
+"""The PyBullet world of one worker process: the hands and the objects, built once.
 
 Objects are static triangle meshes (``GEOM_FORCE_CONCAVE_TRIMESH``, mass 0), so the mug,
 the wine glass and the star prism keep their concavity for collision; the sphere, being
 one, collides as the exact primitive (its mesh still gives ρ and the support). Each body is
 created on first use and cached, all at the origin (closest-point queries are pairwise, so
-they never see each other). The hand is a fixed-base multibody whose pose and joints are
-reset for every trial; nothing is reloaded between trials.
+they never see each other; nor do the hands, each loaded from its URDF on first use). A hand
+is a fixed-base multibody whose pose and joints are reset for every trial; nothing is
+reloaded between trials.
 """
 
 from __future__ import annotations
@@ -18,15 +19,16 @@ from typing import Any
 
 import numpy as np
 from graspbo_common.errors import GraspboError
+from graspbo_common.hands import DEFAULT_HAND
 from graspbo_common.objects import OBJECT_NAMES, Sphere, get_object
 from numpy.typing import NDArray
 
-from graspbo_worker import hand
 from graspbo_worker._pybullet import pybullet as load_pybullet
 from graspbo_worker.assets_build import MANIFEST
+from graspbo_worker.hands import hand_model
 from graspbo_worker.normals import SmoothNormals
 
-__all__ = ["AssetError", "HandModel", "ObjectModel", "World", "load_manifest", "read_obj"]
+__all__ = ["AssetError", "HandBody", "ObjectModel", "World", "load_manifest", "read_obj"]
 
 
 class AssetError(GraspboError, ValueError):
@@ -114,7 +116,9 @@ class ObjectModel:
 
 
 @dataclass(frozen=True)
-class HandModel:
+class HandBody:
+    """A hand loaded into the world."""
+
     body: int
     link_index: dict[str, int]  # link name -> PyBullet link index (palm = -1)
     joint_index: dict[str, int]  # joint name -> PyBullet joint index
@@ -131,21 +135,40 @@ def _is_convex(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> bool:
 
 
 class World:
-    """One PyBullet DIRECT client with the hand loaded and objects created on demand."""
+    """One PyBullet DIRECT client with the hands and objects created on demand."""
 
     def __init__(self, assets_dir: Path) -> None:
         pb = load_pybullet()
 
         self.assets_dir = assets_dir
         self.manifest = load_manifest(assets_dir)
-        urdf = assets_dir / self.manifest["hand"]
+        self.client = pb.connect(pb.DIRECT)
+        self._hands: dict[str, HandBody] = {}
+        self._objects: dict[str, ObjectModel] = {}
+
+    def hand(self, name: str = DEFAULT_HAND) -> HandBody:
+        """The hand's body, loaded from its URDF on first use (UnknownHandError for a bad
+        name, AssetError for a missing or wrong URDF)."""
+        cached = self._hands.get(name)
+        if cached is not None:
+            return cached
+        import pybullet as pb
+
+        model = hand_model(name)
+        relative = self.manifest.get("hands", {}).get(name)
+        if relative is None and name == DEFAULT_HAND:
+            relative = self.manifest["hand"]  # a manifest from before the hands map
+        if relative is None:
+            raise AssetError(
+                f"asset manifest {self.assets_dir / MANIFEST} lists no URDF for the {name} "
+                f"hand: {_REGENERATE}"
+            )
+        urdf = self.assets_dir / relative
         if not urdf.is_file():
             raise AssetError(f"hand URDF {urdf} does not exist: {_REGENERATE}")
-        self.client = pb.connect(pb.DIRECT)
         try:
             body = pb.loadURDF(str(urdf), useFixedBase=True, physicsClientId=self.client)
         except pb.error as exc:
-            pb.disconnect(self.client)
             raise AssetError(f"hand URDF {urdf} cannot be loaded ({exc}): {_REGENERATE}") from None
         joints: dict[str, int] = {}
         links: dict[str, int] = {"palm": -1}
@@ -153,15 +176,16 @@ class World:
             info = pb.getJointInfo(body, j, physicsClientId=self.client)
             joints[info[1].decode()] = j
             links[info[12].decode()] = j
-        expected = set(hand.LINK_GEOMETRY)
+        expected = set(model.links)
         if not expected <= set(links):
-            pb.disconnect(self.client)
+            pb.removeBody(body, physicsClientId=self.client)
             raise AssetError(
                 f"hand URDF {urdf} lacks links {', '.join(sorted(expected - set(links)))}: "
                 f"{_REGENERATE}"
             )
-        self.hand = HandModel(body, links, joints)
-        self._objects: dict[str, ObjectModel] = {}
+        hand = HandBody(body, links, joints)
+        self._hands[name] = hand
+        return hand
 
     def object(self, name: str) -> ObjectModel:
         """The object's body, created on first use (UnknownObjectError for a bad name)."""
