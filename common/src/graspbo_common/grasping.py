@@ -3,7 +3,9 @@
 - ``closure``: ``rigid`` (default) is OpenRAVE's BarrettHand, whose distal joint is rigidly
   ``JF / 3 + 0.8727`` rad and whose finger stops at the first collision of any link it moves;
   ``breakaway`` is the real BH8-280's TorqueSwitch: once the proximal link is stopped, the
-  distal keeps closing alone.
+  distal keeps closing alone. A hand has the closures its spec lists
+  (:attr:`graspbo_common.hands.HandSpec.closures`): the parallel-jaw gripper has one, its
+  jaws' closing, under the default's name ``rigid``.
 - ``procedure``: ``place`` (default; the paper's set-up, the hand on an arm) puts the palm at
   the commanded pose and backs a start pose that collides with the object off along the
   approach axis until it is free; ``approach`` (OpenRAVE's grasper for a free-flying hand)
@@ -50,9 +52,19 @@ class GraspModeError(GraspboError, ValueError):
     """A closure or procedure name that is not one of the choices."""
 
 
-def check_closure(name: str) -> str:
+def check_closure(name: str, hand: str | None = None) -> str:
+    """``name`` if it is a closure (of ``hand``, when given), else a one-line error."""
     if name not in CLOSURES:
         raise GraspModeError(f"unknown closure {name!r}: expected one of {', '.join(CLOSURES)}")
+    if hand is not None:
+        from graspbo_common.hands import get_hand
+
+        spec = get_hand(hand)
+        if name not in spec.closures:
+            raise GraspModeError(
+                f"closure {name!r} does not apply to the {hand} hand: expected "
+                f"{' or '.join(spec.closures)}"
+            )
     return name
 
 

@@ -28,6 +28,7 @@ class HandSpec:
     half_width_m: float  # half the hand's extent across the closing plane
     parameters: tuple[str, ...]  # the grasp parameters this hand has
     description: str
+    closures: tuple[str, ...] = ("rigid",)  # the closures it has (graspbo_common.grasping)
 
 
 _POSE = ("distance_m", "offset_m", "lateral_m", "azimuth_rad", "elevation_rad", "roll_rad")
@@ -43,6 +44,19 @@ HANDS: dict[str, HandSpec] = {
             half_width_m=0.038,
             parameters=(*_POSE, "spread_rad"),
             description="OpenRAVE's BarrettHand (the paper's): three fingers, rigid coupling",
+            closures=("rigid", "breakaway"),
+        ),
+        # The Franka Hand's geometry: the pads' tips reach 0.0469 m in front of the palm
+        # surface (the hand body's front face); the body is 0.04 m across the closing plane.
+        # One closing: both jaws close together, each stopping at its own contact (its name
+        # is the default closure's, rigid).
+        HandSpec(
+            "parallel",
+            reach_m=0.0469,
+            half_width_m=0.02,
+            parameters=_POSE,
+            description="a parallel-jaw gripper with the Franka Hand's geometry: two jaws "
+            "of 0-40 mm each, each stopping at its own contact",
         ),
     )
 }

@@ -1,4 +1,4 @@
-"""``graspbo assets``: build the hand URDF and the seven object meshes, deterministically.
+"""``graspbo assets``: build the hands' URDFs and the object meshes, deterministically.
 
 Everything comes from two specs: the hands' models (:mod:`graspbo_worker.hands`) and the
 object catalogue (:mod:`graspbo_common.objects`). Each mesh is built in its base frame
@@ -8,9 +8,11 @@ as OBJ with fixed formatting, so regenerating gives byte-identical files.
 
 Layout::
 
-    assets/hand/barrett_like.urdf
+    assets/hand/barrett_like.urdf  OpenRAVE's BarrettHand (graspbo_worker.hands.barrett)
+    assets/hand/parallel_jaw.urdf  the parallel-jaw gripper (graspbo_worker.hands.parallel)
     assets/objects/<name>.obj
-    assets/manifest.json           centre of mass (base frame), ρ, bounds, volume per object
+    assets/manifest.json           hands (name -> URDF); centre of mass (base frame), ρ,
+                                   bounds, volume per object
 
 ρ = max_v |v - c| over the mesh vertices v (c = centre of mass): GraspIt!'s "maxRadius",
 the torque scale of the wrench space.
@@ -193,6 +195,7 @@ def build_all(out_dir: Path | None = None) -> dict[str, Any]:
                 "high": [round(float(x), 6) for x in vertices.max(axis=0)],
             },
         }
-    manifest = {"hand": hands["barrett"], "objects": objects}
+    # "hand": the default hand's URDF, as manifests before the hands map named it.
+    manifest = {"hand": hands["barrett"], "hands": hands, "objects": objects}
     (out_dir / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
     return manifest

@@ -257,5 +257,6 @@ def _assets(args: argparse.Namespace) -> int:
     manifest = build_all(out)
     for name, entry in manifest["objects"].items():
         print(f"{name:15s} {entry['faces']:6d} faces  rho {entry['rho_m']:.4f} m  {entry['mesh']}")
-    print(f"hand -> {out}/{manifest['hand']}")
+    for name, urdf in manifest["hands"].items():
+        print(f"hand {name:10s} -> {out}/{urdf}")
     return 0

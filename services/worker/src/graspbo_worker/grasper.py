@@ -46,8 +46,8 @@ __all__ = [
 
 Vector = NDArray[np.float64]
 
-# In front of the bounding plane: past the Barrett's open fingertips (0.039), and the
-# parallel gripper's open hand has nothing in front of its pads' inner faces.
+# In front of the bounding plane: past the Barrett's open fingertips (0.039) and the parallel
+# gripper's pad tips (0.0469).
 APPROACH_START_M = 0.06
 BACKOFF_TOLERANCE_M = 5e-5
 

@@ -229,7 +229,7 @@ def _checked(
     """The grasp parameters, validated against the object's space for the hand, the settings
     checked, and the hand's model."""
     model = hand_model(hand)
-    check_closure(closure)
+    check_closure(closure, hand)
     check_procedure(procedure)
     check_touch(touch_m)
     names = [n for n in PARAMETER_NAMES if n in params]

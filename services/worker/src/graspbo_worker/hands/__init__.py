@@ -10,13 +10,14 @@ from __future__ import annotations
 
 from graspbo_common.hands import get_hand
 
-from graspbo_worker.hands import barrett
+from graspbo_worker.hands import barrett, parallel
 from graspbo_worker.hands.base import Closing, HandModel, LinkGeometry
 
 __all__ = ["MODELS", "Closing", "HandModel", "LinkGeometry", "hand_model"]
 
 MODELS: dict[str, HandModel] = {
     "barrett": barrett.MODEL,
+    "parallel": parallel.MODEL,
 }
 
 
