@@ -257,12 +257,14 @@ def settings_from(args: argparse.Namespace) -> Any:
 
 def _grasp_objective(args: argparse.Namespace) -> tuple[Any, Any]:
     """The grasp space and the grasp objective a run's options describe (checked)."""
+    from graspbo_common.hands import get_hand
     from graspbo_common.objects import get_object, grasp_space
     from graspbo_common.protocol import ObjectiveSpec, PoseNoiseSpec
 
     get_object(args.object)
+    get_hand(args.hand)
     dims: int | list[str] = int(args.dims) if args.dims.isdigit() else args.dims.split(",")
-    space = grasp_space(args.object, dims)
+    space = grasp_space(args.object, dims, hand=args.hand)
     noise = PoseNoiseSpec(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
     has_noise = any(
         v > 0 for v in (args.noise_position_m, args.noise_rotation_rad, args.noise_output)
@@ -273,8 +275,9 @@ def _grasp_objective(args: argparse.Namespace) -> tuple[Any, Any]:
     objective = ObjectiveSpec(
         "grasp",
         object=args.object,
+        hand=args.hand,
         noise=noise if has_noise else None,
-        closure=check_closure(args.closure),
+        closure=check_closure(args.closure, args.hand),
         procedure=check_procedure(args.procedure),
         touch_m=check_touch(args.touch_tolerance_m),
     )

@@ -16,6 +16,7 @@ from typing import Any
 
 from graspbo_common.errors import GraspboError
 from graspbo_common.grasping import DEFAULT_CLOSURE, DEFAULT_PROCEDURE, DEFAULT_TOUCH_M
+from graspbo_common.hands import DEFAULT_HAND
 
 __all__ = ["DEFINING", "OPERATIONAL", "ResumePlan", "plan_resume", "with_defaults"]
 
@@ -23,6 +24,7 @@ __all__ = ["DEFINING", "OPERATIONAL", "ResumePlan", "plan_resume", "with_default
 DEFINING: dict[str, Any] = {
     "objective": "grasp",
     "object": "mug",
+    "hand": DEFAULT_HAND,
     "dims": "2",
     "strategy": "bo",
     "seed": 0,
@@ -79,6 +81,7 @@ def _conflicts(args: argparse.Namespace, run: Any) -> list[str]:
     has: dict[str, Any] = {
         "objective": o.name,
         "object": o.object,
+        "hand": o.hand,
         "space": o.space_file,
         "strategy": run.strategy,
         "seed": run.seed,
@@ -102,7 +105,7 @@ def _conflicts(args: argparse.Namespace, run: Any) -> list[str]:
             from graspbo_common.objects import grasp_space
 
             dims: int | list[str] = int(args.dims) if args.dims.isdigit() else args.dims.split(",")
-            if grasp_space(o.object or "mug", dims).names != run.space.names:
+            if grasp_space(o.object or "mug", dims, hand=o.hand).names != run.space.names:
                 out.append(f"--dims {args.dims} (the run's: {names})")
     for key, value in bo_changes(args).items():
         had = getattr(run.bo_config, key)

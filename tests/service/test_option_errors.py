@@ -186,3 +186,32 @@ def test_a_second_worker_with_a_taken_id_is_refused(tmp_path: Path) -> None:
             with contextlib.suppress(ProcessLookupError):
                 p.terminate()
             p.wait(timeout=10)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ("--hand", "robotiq"),
+            "unknown hand 'robotiq': expected one of barrett, parallel",
+        ),
+        (
+            ("--hand", "parallel", "--dims", "distance_m,spread_rad"),
+            "grasp parameter 'spread_rad' does not apply to the parallel hand: expected some of "
+            "distance_m, offset_m, lateral_m, azimuth_rad, elevation_rad, roll_rad",
+        ),
+        (
+            ("--hand", "parallel", "--closure", "breakaway"),
+            "closure 'breakaway' does not apply to the parallel hand: expected rigid",
+        ),
+    ],
+)
+@pytest.mark.parametrize("command", ["run", "optimizer"])
+def test_a_hand_or_a_parameter_it_lacks_is_one_line_before_anything_starts(
+    tmp_path: Path, command: str, args: tuple[str, ...], message: str
+) -> None:
+    started = time.monotonic()
+    out = run_graspbo(command, "--object", "cuboid", *args, cwd=tmp_path, timeout=60)
+    assert one_error_line(out, command).endswith(message)
+    assert not list(tmp_path.iterdir())  # nothing created
+    assert time.monotonic() - started < 15  # no router, no workers were waited for

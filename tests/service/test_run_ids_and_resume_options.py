@@ -70,6 +70,7 @@ def test_a_long_objective_name_runs_under_a_default_id(tmp_path: Path) -> None:
         (["--objective", "branin"], "--objective branin (the run's: slow:quality)"),
         (["--object", "cup"], "--object cup (the run's: None)"),
         (["--strategy", "random"], "--strategy random (the run's: bo)"),
+        (["--hand", "parallel"], "--hand parallel (the run's: barrett)"),
         (["--dims", "1"], "--dims 1 (the run's objective slow:quality has no --dims)"),
         (["--n-initial", "2"], "optimiser setting n_initial=2 (the run's: 5)"),
     ],

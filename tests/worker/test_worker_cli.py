@@ -126,3 +126,68 @@ def test_unknown_closure_or_procedure_is_a_one_line_error() -> None:
         assert run.stderr.strip().splitlines() == [
             f"graspbo evaluate: error: unknown {kind} {value!r}: expected one of {choices}"
         ]
+
+
+def test_objects_and_evaluate_take_the_hand() -> None:
+    run = _graspbo("objects", "--hand", "parallel", "--json")
+    assert run.returncode == 0, run.stderr
+    data = json.loads(run.stdout)
+    assert data["hand"]["name"] == "parallel" and data["hand"]["reach_m"] == 0.0469
+    cuboid = {o["name"]: o for o in data["objects"]}["cuboid"]["grasp_space"]
+    distance = cuboid["2d"]["parameters"][0]
+    assert (distance["name"], distance["high"]) == ("distance_m", 0.0519)
+    assert "spread_rad" not in [p["name"] for p in cuboid["all"]["parameters"]]
+    barrett = json.loads(_graspbo("objects", "--json").stdout)
+    assert barrett["hand"]["name"] == "barrett"
+    assert "spread_rad" in [
+        p["name"] for p in barrett["objects"][0]["grasp_space"]["all"]["parameters"]
+    ]
+    run = _graspbo(
+        "evaluate", "--object", "cuboid", "--set", "distance_m=0.01", "--hand", "parallel", "--json"
+    )
+    assert run.returncode == 0, run.stderr
+    data = json.loads(run.stdout)
+    assert data["hand"] == "parallel" and data["force_closure"]
+    assert data["finger_stops"] == {"left": "object", "right": "object"}
+
+
+def test_an_unknown_hand_or_a_parameter_it_lacks_is_a_one_line_error(tmp_path: Path) -> None:
+    cases = [
+        (
+            ("evaluate", "--object", "mug", "--set", "distance_m=0.01", "--hand", "robotiq"),
+            "unknown hand 'robotiq': expected one of barrett, parallel",
+        ),
+        (
+            ("objects", "--hand", "robotiq"),
+            "unknown hand 'robotiq': expected one of barrett, parallel",
+        ),
+        (
+            ("evaluate", "--object", "mug", "--set", "spread_rad=1", "--hand", "parallel"),
+            "grasp parameter 'spread_rad' does not apply to the parallel hand: expected some of "
+            "distance_m, offset_m, lateral_m, azimuth_rad, elevation_rad, roll_rad",
+        ),
+        (
+            ("scan", "--object", "mug", "--out", str(tmp_path / "s.npz"), "--hand", "parallel",
+             "--closure", "breakaway"),
+            "closure 'breakaway' does not apply to the parallel hand: expected rigid",
+        ),
+    ]  # fmt: skip
+    for args, message in cases:
+        run = _graspbo(*args)
+        assert run.returncode == 2, run.stderr
+        assert "Traceback" not in run.stderr
+        assert run.stderr.strip().splitlines() == [f"graspbo {args[0]}: error: {message}"]
+    assert not list(tmp_path.iterdir())
+
+
+def test_scan_records_the_hand(tmp_path: Path) -> None:
+    out = tmp_path / "scan.npz"
+    run = _graspbo(
+        "scan", "--object", "cuboid", "--grid", "5", "--workers", "1", "--out", str(out),
+        "--hand", "parallel",
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    data = np.load(out)
+    assert str(data["hand"]) == "parallel"
+    assert data["axis_distance_m"][-1] == 0.0519
+    assert data["force_closure"].any()

@@ -84,8 +84,15 @@ def check_touch(value: float) -> float:
 
 
 def add_grasping_arguments(group: Any) -> None:
-    """``--closure``, ``--procedure`` and ``--touch-tolerance-m`` on an argparse parser or
-    group (every command that grasps: run, optimizer, evaluate, scan)."""
+    """``--hand``, ``--closure``, ``--procedure`` and ``--touch-tolerance-m`` on an argparse
+    parser or group (every command that grasps: run, optimizer, evaluate, scan)."""
+    from graspbo_common.hands import DEFAULT_HAND, HANDS
+
+    group.add_argument(
+        "--hand",
+        default=DEFAULT_HAND,
+        help=f"{' | '.join(HANDS)} (default {DEFAULT_HAND}: OpenRAVE's BarrettHand, the paper's)",
+    )
     group.add_argument(
         "--closure",
         default=DEFAULT_CLOSURE,

@@ -42,7 +42,7 @@ its kinematics):
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Literal
 
@@ -72,6 +72,7 @@ __all__ = [
     "get_object",
     "grasp_space",
     "object_bounds",
+    "validate_grasp",
 ]
 
 # The Barrett hand's reach and half-width (see the module docstring and graspbo_common.hands).
@@ -450,6 +451,17 @@ def grasp_space(
     else:
         names = list(dims)
     return ParameterSpace.of(_parameter(n, spec, hand_spec) for n in names)
+
+
+def validate_grasp(
+    obj: str | ObjectSpec, params: Mapping[str, float], hand: str = DEFAULT_HAND
+) -> dict[str, float]:
+    """``params`` (any of the hand's grasp parameters, in any order) checked against the
+    object's grasp space for ``hand``: a one-line ParameterError for a name the hand lacks or
+    a value out of bounds."""
+    names = [n for n in PARAMETER_NAMES if n in params]
+    space = grasp_space(obj, names + sorted(set(params) - set(names)), hand=hand)
+    return space.validate(params)
 
 
 def describe(spec: ObjectSpec) -> dict[str, Any]:

@@ -15,6 +15,9 @@ from graspbo_common.writable import check_writable_file
 
 def register(sub: Any) -> None:
     objects = sub.add_parser("objects", help="list the objects, their sizes and grasp spaces")
+    objects.add_argument(
+        "--hand", default=None, help="the grasp spaces for this hand (default barrett)"
+    )
     objects.add_argument("--json", action="store_true", help="print JSON")
     objects.set_defaults(handler=_objects)
 
@@ -80,19 +83,32 @@ def _grasping_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _objects(args: argparse.Namespace) -> int:
+    from graspbo_common.hands import DEFAULT_HAND, get_hand
     from graspbo_common.objects import OBJECTS, describe, grasp_space
 
+    hand = get_hand(args.hand or DEFAULT_HAND)
     rows = []
     for name in OBJECTS:
         row = describe(OBJECTS[name])
         row["grasp_space"] = {
-            "1d": grasp_space(name, 1).to_dict(),
-            "2d": grasp_space(name, 2).to_dict(),
+            "1d": grasp_space(name, 1, hand=hand.name).to_dict(),
+            "2d": grasp_space(name, 2, hand=hand.name).to_dict(),
+            # Every parameter the hand has.
+            "all": grasp_space(name, list(hand.parameters), hand=hand.name).to_dict(),
         }
         rows.append(row)
     if args.json:
-        print(json.dumps({"objects": rows}, indent=2))
+        summary = {
+            "name": hand.name,
+            "description": hand.description,
+            "reach_m": hand.reach_m,
+            "half_width_m": hand.half_width_m,
+            "parameters": list(hand.parameters),
+            "closures": list(hand.closures),
+        }
+        print(json.dumps({"hand": summary, "objects": rows}, indent=2))
         return 0
+    print(f"hand: {hand.name} ({hand.description})")
     for row in rows:
         size = " x ".join(f"{1000 * s:.0f}" for s in row["size_m"])
         bounds = ", ".join(
@@ -120,16 +136,17 @@ def _parse_sets(items: list[str]) -> dict[str, float]:
 
 def _evaluate(args: argparse.Namespace) -> int:
     from graspbo_common.grasping import check_closure, check_procedure, check_touch
-    from graspbo_common.objects import get_object
+    from graspbo_common.objects import get_object, validate_grasp
 
     from graspbo_worker.pose import PoseNoise
     from graspbo_worker.simulator import GraspSimulator
 
     get_object(args.object)
-    check_closure(args.closure)
+    check_closure(args.closure, args.hand)
     check_procedure(args.procedure)
     check_touch(args.touch_tolerance_m)
     params = _parse_sets(args.set)
+    validate_grasp(args.object, params, args.hand)  # before the engine loads
     noise = PoseNoise(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
     if args.robust is not None and not (args.noise_position_m > 0 or args.noise_rotation_rad > 0):
         raise ParameterError(
@@ -145,6 +162,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             closure=args.closure,
             procedure=args.procedure,
             touch_m=args.touch_tolerance_m,
+            hand=args.hand,
         )
         robust = (
             None
@@ -158,6 +176,7 @@ def _evaluate(args: argparse.Namespace) -> int:
                 closure=args.closure,
                 procedure=args.procedure,
                 touch_m=args.touch_tolerance_m,
+                hand=args.hand,
             )
         )
     summary = _evaluation_summary(outcome.to_dict())
@@ -175,6 +194,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 SUMMARY_FIELDS = (
     "object",
+    "hand",
     "params",
     "quality",
     "quality_noise_free",
@@ -207,7 +227,7 @@ def _scan(args: argparse.Namespace) -> int:
     from graspbo_worker.scan import RobustSettings, plot_scan, scan
 
     get_object(args.object)
-    check_closure(args.closure)
+    check_closure(args.closure, args.hand)
     check_procedure(args.procedure)
     check_touch(args.touch_tolerance_m)
     if args.grid < 2:
@@ -237,12 +257,13 @@ def _scan(args: argparse.Namespace) -> int:
         procedure=args.procedure,
         touch_m=args.touch_tolerance_m,
         robust=robust,
+        hand=args.hand,
     )
     result.save(out)
     if args.png is not None:
         plot_scan(result, args.png)
     print(
-        f"{args.object}: {result.quality.size} grasps in {result.seconds:.1f} s on "
+        f"{args.object} ({args.hand}): {result.quality.size} grasps in {result.seconds:.1f} s on "
         f"{result.workers} processes, force closure {int(result.force_closure.sum())}, "
         f"collision {int(result.collision.sum())}, best {result.quality.max():.4f} -> {out}",
         file=sys.stderr,

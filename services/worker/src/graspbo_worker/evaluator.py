@@ -110,11 +110,13 @@ class TrialEvaluator:
 
         if spec.object is None:
             raise RequestError("the grasp objective needs an object: set objective.object")
+        from graspbo_common.hands import UnknownHandError
+
         try:
-            check_closure(spec.closure)
+            check_closure(spec.closure, spec.hand)
             check_procedure(spec.procedure)
             check_touch(spec.touch_m)
-        except GraspModeError as exc:
+        except (GraspModeError, UnknownHandError) as exc:
             raise RequestError(str(exc)) from None
         noise = None
         if spec.noise is not None:
@@ -132,6 +134,7 @@ class TrialEvaluator:
             closure=spec.closure,
             procedure=spec.procedure,
             touch_m=spec.touch_m,
+            hand=spec.hand,
         )
         return Evaluation(
             value=outcome.quality,

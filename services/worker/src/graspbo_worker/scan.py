@@ -63,6 +63,7 @@ class ScanResult:
     procedure: str = "place"
     touch_m: float = 3e-4
     robust: Robust | None = None
+    hand: str = "barrett"
 
     def save(self, path: Path) -> None:
         arrays: dict[str, Any] = {
@@ -77,6 +78,7 @@ class ScanResult:
             "closure": np.array(self.closure),
             "procedure": np.array(self.procedure),
             "touch_m": np.array(self.touch_m),
+            "hand": np.array(self.hand),
         }
         for name, axis in zip(self.names, self.axes, strict=True):
             arrays[f"axis_{name}"] = axis
@@ -104,15 +106,15 @@ def _init_worker(assets_dir: str | None) -> None:
 
 
 def _evaluate_chunk(
-    task: tuple[str, list[dict[str, float]], str, str, float, RobustSettings | None],
+    task: tuple[str, list[dict[str, float]], str, str, float, RobustSettings | None, str],
 ) -> list[tuple[float, bool, bool, int, float, float]]:
     from graspbo_worker.pose import PoseNoise
 
-    object_name, points, closure, procedure, touch_m, robust = task
+    object_name, points, closure, procedure, touch_m, robust, hand = task
     out = []
     for params in points:
         o = _SIMULATOR.evaluate(
-            object_name, params, closure=closure, procedure=procedure, touch_m=touch_m
+            object_name, params, closure=closure, procedure=procedure, touch_m=touch_m, hand=hand
         )
         mean = p10 = float("nan")
         if robust is not None:
@@ -125,6 +127,7 @@ def _evaluate_chunk(
                 closure=closure,
                 procedure=procedure,
                 touch_m=touch_m,
+                hand=hand,
             )
             mean, p10 = r.mean, r.p10
         out.append((o.quality, o.force_closure, o.collision, o.n_contacts, mean, p10))
@@ -141,10 +144,11 @@ def scan(
     procedure: str = "place",
     touch_m: float = 3e-4,
     robust: RobustSettings | None = None,
+    hand: str = "barrett",
 ) -> ScanResult:
-    """Evaluate ``grid`` (per axis) points spanning the bounds of ``grasp_space(obj, dims)``;
-    with ``robust``, also each point's robust quality."""
-    space = grasp_space(object_name, dims)
+    """Evaluate ``grid`` (per axis) points spanning the bounds of ``grasp_space(obj, dims)``
+    for ``hand``; with ``robust``, also each point's robust quality."""
+    space = grasp_space(object_name, dims, hand=hand)
     axes = tuple(np.linspace(p.low, p.high, grid) for p in space.parameters)
     mesh = np.meshgrid(*axes, indexing="ij")
     flat = [
@@ -154,7 +158,7 @@ def scan(
     workers = max(1, workers or os.cpu_count() or 1)
     chunk = max(1, min(grid, len(flat) // (8 * workers) or 1))
     tasks = [
-        (object_name, flat[i : i + chunk], closure, procedure, touch_m, robust)
+        (object_name, flat[i : i + chunk], closure, procedure, touch_m, robust, hand)
         for i in range(0, len(flat), chunk)
     ]
     start = time.perf_counter()
@@ -185,6 +189,7 @@ def scan(
         procedure=procedure,
         touch_m=touch_m,
         robust=maps,
+        hand=hand,
     )
 
 
@@ -211,6 +216,11 @@ def plot_scan(result: ScanResult, path: Path) -> None:
     title = (
         f"{result.object_name}: {result.quality.size} grasps ({result.procedure}, {result.closure})"
     )
+    if result.hand != "barrett":  # one closing: the procedure says how the hand got there
+        title = (
+            f"{result.object_name}, {result.hand} hand: {result.quality.size} grasps "
+            f"({result.procedure})"
+        )
     robust = result.robust
     if len(result.names) == 1:
         fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=110)

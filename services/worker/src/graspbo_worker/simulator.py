@@ -40,7 +40,7 @@ from graspbo_common.grasping import (
     check_touch,
 )
 from graspbo_common.hands import DEFAULT_HAND
-from graspbo_common.objects import PARAMETER_NAMES, grasp_space
+from graspbo_common.objects import validate_grasp
 from numpy.typing import NDArray
 
 from graspbo_worker._pybullet import (
@@ -232,9 +232,7 @@ def _checked(
     check_closure(closure, hand)
     check_procedure(procedure)
     check_touch(touch_m)
-    names = [n for n in PARAMETER_NAMES if n in params]
-    space = grasp_space(object_name, names + sorted(set(params) - set(names)), hand=hand)
-    return space.validate(params), model
+    return validate_grasp(object_name, params, hand), model
 
 
 @dataclass(frozen=True)
