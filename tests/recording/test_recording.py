@@ -202,6 +202,42 @@ def test_the_hand_is_drawn_for_every_completed_grasp(run_1d: Run) -> None:
     assert capsules == [6] * 10  # three fingers, two links each
 
 
+@pytest.fixture(scope="module")
+def run_parallel(out: Path) -> Run:
+    return start(
+        out, "jaws", "--object", "cuboid", "--hand", "parallel", "--workers", "2",
+        "--stop-ei", "0", "--max-trials", "6", "--seed", "3",
+    )  # fmt: skip
+
+
+def test_a_parallel_gripper_run_draws_its_own_hand(run_parallel: Run) -> None:
+    from graspbo_optimizer.grasp_scene import hand_primitives
+    from graspbo_optimizer.recording import assets_dir
+
+    header = run_parallel.journal[0]
+    assert header["settings"]["objective"]["hand"] == "parallel"
+    urdf = hand_primitives((assets_dir() / "hand" / "parallel_jaw.urdf").read_text())
+    assert {p.link for p in urdf} == {
+        "palm",
+        "left_finger",
+        "left_pad",
+        "right_finger",
+        "right_pad",
+    }
+    expected = sorted(tuple(round(s / 2, 6) for s in p.size_m) for p in urdf)
+    n_trials = run_parallel.summary["counts"]["trials"]
+    drawn = [
+        (t, v)
+        for t, v in rows(run_parallel.recording, "/world/hand/boxes", "Boxes3D:half_sizes")
+        if t < n_trials
+    ]
+    assert len(drawn) == len(run_parallel.completed) == 6
+    for _, half_sizes in drawn:  # the palm, two fingers and two pads, every trial
+        assert sorted(tuple(round(x, 6) for x in h) for h in half_sizes) == expected
+    capsules = rows(run_parallel.recording, "/world/hand/capsules", "Capsules3D:lengths")
+    assert all(len(v) == 0 for _, v in capsules)  # no Barrett links
+
+
 def test_the_default_blueprint_is_stored(run_1d: Run, run_2d: Run) -> None:
     for run, n_2d in ((run_1d, 1), (run_2d, 3)):
         reader = rr_chunk.RrdReader(run.recording)

@@ -11,7 +11,8 @@ Entity paths (object frame, metres)::
 
     world/object                   the object's mesh (static)
     world/hand/{boxes,capsules,cylinders}
-                                   the hand's URDF primitives at the links' final pose
+                                   the run's hand (its URDF in assets/manifest.json's hands):
+                                   its primitives at the links' final pose
     world/contacts/points          contact points (green: force closure), labelled by link
     world/contacts/normals         inward contact normals, ending at the contact
     world/contacts/friction_cones  8 friction-cone edges and their rim per contact
@@ -214,6 +215,7 @@ class RerunRecorder(RunObserver):
             ard=config.uses_ard(settings.space.dim),
             grid_2d=GRID_2D,
             unscented=optimizer.sigma_points is not None,
+            hand=objective.hand,
         )
         self._put(trials, Start(self.path, run, settings.space, self.connect_url, self.assets))
         self._put(

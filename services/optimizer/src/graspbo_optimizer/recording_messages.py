@@ -38,6 +38,7 @@ class RunInfo:
     ard: bool  # one length scale per parameter (named in the hyperparameter plot)
     grid_2d: int  # cells per axis of the 2-D model maps
     unscented: bool  # a UBO run: its unscented mean and EI are drawn too
+    hand: str = "barrett"  # the hand the grasps close (drawn from its URDF in the assets)
 
 
 @dataclass(frozen=True)

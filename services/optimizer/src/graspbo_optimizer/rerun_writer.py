@@ -133,7 +133,7 @@ class RerunWriter:
                 self._log_map_ticks(key, space)
                 self._log_map_legend(key, colormap)
         if run.object is not None:
-            self._log_scene(run.object)
+            self._log_scene(run.object, run.hand)
 
     # ----------------------------------------------------------------- entries
     def at(self, trial: int | None, wall: float) -> None:
@@ -268,14 +268,16 @@ class RerunWriter:
             static=True,
         )
 
-    def _log_scene(self, object_name: str) -> None:
+    def _log_scene(self, object_name: str, hand: str) -> None:
         root = self.assets
         try:
             manifest = json.loads((root / "manifest.json").read_text())
             mesh_file = root / manifest["objects"][object_name]["mesh"]
             vertices, faces = grasp_scene.parse_obj(mesh_file.read_text())
-            self._hand = grasp_scene.hand_primitives((root / manifest["hand"]).read_text())
-        except (OSError, KeyError, ValueError) as exc:
+            # A manifest from before the hands map names only the default hand's URDF.
+            urdf = manifest.get("hands", {"barrett": manifest.get("hand")})[hand]
+            self._hand = grasp_scene.hand_primitives((root / urdf).read_text())
+        except (OSError, KeyError, TypeError, ValueError) as exc:
             self.event("WARN", f"no 3-D scene: cannot read the assets in {root} ({exc})")
             return
         self._object_size = float(np.linalg.norm(vertices, axis=1).max()) or DEFAULT_SIZE_M
