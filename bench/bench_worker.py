@@ -3,14 +3,15 @@
     uv run python bench/bench_worker.py                 # evaluations + the mug scan
     uv run python bench/bench_worker.py --scan all      # + every object's scan
     uv run python bench/bench_worker.py --scan none --n 200 --repeats 5
+    uv run python bench/bench_worker.py --hand parallel # the parallel-jaw gripper
 
 Evaluations: ``--n`` grasps drawn uniformly (seeded) from each object's 2-D space
-(``distance_m``, ``offset_m``) in one process, after one warm-up per object (first use
-loads the mesh), in ``--repeats`` rounds over all objects. Prints the median over all
-rounds and the range of the per-round medians (the machine is shared), p90 and the
-touching / no contact / backed-off start counts. Scan: ``graspbo scan`` wall time on
-``--workers`` processes (default 2, the machine's cores). Goal: <= 5 ms median per
-evaluation, <= 60 s per scan.
+(``distance_m``, ``offset_m``) for ``--hand`` (default barrett) in one process, after one
+warm-up per object (first use loads the mesh), in ``--repeats`` rounds over all objects.
+Prints the median over all rounds and the range of the per-round medians (the machine is
+shared), p90 and the touching / no contact / backed-off start counts. Scan: ``graspbo scan``
+wall time on ``--workers`` processes (default 2, the machine's cores). Goal: <= 5 ms median
+per evaluation, <= 60 s per scan.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 
-def bench_evaluations(n: int, seed: int, repeats: int) -> None:
+def bench_evaluations(n: int, seed: int, repeats: int, hand: str) -> None:
     from graspbo_common.objects import OBJECT_NAMES, grasp_space
     from graspbo_worker.simulator import GraspSimulator
 
@@ -33,9 +34,9 @@ def bench_evaluations(n: int, seed: int, repeats: int) -> None:
     sim = GraspSimulator()
     points = {}
     for name in OBJECT_NAMES:
-        space = grasp_space(name, 2)
+        space = grasp_space(name, 2, hand=hand)
         points[name] = [space.from_unit(u) for u in rng.random((n, space.dim))]
-        sim.evaluate(name, points[name][0])  # warm-up: mesh load
+        sim.evaluate(name, points[name][0], hand=hand)  # warm-up: mesh and hand load
     # Round k times the same grasps on every object in turn: a burst of load on this shared
     # machine then hits every object alike, and the median over rounds discards it.
     times: dict[str, list[float]] = {name: [] for name in OBJECT_NAMES}
@@ -44,13 +45,13 @@ def bench_evaluations(n: int, seed: int, repeats: int) -> None:
         for name in OBJECT_NAMES:
             for params in points[name]:
                 start = time.perf_counter()
-                outcome = sim.evaluate(name, params)
+                outcome = sim.evaluate(name, params, hand=hand)
                 times[name].append(time.perf_counter() - start)
                 if round_ == 0:
                     kinds[name][2 if outcome.collision else (0 if outcome.n_contacts else 1)] += 1
     print(
-        f"one evaluation, {n} uniform 2-D grasps per object (seed {seed}), {repeats} rounds, "
-        f"CPU: {_cpu()}"
+        f"one evaluation, {hand} hand, {n} uniform 2-D grasps per object (seed {seed}), "
+        f"{repeats} rounds, CPU: {_cpu()}"
     )
     print(
         f"{'object':15s} {'median ms':>9s} {'rounds':>17s} {'p90 ms':>8s} {'max ms':>8s}"
@@ -77,7 +78,7 @@ def _cpu() -> str:
     return "unknown"
 
 
-def bench_scan(objects: list[str], workers: int, grid: int) -> None:
+def bench_scan(objects: list[str], workers: int, grid: int, hand: str) -> None:
     for name in objects:
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "scan.npz"
@@ -96,12 +97,14 @@ def bench_scan(objects: list[str], workers: int, grid: int) -> None:
                     str(workers),
                     "--out",
                     str(out),
+                    "--hand",
+                    hand,
                 ],
                 check=True,
                 stderr=subprocess.DEVNULL,
             )
             wall = time.perf_counter() - start
-        print(f"scan {name:15s} {grid}x{grid} on {workers} processes: {wall:6.1f} s wall")
+        print(f"scan {name:15s} {grid}x{grid} ({hand}) on {workers} processes: {wall:6.1f} s wall")
 
 
 def main() -> int:
@@ -114,11 +117,12 @@ def main() -> int:
     parser.add_argument("--grid", type=int, default=101)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--repeats", type=int, default=3, help="rounds over all objects")
+    parser.add_argument("--hand", default="barrett", help="barrett | parallel")
     args = parser.parse_args()
-    bench_evaluations(args.n, args.seed, args.repeats)
+    bench_evaluations(args.n, args.seed, args.repeats, args.hand)
     if args.scan != "none":
         objects = list(OBJECT_NAMES) if args.scan == "all" else [args.scan]
-        bench_scan(objects, args.workers, args.grid)
+        bench_scan(objects, args.workers, args.grid, args.hand)
     return 0
 
 
