@@ -143,6 +143,45 @@ def test_cuboid_between_the_pads_is_held_by_both_in_force_closure(sim: GraspSimu
         assert c.normal[1] == pytest.approx(-math.copysign(1.0, c.point_m[1]), abs=1e-6)
 
 
+def test_a_face_contact_reports_the_pads_whole_flat_face(sim: GraspSimulator) -> None:
+    # Pad on the cuboid's face: the contact patch is the pad's flat face (PyBullet rounds the
+    # box's edges by 1 mm), 16.5 mm deep along the approach (object x) and 15.5 mm across
+    # (object z), at the stop gap, whatever the face's two triangles are.
+    for offset in (0.0, 0.013, -0.021):
+        outcome = sim.evaluate("cuboid", {"distance_m": 0.01, "offset_m": offset}, hand="parallel")
+        for side in ("left_pad", "right_pad"):
+            points = np.array([c.point_m for c in outcome.contacts if c.link == side])
+            assert np.ptp(points[:, 0]) == pytest.approx(0.0165, abs=1e-4), offset
+            assert np.ptp(points[:, 2]) == pytest.approx(0.0155, abs=1e-4), offset
+            middle = (points[:, 2].max() + points[:, 2].min()) / 2
+            assert middle == pytest.approx(offset, abs=1e-4)  # centred on the pad
+        assert all(
+            c.gap_m == pytest.approx(closure.TARGET_GAP_M, abs=closure.GAP_TOLERANCE_M)
+            for c in outcome.contacts
+        )
+
+
+def test_a_line_contact_on_the_cylinder_spans_the_pad(sim: GraspSimulator) -> None:
+    # A flat pad on the cylinder's side touches it along a vertical line, as wide as the pad's
+    # flat face (15.5 mm): two such lines hold the cylinder in force closure.
+    outcome = sim.evaluate("cylinder", {"distance_m": 0.01, "offset_m": 0.004}, hand="parallel")
+    for side in ("left_pad", "right_pad"):
+        points = np.array([c.point_m for c in outcome.contacts if c.link == side])
+        assert np.abs(points[:, 1]) == pytest.approx(0.028, abs=2e-4)
+        assert np.ptp(points[:, 2]) == pytest.approx(0.0155, abs=1e-4)
+    assert outcome.force_closure
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.006, 0.0085, 0.012, 0.02])
+def test_a_sphere_on_a_pad_stays_one_point_contact(sim: GraspSimulator, offset: float) -> None:
+    # A curved surface touches a flat pad at one point, wherever on the face or its rounded
+    # rim: one contact per pad, never a sample nearer than the pad's own stop gap.
+    outcome = sim.evaluate("sphere", {"distance_m": 0.015, "offset_m": offset}, hand="parallel")
+    assert sorted(c.link for c in outcome.contacts) == ["left_pad", "right_pad"]
+    assert min(c.gap_m for c in outcome.contacts) >= closure.TARGET_GAP_M - closure.GAP_TOLERANCE_M
+    assert not outcome.force_closure
+
+
 def test_each_jaw_stops_at_its_own_contact(sim: GraspSimulator) -> None:
     # The cuboid 8 mm off the closing plane's centre: one jaw touches after 20.5 mm of
     # travel, the other goes on 16 mm further; both hold it (a compliant closure).

@@ -17,10 +17,16 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["MAX_CONTACTS", "MERGE_RADIUS_M", "select_contacts"]
+__all__ = ["MAX_CONTACTS", "MERGE_RADIUS_M", "PATCH_TOLERANCE_M", "select_contacts"]
 
 MAX_CONTACTS = 16  # OpenRAVE's grasper
 MERGE_RADIUS_M = 1e-3
+# A sample of a link's flat gripping surface (a hand's contact segments) is part of the
+# link's contact when it is this close to the object as the link's nearest point: the
+# extent of a face or line contact. A curved surface then stays one contact: on the sphere
+# (r = 30 mm) the samples within 10 µm lie within 0.8 mm of the nearest point, inside
+# MERGE_RADIUS_M.
+PATCH_TOLERANCE_M = 1e-5
 
 
 def select_contacts(

@@ -52,7 +52,7 @@ from graspbo_worker._pybullet import (
     POSITION_ON_B,
 )
 from graspbo_worker.assets_build import default_assets_dir
-from graspbo_worker.contacts import select_contacts
+from graspbo_worker.contacts import PATCH_TOLERANCE_M, select_contacts
 from graspbo_worker.grasper import APPROACH_START_M, Grasper, GraspFailedError, HandPlacement
 from graspbo_worker.hands import HandModel, hand_model
 from graspbo_worker.pose import (
@@ -457,7 +457,7 @@ class GraspSimulator:
 
         joints, stops = hand.close(grasper, mode.closure)
 
-        contacts = self._contacts(world, body, model, mode.touch_m)
+        contacts = self._contacts(world, body, model, mode.touch_m, hand)
         if not contacts:
             gap = grasper.closing_gap(mode.params)
             for name, value in joints.items():
@@ -480,10 +480,17 @@ class GraspSimulator:
 
     @staticmethod
     def _contacts(
-        world: World, body: HandBody, model: ObjectModel, touch_m: float
+        world: World, body: HandBody, model: ObjectModel, touch_m: float, hand: HandModel
     ) -> tuple[Contact, ...]:
         """Every hand point within ``touch_m`` of the object, merged and subsampled, with the
-        inward normal of the smooth surface there (of the contact itself on a crease)."""
+        inward normal of the smooth surface there (of the contact itself on a crease).
+
+        The engine answers one point per link and triangle, which samples a flat gripping
+        surface (a pad on a face, or along a cylinder's side) at arbitrary places; so a
+        touching link's :attr:`HandModel.contact_samples` add the closest object points of
+        each sample of its surface that are as near as the link's nearest point (within
+        ``PATCH_TOLERANCE_M``): the extent of a face or line contact.
+        """
         import pybullet as pb
 
         raw = pb.getClosestPoints(body.body, model.body, touch_m, physicsClientId=world.client)
@@ -496,6 +503,18 @@ class GraspSimulator:
             )
             for p in raw
         ]
+        for link, samples in hand.contact_samples.items():
+            index = body.link_index[link]
+            nearest = min((f.gap_m for f in found if f.link == index), default=None)
+            if nearest is None:
+                continue
+            within = min(nearest + PATCH_TOLERANCE_M, touch_m)
+            found += [
+                _Touch(index, point, outward, gap)
+                for point, outward, gap in world.surface_points(
+                    body.body, index, samples, model.body, within
+                )
+            ]
         # A degenerate normal (deep overlap) gives no usable contact.
         found = [f for f in found if float(np.linalg.norm(f.outward)) >= 0.5]
         if not found:

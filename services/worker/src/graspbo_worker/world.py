@@ -23,10 +23,19 @@ from graspbo_common.hands import DEFAULT_HAND
 from graspbo_common.objects import OBJECT_NAMES, Sphere, get_object
 from numpy.typing import NDArray
 
+from graspbo_worker._pybullet import (
+    DISTANCE,
+    LINK_FRAME_ORIENTATION,
+    LINK_FRAME_POSITION,
+    NORMAL_ON_B,
+    POSITION_ON_B,
+)
 from graspbo_worker._pybullet import pybullet as load_pybullet
 from graspbo_worker.assets_build import MANIFEST
 from graspbo_worker.hands import hand_model
+from graspbo_worker.hands.base import SurfaceSamples
 from graspbo_worker.normals import SmoothNormals
+from graspbo_worker.pose import matrix_to_quaternion
 
 __all__ = ["AssetError", "HandBody", "ObjectModel", "World", "load_manifest", "read_obj"]
 
@@ -36,6 +45,15 @@ class AssetError(GraspboError, ValueError):
 
 
 _REGENERATE = "regenerate the assets with `graspbo assets`"
+
+
+def _z_along(direction: NDArray[np.float64]) -> tuple[float, float, float, float]:
+    """A quaternion (xyzw) turning local z onto ``direction``."""
+    z = direction / float(np.linalg.norm(direction))
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= float(np.linalg.norm(x))
+    return matrix_to_quaternion(np.column_stack([x, np.cross(z, x), z]))
 
 
 def read_obj(path: Path) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -145,6 +163,7 @@ class World:
         self.client = pb.connect(pb.DIRECT)
         self._hands: dict[str, HandBody] = {}
         self._objects: dict[str, ObjectModel] = {}
+        self._probes: dict[tuple[float, float], int] = {}  # surface probes by size
 
     def hand(self, name: str = DEFAULT_HAND) -> HandBody:
         """The hand's body, loaded from its URDF on first use (UnknownHandError for a bad
@@ -253,6 +272,64 @@ class World:
         # Bullet pads a convex hull by a collision margin (1 mm here); the distances must be
         # the mesh's own.
         pb.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=self.client)
+        return body
+
+    def surface_points(
+        self, hand: int, link: int, samples: SurfaceSamples, obstacle: int, within_m: float
+    ) -> list[tuple[NDArray[np.float64], NDArray[np.float64], float]]:
+        """``(point on the obstacle, normal from it towards the hand, distance)`` of every
+        object point within ``within_m`` of a hand link's surface samples, as the engine
+        answers them: a capsule of the samples' radius along each segment (link frame), a
+        sphere for a segment of length 0."""
+        import pybullet as pb
+
+        c = self.client
+        if link == -1:
+            position, orientation = pb.getBasePositionAndOrientation(hand, physicsClientId=c)
+        else:
+            state = pb.getLinkState(hand, link, computeForwardKinematics=True, physicsClientId=c)
+            position, orientation = state[LINK_FRAME_POSITION], state[LINK_FRAME_ORIENTATION]
+        rotation = np.array(pb.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+        origin = np.asarray(position, dtype=float)
+        out = []
+        for a, b in samples.segments:
+            start, end = origin + rotation @ np.asarray(a), origin + rotation @ np.asarray(b)
+            length = float(np.linalg.norm(end - start))
+            probe = self._probe(length, samples.radius_m)
+            turn = _z_along(end - start) if length > 0 else (0.0, 0.0, 0.0, 1.0)
+            pb.resetBasePositionAndOrientation(
+                probe, ((start + end) / 2).tolist(), turn, physicsClientId=c
+            )
+            for p in pb.getClosestPoints(probe, obstacle, within_m, physicsClientId=c):
+                out.append(
+                    (
+                        np.asarray(p[POSITION_ON_B], dtype=float),
+                        np.asarray(p[NORMAL_ON_B], dtype=float),
+                        float(p[DISTANCE]),
+                    )
+                )
+        return out
+
+    def _probe(self, length_m: float, radius_m: float) -> int:
+        """A collision-only capsule body (``length_m`` between its cap centres; a sphere for
+        0), cached by its size."""
+        import pybullet as pb
+
+        key = (round(length_m, 7), round(radius_m, 7))
+        body = self._probes.get(key)
+        if body is None:
+            if key[0] > 0:
+                shape = pb.createCollisionShape(
+                    pb.GEOM_CAPSULE, radius=key[1], height=key[0], physicsClientId=self.client
+                )
+            else:
+                shape = pb.createCollisionShape(
+                    pb.GEOM_SPHERE, radius=key[1], physicsClientId=self.client
+                )
+            body = pb.createMultiBody(
+                baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=self.client
+            )
+            self._probes[key] = body
         return body
 
     def is_connected(self) -> bool:

@@ -52,7 +52,7 @@ from graspbo_common.hands import HANDS, HandSpec
 from graspbo_worker import closure
 from graspbo_worker._pybullet import DISTANCE, LINK_INDEX_B
 from graspbo_worker.hands import urdf as u
-from graspbo_worker.hands.base import Closing, LinkGeometry, Point
+from graspbo_worker.hands.base import Closing, LinkGeometry, Point, SurfaceSamples
 from graspbo_worker.probes import FAR_QUERY_RADIUS_M, Probe, Track, conservative_step
 
 if TYPE_CHECKING:
@@ -352,6 +352,9 @@ class BarrettHand:
     urdf_name = "barrett_like.urdf"
     links = LINK_GEOMETRY
     fingers = FINGERS
+    # Capsule fingers: the engine's closest point per triangle is the contact. The palm and
+    # knuckle boxes stay as OpenRAVE reports them too.
+    contact_samples: Mapping[str, SurfaceSamples] = {}
 
     def urdf(self) -> str:
         return urdf()

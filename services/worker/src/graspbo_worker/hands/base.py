@@ -19,7 +19,12 @@ of a grasp that touches nothing. What a hand adds:
 - ``gap_configurations(params)``: joint sets at which a grasp that touched nothing measures
   its gap to the object (a fixed set, so the gap is a continuous function of the pose);
 - ``link_bounds(grasper)``: a free lower bound of each link's distance to the object (the
-  order in which :meth:`Grasper.hand_gap` asks the engine).
+  order in which :meth:`Grasper.hand_gap` asks the engine);
+- ``contact_samples``: for links with a flat gripping surface, capsules lying on it
+  (:class:`SurfaceSamples`, link frame) whose nearest object points join the link's
+  contacts when they are as near as the link's own nearest point: the engine answers one
+  point per link and triangle, which samples a face or line contact at arbitrary places
+  (empty for a hand of curved links).
 
 Hand frame (every hand): origin at the centre of the palm surface, +z = palm normal = the
 approach direction (towards the object), and the fingers close along ±y, so that at zero
@@ -38,7 +43,7 @@ from graspbo_common.hands import HandSpec
 if TYPE_CHECKING:
     from graspbo_worker.grasper import Grasper
 
-__all__ = ["Closing", "HandModel", "LinkGeometry", "Point", "box_corners"]
+__all__ = ["Closing", "HandModel", "LinkGeometry", "Point", "SurfaceSamples", "box_corners"]
 
 Point = tuple[float, float, float]
 
@@ -78,6 +83,15 @@ def box_corners(geometry: LinkGeometry, origin: Point = (0.0, 0.0, 0.0)) -> list
     ]
 
 
+class SurfaceSamples(NamedTuple):
+    """Capsules of radius ``radius_m`` along ``segments`` (link frame; a segment of length 0
+    is a sphere) whose surfaces are part of the link's surface, so that the engine's
+    distance of each is exact and never less than the link's own."""
+
+    radius_m: float
+    segments: tuple[tuple[Point, Point], ...]
+
+
 class Closing(NamedTuple):
     """What closing the hand did: every joint after closing and where each finger stopped."""
 
@@ -92,6 +106,7 @@ class HandModel(Protocol):
     urdf_name: str
     links: Mapping[str, LinkGeometry]
     fingers: tuple[str, ...]
+    contact_samples: Mapping[str, SurfaceSamples]
 
     def urdf(self) -> str: ...
 

@@ -71,7 +71,7 @@ from graspbo_common.hands import HANDS, HandSpec
 
 from graspbo_worker import closure
 from graspbo_worker.hands import urdf as u
-from graspbo_worker.hands.base import Closing, LinkGeometry, Point, box_corners
+from graspbo_worker.hands.base import Closing, LinkGeometry, Point, SurfaceSamples, box_corners
 from graspbo_worker.probes import FAR_QUERY_RADIUS_M, Probe, Track, conservative_step
 
 if TYPE_CHECKING:
@@ -135,6 +135,35 @@ LINK_GEOMETRY: dict[str, LinkGeometry] = {
 }
 
 
+# PyBullet's collision margin of a URDF box: the box is its shape shrunk by this much and
+# grown back by a ball of this radius, so its edges and corners are rounded with it.
+BOX_MARGIN_M = 0.001
+
+
+def _pad_face_samples() -> SurfaceSamples:
+    """A pad's gripping face as PyBullet has it (its link frame: the face is y = 0): the
+    rounded rim of the shrunk face, four capsules of radius ``BOX_MARGIN_M`` along its edges
+    (two along the approach axis z, two across it) and four balls at its corners. A face
+    contact's extent is decided by the corners that touch (an edge lying on a face has its
+    nearest point anywhere along it), a line contact's by where the edges meet the line,
+    and the extent is what the wrench space's torques depend on (contacts between them,
+    with the same normal, add nothing)."""
+    m = BOX_MARGIN_M
+    hx = PAD_SIZE_M[0] / 2 - m
+    z0 = 0.04525 - PAD_SIZE_M[2] / 2 + m
+    z1 = 0.04525 + PAD_SIZE_M[2] / 2 - m
+    corners = [((x, m, z), (x, m, z)) for x in (-hx, hx) for z in (z0, z1)]
+    along = [((x, m, z0), (x, m, z1)) for x in (-hx, hx)]
+    across = [((-hx, m, z), (hx, m, z)) for z in (z0, z1)]
+    return SurfaceSamples(m, tuple(corners + along + across))
+
+
+def _mirrored(samples: SurfaceSamples) -> SurfaceSamples:
+    """The right pad's: y -> -y."""
+    flip = tuple(((a[0], -a[1], a[2]), (b[0], -b[1], b[2])) for a, b in samples.segments)
+    return SurfaceSamples(samples.radius_m, flip)
+
+
 def joint_name(side: str) -> str:
     return f"{side}_finger"
 
@@ -191,6 +220,12 @@ class ParallelJawHand:
     urdf_name = "parallel_jaw.urdf"
     links = LINK_GEOMETRY
     fingers = JAWS
+    # The pads' gripping faces: a patch on a face or a line along a cylinder's side, not the
+    # engine's one point per triangle (the fingers' and palm's boxes are reported as they are).
+    contact_samples: Mapping[str, SurfaceSamples] = {
+        "left_pad": _pad_face_samples(),
+        "right_pad": _mirrored(_pad_face_samples()),
+    }
 
     def urdf(self) -> str:
         return urdf()
