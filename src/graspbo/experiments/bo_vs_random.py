@@ -2,15 +2,15 @@
 
 Both run ``curve_trials`` (60) trials per seed in-process (:mod:`graspbo.experiments.curves`)
 on the same noisy objective as Table I; the curves are the incumbent's noise-free quality,
-mean ± sd over seeds (:mod:`graspbo.experiments.comparison`).
+mean ± sd over seeds (:mod:`graspbo.experiments.comparison`). The plan's hand and objects
+say what it runs on (the paper's seven objects and hand unless ``--hand`` / ``--objects``);
+the paper's figures are drawn for its set-up, a figure per object otherwise.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
-
-from graspbo_common.objects import OBJECT_NAMES
 
 from graspbo.experiments.comparison import (
     boundary_share,
@@ -34,20 +34,20 @@ PAPER_FIGURES = (("fig10", "sphere"), ("fig11", "mug"), ("fig12", "star_prism"))
 
 
 def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
-    truth = load_truth(out)["objects"]
+    truth = load_truth(out, plan.hand, plan.objects)["objects"]
     folder = out / RANDOM_DIR
     folder.mkdir(parents=True, exist_ok=True)
     runs = [
-        CurveRun(method, o, s, plan.curve_trials)
+        CurveRun(method, o, s, plan.curve_trials, plan.hand)
         for method in ("bo", "random")
-        for o in OBJECT_NAMES
+        for o in plan.objects
         for s in range(plan.random_seeds)
     ]
     curves = run_curves(runs, plan.processes)
     save_curves(folder / "curves.npz", curves)
     panels: dict[str, dict[str, Any]] = {}
     objects: dict[str, Any] = {}
-    for o in OBJECT_NAMES:
+    for o in plan.objects:
         panels[o] = {
             m: curve_matrix(curves[f"{m}/{o}"]["observed"], curves[f"{m}/{o}"]["noise_free"])
             for m in ("bo", "random")
@@ -58,18 +58,25 @@ def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
         panels,
         truth,
         out / figures["all"],
-        f"BO vs random search: incumbent quality, mean ± sd over {plan.random_seeds} seeds",
+        f"BO vs random search{'' if plan.paper_setup else f' ({plan.hand} hand)'}: incumbent "
+        f"quality, mean ± sd over {plan.random_seeds} seeds",
     )
-    for fig, o in PAPER_FIGURES:
-        figures[fig] = f"{RANDOM_DIR}/{fig}_{o}.png"
-        plot_curves(
-            {o: panels[o]},
-            truth,
-            out / figures[fig],
-            f"{fig.replace('fig', 'Fig. ')}: {o.replace('_', ' ')}, BO vs random",
+    single = (
+        [
+            (fig, o, f"{fig.replace('fig', 'Fig. ')}: {o.replace('_', ' ')}")
+            for fig, o in PAPER_FIGURES
+        ]
+        if plan.paper_setup
+        else [(o, o, f"{o.replace('_', ' ')}, {plan.hand} hand") for o in plan.objects]
+    )
+    for key, o, title in single:
+        figures[key] = (
+            f"{RANDOM_DIR}/{key}_{o}.png" if plan.paper_setup else f"{RANDOM_DIR}/{o}.png"
         )
+        plot_curves({o: panels[o]}, truth, out / figures[key], f"{title}, BO vs random")
     record = {
         "command": command,
+        "hand": plan.hand,
         "seeds": plan.random_seeds,
         "trials": plan.curve_trials,
         "noise": vars(NOISE),

@@ -3,6 +3,12 @@
 Every experiment writes its data and figures under ``--out`` (default ``results/``) and
 its wall time to ``<out>/timing.json``; every run ends by regenerating the report
 (``docs/results.md`` for ``--out results``, else ``<out>/results.md``) from what is there.
+
+``--hand`` and ``--objects`` run the ground truth and BO vs random with another hand or on
+some of the objects (e.g. ``graspbo experiment truth --hand parallel --objects
+sphere,cylinder,cuboid --out results/parallel``, then ``random`` with the same options); the
+report of such a folder has those two sections only (:mod:`graspbo.experiments.report_hand`).
+The other experiments are the paper's set-up.
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ from pathlib import Path
 from typing import Any
 
 EXPERIMENTS = ("truth", "scan1d", "table1", "random", "peers", "robust")
+# What --hand and --objects apply to.
+SCOPED = ("truth", "random")
 DEFAULT_OUT = Path("results")
 
 
@@ -33,6 +41,17 @@ def register(sub: Any) -> None:
     p.add_argument("--quick", action="store_true", help="tiny sizes: a smoke test (< 3 min)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="results folder (results/)")
     p.add_argument("--seeds", type=int, default=None, metavar="N", help="seeds of every experiment")
+    p.add_argument(
+        "--hand",
+        default=None,
+        help="truth and random with this hand (barrett | parallel; default barrett)",
+    )
+    p.add_argument(
+        "--objects",
+        default=None,
+        metavar="A,B,...",
+        help="truth and random on these objects (default: the paper's seven)",
+    )
     p.add_argument(
         "--doc",
         type=Path,
@@ -143,15 +162,23 @@ def _experiment(args: argparse.Namespace) -> int:
 
     if args.seeds is not None and args.seeds < 1:
         raise GraspboError(f"--seeds must be >= 1, got {args.seeds}")
-    plan = plan_for(args.quick, args.seeds)
+    scope = _scope(args)
+    plan = plan_for(args.quick, args.seeds, *scope)
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
     names = EXPERIMENTS if args.which == "all" else () if args.which == "report" else (args.which,)
+    if not plan.paper_setup and any(n not in SCOPED for n in names):
+        raise GraspboError(
+            f"experiment {args.which} runs the paper's set-up: --hand and --objects apply to "
+            f"{' and '.join(SCOPED)} (run each of them, then `report`)"
+        )
+    out.mkdir(parents=True, exist_ok=True)
     started, cpu_started, source_at_start = time.perf_counter(), cpu_seconds(), provenance()
     for name in names:
         command = "graspbo experiment " + shlex.join(
             [name, *(["--quick"] if args.quick else []), "--out", str(out)]
             + ([f"--seeds={args.seeds}"] if args.seeds is not None else [])
+            + ([f"--hand={args.hand}"] if args.hand is not None else [])
+            + ([f"--objects={args.objects}"] if args.objects is not None else [])
         )
         t, cpu, source = time.perf_counter(), cpu_seconds(), provenance()
         print(f"experiment {name} ...", file=sys.stderr, flush=True)
@@ -163,6 +190,39 @@ def _experiment(args: argparse.Namespace) -> int:
         elapsed = time.perf_counter() - started
         _record_time(out, "all", elapsed, cpu_seconds() - cpu_started, args.quick, source_at_start)
     doc = report_path(out, args.doc)
-    write_report(out, doc, plan)
+    if plan.paper_setup:
+        write_report(out, doc, plan)
+    else:
+        from graspbo.experiments.report_hand import write_hand_report
+
+        write_hand_report(out, doc, plan)
     print(f"report {doc}", file=sys.stderr)
     return 0
+
+
+def _scope(args: argparse.Namespace) -> tuple[str, tuple[str, ...]]:
+    """The hand and objects of ``--hand`` / ``--objects``, checked (one-line errors)."""
+    from graspbo_common.hands import DEFAULT_HAND, get_hand
+    from graspbo_common.objects import OBJECT_NAMES, OBJECTS, get_object
+
+    if args.which == "report" and args.hand is None and args.objects is None:
+        # The report of what is there: a folder's ground truth says what it was made with.
+        path = args.out / "truth" / "truth.json"
+        if path.exists():
+            truth = json.loads(path.read_text())
+            return truth.get("hand", DEFAULT_HAND), tuple(truth["objects"])
+    hand = get_hand(args.hand or DEFAULT_HAND).name
+    if args.objects is None:
+        return hand, OBJECT_NAMES
+    from graspbo_common.errors import GraspboError
+
+    names = tuple(o.strip() for o in args.objects.split(",") if o.strip())
+    if not names or len(set(names)) != len(names):
+        raise GraspboError(
+            f"--objects {args.objects!r}: expected distinct object names separated by commas"
+        )
+    for name in names:
+        get_object(name)
+    # The catalogue's order (the paper's seven first), so that the same set is the same scope.
+    order = list(OBJECTS)
+    return hand, tuple(sorted(names, key=order.index))

@@ -1,6 +1,7 @@
 """In-process runs of search methods on the noisy grasp objective, on all cores.
 
-A run is ``(method, object, seed)``: the method makes ``n`` trials of the 2-D grasp space;
+A run is ``(method, object, seed)`` (and the hand, the paper's by default): the method makes
+``n`` trials of the 2-D grasp space;
 trial k is evaluated by the simulator with the experiment noise drawn from
 ``noise_seed(seed, k)``, and its observed value, noise-free value and unit point are kept.
 Runs go to ``processes`` spawned processes (PyBullet is not fork-safe), one simulator and
@@ -19,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from graspbo_common.hands import DEFAULT_HAND
 from graspbo_common.objects import grasp_space
 from numpy.typing import NDArray
 
@@ -36,6 +38,7 @@ class CurveRun:
     object_name: str
     seed: int
     n_trials: int
+    hand: str = DEFAULT_HAND
 
 
 def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64], float]:
@@ -44,7 +47,7 @@ def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64
     from graspbo.experiments.searchers import search
 
     noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, NOISE.output)
-    space = grasp_space(run.object_name, 2)
+    space = grasp_space(run.object_name, 2, hand=run.hand)
     observed: list[float] = []
     noise_free: list[float] = []
     units: list[Array] = []
@@ -52,7 +55,7 @@ def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64
     def f(params: Any) -> float:
         k = len(observed)
         outcome = simulator().evaluate(
-            run.object_name, dict(params), noise=noise, seed=noise_seed(run.seed, k)
+            run.object_name, dict(params), noise=noise, seed=noise_seed(run.seed, k), hand=run.hand
         )
         clean = outcome.quality_noise_free
         observed.append(outcome.quality)

@@ -11,6 +11,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from graspbo_common.hands import DEFAULT_HAND
+from graspbo_common.objects import OBJECT_NAMES
+
 __all__ = ["FULL", "NOISE", "QUICK", "Noise", "Plan", "noise_seed", "plan_for"]
 
 
@@ -50,9 +53,17 @@ class Plan:
     robust_map_grid: int  # per axis of the robust scan (each point costs N + 1 closings)
     robust_map_executions: int
     robust_3d_objects: tuple[str, ...]  # objects of the 3-D space
+    # What truth and random run on (the paper's set-up unless --hand / --objects say so).
+    hand: str = DEFAULT_HAND
+    objects: tuple[str, ...] = OBJECT_NAMES
 
     def peer_seed_count(self, peer: str) -> int:
         return dict(self.peer_seeds)[peer]
+
+    @property
+    def paper_setup(self) -> bool:
+        """The paper's hand on the paper's seven objects (what every experiment can run)."""
+        return self.hand == DEFAULT_HAND and self.objects == OBJECT_NAMES
 
 
 FULL = Plan(
@@ -96,9 +107,15 @@ QUICK = Plan(
 )
 
 
-def plan_for(quick: bool, seeds: int | None = None) -> Plan:
-    """The full or quick plan; ``seeds`` replaces every seed count (peers included)."""
-    plan = QUICK if quick else FULL
+def plan_for(
+    quick: bool,
+    seeds: int | None = None,
+    hand: str = DEFAULT_HAND,
+    objects: tuple[str, ...] = OBJECT_NAMES,
+) -> Plan:
+    """The full or quick plan; ``seeds`` replaces every seed count (peers included); ``hand``
+    and ``objects`` what the ground truth and BO vs random run on."""
+    plan = replace(QUICK if quick else FULL, hand=hand, objects=tuple(objects))
     if seeds is None:
         return plan
     return replace(

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 from graspbo_common.errors import GraspboError
-from graspbo_common.objects import OBJECT_NAMES
+from graspbo_common.hands import DEFAULT_HAND
 
 from graspbo.experiments.files import write_json
 from graspbo.experiments.settings import Plan
@@ -36,12 +36,13 @@ TRUTH_DIR = "truth"
 SMALL_GRID_POINTS = 2_000
 
 
-def scan_command(object_name: str, grid: int, out: Path) -> str:
+def scan_command(object_name: str, grid: int, out: Path, hand: str = DEFAULT_HAND) -> str:
     """The stand-alone command that makes the same scan."""
-    return (
+    command = (
         f"graspbo scan --object {object_name} --dims 2 --grid {grid} "
         f"--out {out / TRUTH_DIR / object_name}.npz"
     )
+    return command if hand == DEFAULT_HAND else f"{command} --hand {hand}"
 
 
 def shares(quality: np.ndarray, collision: np.ndarray, n_contacts: np.ndarray) -> dict[str, float]:
@@ -86,8 +87,10 @@ def run_truth(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     folder = out / TRUTH_DIR
     folder.mkdir(parents=True, exist_ok=True)
     objects: dict[str, Any] = {}
-    for name in OBJECT_NAMES:
-        result = scan(name, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid))
+    for name in plan.objects:
+        result = scan(
+            name, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid), hand=plan.hand
+        )
         npz = folder / f"{name}.npz"
         result.save(npz)
         # The worker's format plus the command, so the file says how it was made.
@@ -97,13 +100,13 @@ def run_truth(out: Path, plan: Plan, command: str) -> dict[str, Any]:
             npz,
             **arrays,
             command=np.array(command),
-            scan_command=np.array(scan_command(name, plan.truth_grid, out)),
+            scan_command=np.array(scan_command(name, plan.truth_grid, out, plan.hand)),
         )
         plot_scan(result, folder / f"{name}.png")
         summary = summarise_scan(result.axes[0], result.axes[1], result.quality)
         approach = scan(
             name, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid),
-            procedure="approach",
+            procedure="approach", hand=plan.hand,
         )  # fmt: skip
         objects[name] = {
             **summary,
@@ -117,18 +120,33 @@ def run_truth(out: Path, plan: Plan, command: str) -> dict[str, Any]:
             "workers": result.workers,
             "npz": f"{TRUTH_DIR}/{name}.npz",
             "png": f"{TRUTH_DIR}/{name}.png",
-            "scan_command": scan_command(name, plan.truth_grid, out),
+            "scan_command": scan_command(name, plan.truth_grid, out, plan.hand),
         }
-    record = {"grid": plan.truth_grid, "command": command, "objects": objects}
+    record = {"grid": plan.truth_grid, "hand": plan.hand, "command": command, "objects": objects}
     write_json(folder / "truth.json", record)
     return record
 
 
-def load_truth(out: Path) -> dict[str, Any]:
+def load_truth(
+    out: Path, hand: str = DEFAULT_HAND, objects: tuple[str, ...] = ()
+) -> dict[str, Any]:
+    """``truth/truth.json``, checked to be the ground truth of ``hand`` on ``objects``."""
     path = out / TRUTH_DIR / "truth.json"
+    flags = "" if hand == DEFAULT_HAND else f" --hand {hand}"
+    if objects:
+        flags += f" --objects {','.join(objects)}"
     if not path.exists():
         raise GraspboError(
             f"{path} is missing: the experiments measure against the ground truth; "
-            f"run `graspbo experiment truth --out {out}` first"
+            f"run `graspbo experiment truth{flags} --out {out}` first"
         )
-    return json.loads(path.read_text())
+    truth = json.loads(path.read_text())
+    had = truth.get("hand", DEFAULT_HAND)
+    missing = [o for o in objects if o not in truth["objects"]]
+    if had != hand or missing:
+        what = f"the {had} hand" if had != hand else f"no {', '.join(missing)}"
+        raise GraspboError(
+            f"{path} is the ground truth of {what}: expected the {hand} hand on "
+            f"{', '.join(objects)}; run `graspbo experiment truth{flags} --out {out}` first"
+        )
+    return truth
