@@ -97,6 +97,13 @@ def test_worker_evaluates_a_grasp_and_sends_what_a_viewer_needs(worker_session) 
     approach = one(worker_session, request(spec, {"distance_m": 0.0, "offset_m": 0.0}))
     assert isinstance(approach, TrialResult), approach
     assert "palm" in approach.grasp.contact_links
+    # And which hand: the same worker closes the parallel gripper on the next request.
+    jaws = ObjectiveSpec("grasp", object="cuboid", hand="parallel")
+    reply = one(worker_session, request(jaws, {"distance_m": 0.01, "offset_m": 0.0}))
+    assert isinstance(reply, TrialResult), reply
+    assert reply.diagnostics["finger_stops"] == {"left": "object", "right": "object"}
+    assert set(reply.grasp.contact_links) == {"left_pad", "right_pad"}
+    assert set(reply.grasp.joint_angles) == {"left_finger", "right_finger"}
 
 
 def test_worker_evaluates_a_synthetic_objective(worker_session) -> None:
@@ -126,6 +133,21 @@ def test_worker_evaluates_a_synthetic_objective(worker_session) -> None:
             "unknown procedure 'fly': expected one of place, approach",
         ),
         (ObjectiveSpec("branin"), {"x1": 1.0}, "missing x2"),
+        (
+            ObjectiveSpec("grasp", object="mug", hand="robotiq"),
+            {"distance_m": 0.01},
+            "unknown hand 'robotiq': expected one of barrett, parallel",
+        ),
+        (
+            ObjectiveSpec("grasp", object="mug", hand="parallel"),
+            {"distance_m": 0.01, "spread_rad": 1.0},
+            "grasp parameter 'spread_rad' does not apply to the parallel hand",
+        ),
+        (
+            ObjectiveSpec("grasp", object="mug", hand="parallel", closure="breakaway"),
+            {"distance_m": 0.01},
+            "closure 'breakaway' does not apply to the parallel hand: expected rigid",
+        ),
     ],
 )
 def test_worker_rejects_bad_requests_with_a_clear_error(

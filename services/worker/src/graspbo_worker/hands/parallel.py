@@ -158,6 +158,18 @@ def _pad_face_samples() -> SurfaceSamples:
     return SurfaceSamples(m, tuple(corners + along + across))
 
 
+def _palm_face_samples() -> SurfaceSamples:
+    """The palm surface (the hand body's front face, z = 0 in the hand frame) as PyBullet
+    has it: its shrunk outline's four corners and four edges, radius ``BOX_MARGIN_M``, as
+    for the pads. The palm lies flat on an object's face wherever ``distance_m`` is 0."""
+    m = BOX_MARGIN_M
+    hx, hy = PALM_SIZE_M[0] / 2 - m, PALM_SIZE_M[1] / 2 - m
+    corners = [((x, y, -m), (x, y, -m)) for x in (-hx, hx) for y in (-hy, hy)]
+    along_y = [((x, -hy, -m), (x, hy, -m)) for x in (-hx, hx)]
+    along_x = [((-hx, y, -m), (hx, y, -m)) for y in (-hy, hy)]
+    return SurfaceSamples(m, tuple(corners + along_y + along_x))
+
+
 def _mirrored(samples: SurfaceSamples) -> SurfaceSamples:
     """The right pad's: y -> -y."""
     flip = tuple(((a[0], -a[1], a[2]), (b[0], -b[1], b[2])) for a, b in samples.segments)
@@ -220,9 +232,11 @@ class ParallelJawHand:
     urdf_name = "parallel_jaw.urdf"
     links = LINK_GEOMETRY
     fingers = JAWS
-    # The pads' gripping faces: a patch on a face or a line along a cylinder's side, not the
-    # engine's one point per triangle (the fingers' and palm's boxes are reported as they are).
+    # The pads' gripping faces and the palm surface: a patch on a face or a line along a
+    # cylinder's side, not the engine's one point per triangle (the fingers' boxes, which
+    # touch an object only beside the pads, are reported as the engine answers).
     contact_samples: Mapping[str, SurfaceSamples] = {
+        "palm": _palm_face_samples(),
         "left_pad": _pad_face_samples(),
         "right_pad": _mirrored(_pad_face_samples()),
     }
