@@ -106,8 +106,10 @@ def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -
             f"BO at trial {n}",
             f"random at trial {n}",
             f"BO vs random (trial {n})",
-            "BO: trials to 5 % (palm clear)",
-            "random: trials to 5 % (palm clear)",
+            "BO: trials to 5 % of Q*",
+            "random: trials to 5 % of Q*",
+            "BO: to 5 % (palm clear)",
+            "random: to 5 % (palm clear)",
         ),
     ]
     for o, r in random["objects"].items():
@@ -116,8 +118,8 @@ def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -
             f"| {o} | {b['area_mean']:.3f} ± {b['area_sd']:.3f} | "
             f"{x['area_mean']:.3f} ± {x['area_sd']:.3f} | {verdict_text(v)} | "
             f"{b['final_mean']:.3f} ± {b['final_sd']:.3f} | {x['final_mean']:.3f} ± "
-            f"{x['final_sd']:.3f} | {verdict_text(v['final'])} | "
-            f"{_count(b['clear_t5'], n)} | {_count(x['clear_t5'], n)} |"
+            f"{x['final_sd']:.3f} | {verdict_text(v['final'])} | {_count(b['t5'], n)} | "
+            f"{_count(x['t5'], n)} | {_count(b['clear_t5'], n)} | {_count(x['clear_t5'], n)} |"
         )
     verdicts = [r["bo_vs_random"] for r in random["objects"].values()]
     lines += [
@@ -127,7 +129,8 @@ def _section_random(random: dict[str, Any] | None, link: Callable[[str], str]) -
         f"U test at p < 0.05. Against random search BO is, by area, {tally(verdicts)} "
         f"objects; by the final incumbent, {tally([v['final'] for v in verdicts])}. Trials "
         "to 5 %: median [quartiles] of the trials the incumbent needs to come within 5 % of "
-        "the best grasp with the palm clear (>N: not within the run).",
+        "Q* or of the best grasp with the palm clear (>N: not within the run; (k/N): runs "
+        "that got there; for a palm-clear maximum <= 0 the 5 % are of the map's range).",
         "",
     ]
     for key, path in random["figures"].items():
