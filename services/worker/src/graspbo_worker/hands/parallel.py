@@ -98,7 +98,8 @@ PALM_SIZE_M = (0.04, 0.204, FLANGE_TO_PALM_M)
 JOINT_Z_M = 0.0584 - FLANGE_TO_PALM_M  # the finger joints, 7.6 mm behind the palm surface
 OPEN_M = 0.04  # a jaw's travel: the pad's inner face 0 .. 40 mm from the centre
 PAD_SIZE_M = (0.0175, 0.0152, 0.0185)
-PAD_BASE_Z_M = JOINT_Z_M + 0.04525 - PAD_SIZE_M[2] / 2  # 0.0284 in front of the palm
+PAD_ABOVE_JOINT_M = 0.04525  # the pad's centre above the finger joint (franka_hand.xacro)
+PAD_BASE_Z_M = JOINT_Z_M + PAD_ABOVE_JOINT_M - PAD_SIZE_M[2] / 2  # 28.4 mm before the palm
 FINGER_SIZE_M = (0.022, 0.015, PAD_BASE_Z_M)
 FINGER_INSET_M = 0.011  # the finger's inner face, outboard of the pad's
 REACH_M = PAD_BASE_Z_M + PAD_SIZE_M[2]
@@ -114,9 +115,8 @@ GAP_OPENINGS_M = (0.04, 0.03, 0.02, 0.01, 0.0)
 def _pad(side: str) -> LinkGeometry:
     s = _SIGN[side]
     size_y = PAD_SIZE_M[1]
-    return LinkGeometry(
-        "box", size_m=PAD_SIZE_M, centre_m=(0.0, s * size_y / 2, 0.04525)
-    )  # link frame at the joint: (0, ±q, JOINT_Z_M)
+    # The link frame is at the joint, (0, ±q, JOINT_Z_M): the pad's inner face at its y = 0.
+    return LinkGeometry("box", size_m=PAD_SIZE_M, centre_m=(0.0, s * size_y / 2, PAD_ABOVE_JOINT_M))
 
 
 def _finger(side: str) -> LinkGeometry:
@@ -150,8 +150,8 @@ def _pad_face_samples() -> SurfaceSamples:
     with the same normal, add nothing)."""
     m = BOX_MARGIN_M
     hx = PAD_SIZE_M[0] / 2 - m
-    z0 = 0.04525 - PAD_SIZE_M[2] / 2 + m
-    z1 = 0.04525 + PAD_SIZE_M[2] / 2 - m
+    z0 = PAD_ABOVE_JOINT_M - PAD_SIZE_M[2] / 2 + m
+    z1 = PAD_ABOVE_JOINT_M + PAD_SIZE_M[2] / 2 - m
     corners = [((x, m, z), (x, m, z)) for x in (-hx, hx) for z in (z0, z1)]
     along = [((x, m, z0), (x, m, z1)) for x in (-hx, hx)]
     across = [((-hx, m, z), (hx, m, z)) for z in (z0, z1)]
