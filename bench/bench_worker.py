@@ -4,14 +4,15 @@
     uv run python bench/bench_worker.py --scan all      # + every object's scan
     uv run python bench/bench_worker.py --scan none --n 200 --repeats 5
     uv run python bench/bench_worker.py --scan none --user-meshes 20000   # + user meshes
+    uv run python bench/bench_worker.py --hand parallel # the parallel-jaw gripper
 
 Evaluations: ``--n`` grasps drawn uniformly (seeded) from each object's 2-D space
-(``distance_m``, ``offset_m``) in one process, after one warm-up per object (first use
-loads the mesh), in ``--repeats`` rounds over all objects. Prints the median over all
-rounds and the range of the per-round medians (the machine is shared), p90 and the
-touching / no contact / backed-off start counts. Scan: ``graspbo scan`` wall time on
-``--workers`` processes (default 2, the machine's cores). Goal: <= 5 ms median per
-evaluation, <= 60 s per scan.
+(``distance_m``, ``offset_m``) for ``--hand`` (default barrett) in one process, after one
+warm-up per object (first use loads the mesh), in ``--repeats`` rounds over all objects.
+Prints the median over all rounds and the range of the per-round medians (the machine is
+shared), p90 and the touching / no contact / backed-off start counts. Scan: ``graspbo scan``
+wall time on ``--workers`` processes (default 2, the machine's cores). Goal: <= 5 ms median
+per evaluation, <= 60 s per scan.
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ def user_meshes(faces: int, folder: Path) -> dict[str, Any]:
     return meshes
 
 
-def bench_evaluations(n: int, seed: int, repeats: int, objects: dict[str, Any]) -> None:
+def bench_evaluations(n: int, seed: int, repeats: int, objects: dict[str, Any], hand: str) -> None:
     from graspbo_common.objects import grasp_space
     from graspbo_worker.simulator import GraspSimulator
 
@@ -57,9 +58,9 @@ def bench_evaluations(n: int, seed: int, repeats: int, objects: dict[str, Any]) 
     sim = GraspSimulator()
     points = {}
     for name, obj in objects.items():
-        space = grasp_space(obj, 2)
+        space = grasp_space(obj, 2, hand=hand)
         points[name] = [space.from_unit(u) for u in rng.random((n, space.dim))]
-        sim.evaluate(obj, points[name][0])  # warm-up: mesh load
+        sim.evaluate(obj, points[name][0], hand=hand)  # warm-up: mesh and hand load
     # Round k times the same grasps on every object in turn: a burst of load on this shared
     # machine then hits every object alike, and the median over rounds discards it.
     times: dict[str, list[float]] = {name: [] for name in objects}
@@ -68,13 +69,13 @@ def bench_evaluations(n: int, seed: int, repeats: int, objects: dict[str, Any]) 
         for name, obj in objects.items():
             for params in points[name]:
                 start = time.perf_counter()
-                outcome = sim.evaluate(obj, params)
+                outcome = sim.evaluate(obj, params, hand=hand)
                 times[name].append(time.perf_counter() - start)
                 if round_ == 0:
                     kinds[name][2 if outcome.collision else (0 if outcome.n_contacts else 1)] += 1
     print(
-        f"one evaluation, {n} uniform 2-D grasps per object (seed {seed}), {repeats} rounds, "
-        f"CPU: {_cpu()}"
+        f"one evaluation, {hand} hand, {n} uniform 2-D grasps per object (seed {seed}), "
+        f"{repeats} rounds, CPU: {_cpu()}"
     )
     print(
         f"{'object':22s} {'median ms':>9s} {'rounds':>17s} {'p90 ms':>8s} {'max ms':>8s}"
@@ -101,7 +102,7 @@ def _cpu() -> str:
     return "unknown"
 
 
-def bench_scan(objects: list[str], workers: int, grid: int) -> None:
+def bench_scan(objects: list[str], workers: int, grid: int, hand: str) -> None:
     for name in objects:
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "scan.npz"
@@ -120,12 +121,14 @@ def bench_scan(objects: list[str], workers: int, grid: int) -> None:
                     str(workers),
                     "--out",
                     str(out),
+                    "--hand",
+                    hand,
                 ],
                 check=True,
                 stderr=subprocess.DEVNULL,
             )
             wall = time.perf_counter() - start
-        print(f"scan {name:15s} {grid}x{grid} on {workers} processes: {wall:6.1f} s wall")
+        print(f"scan {name:15s} {grid}x{grid} ({hand}) on {workers} processes: {wall:6.1f} s wall")
 
 
 def main() -> int:
@@ -145,15 +148,16 @@ def main() -> int:
         metavar="FACES",
         help="also two generated user meshes of about FACES triangles (e.g. 20000)",
     )
+    parser.add_argument("--hand", default="barrett", help="barrett | parallel")
     args = parser.parse_args()
     objects: dict[str, Any] = {name: name for name in OBJECT_NAMES}
     with tempfile.TemporaryDirectory() as tmp:
         if args.user_meshes:
             objects.update(user_meshes(args.user_meshes, Path(tmp)))
-        bench_evaluations(args.n, args.seed, args.repeats, objects)
+        bench_evaluations(args.n, args.seed, args.repeats, objects, args.hand)
     if args.scan != "none":
         objects = list(OBJECT_NAMES) if args.scan == "all" else [args.scan]
-        bench_scan(objects, args.workers, args.grid)
+        bench_scan(objects, args.workers, args.grid, args.hand)
     return 0
 
 

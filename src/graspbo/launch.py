@@ -270,16 +270,18 @@ def settings_from(args: argparse.Namespace) -> Any:
 def _grasp_objective(args: argparse.Namespace) -> tuple[Any, Any, bytes | None]:
     """The grasp space and the grasp objective a run's options describe (checked), and the
     asset of a user's mesh (``--object-file``)."""
+    from graspbo_common.hands import get_hand
     from graspbo_common.objects import get_object, grasp_space
     from graspbo_common.protocol import ObjectiveSpec, PoseNoiseSpec
 
+    get_hand(args.hand)
     dims: int | list[str] = int(args.dims) if args.dims.isdigit() else args.dims.split(",")
     loaded = load_object_file(args)
     if loaded is None:
         get_object(args.object)
-        space = grasp_space(args.object, dims)
+        space = grasp_space(args.object, dims, hand=args.hand)
     else:
-        space = grasp_space(loaded.mesh, dims)
+        space = grasp_space(loaded.mesh, dims, hand=args.hand)
     noise = PoseNoiseSpec(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
     has_noise = any(
         v > 0 for v in (args.noise_position_m, args.noise_rotation_rad, args.noise_output)
@@ -291,8 +293,9 @@ def _grasp_objective(args: argparse.Namespace) -> tuple[Any, Any, bytes | None]:
         "grasp",
         object=args.object if loaded is None else loaded.mesh.name,
         object_sha256=None if loaded is None else loaded.mesh.sha256,
+        hand=args.hand,
         noise=noise if has_noise else None,
-        closure=check_closure(args.closure),
+        closure=check_closure(args.closure, args.hand),
         procedure=check_procedure(args.procedure),
         touch_m=check_touch(args.touch_tolerance_m),
     )

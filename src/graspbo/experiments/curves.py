@@ -1,7 +1,8 @@
 """In-process runs of search methods on the noisy grasp objective, on all cores.
 
-A run is ``(method, object, seed)``: the method makes ``n`` trials of a grasp space (the
-2-D one of the paper unless the run names other parameters);
+A run is ``(method, object, seed)`` (and the hand, the paper's by default): the method makes
+``n`` trials of a grasp space (the 2-D one of the paper unless the run names other
+parameters);
 trial k is evaluated by the simulator with the experiment noise drawn from
 ``noise_seed(seed, k)``, and its observed value, noise-free value and unit point are kept.
 Runs go to ``processes`` spawned processes (PyBullet is not fork-safe), one simulator and
@@ -20,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from graspbo_common.hands import DEFAULT_HAND
 from graspbo_common.objects import grasp_space
 from numpy.typing import NDArray
 
@@ -38,6 +40,7 @@ class CurveRun:
     seed: int
     n_trials: int
     parameters: tuple[str, ...] = ("distance_m", "offset_m")  # the grasp space's axes
+    hand: str = DEFAULT_HAND
 
 
 def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64], float]:
@@ -46,7 +49,7 @@ def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64
     from graspbo.experiments.searchers import search
 
     noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, NOISE.output)
-    space = grasp_space(run.object_name, list(run.parameters))
+    space = grasp_space(run.object_name, list(run.parameters), hand=run.hand)
     observed: list[float] = []
     noise_free: list[float] = []
     units: list[Array] = []
@@ -54,7 +57,7 @@ def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64
     def f(params: Any) -> float:
         k = len(observed)
         outcome = simulator().evaluate(
-            run.object_name, dict(params), noise=noise, seed=noise_seed(run.seed, k)
+            run.object_name, dict(params), noise=noise, seed=noise_seed(run.seed, k), hand=run.hand
         )
         clean = outcome.quality_noise_free
         observed.append(outcome.quality)

@@ -41,6 +41,7 @@ class RunInfo:
     unscented: bool  # a UBO run: its unscented mean and EI are drawn too
     # d > 2: the two parameters (indices, x then y) whose slice the maps are drawn on
     slice_axes: tuple[int, int] | None = None
+    hand: str = "barrett"  # the hand the grasps close (drawn from its URDF in the assets)
 
 
 @dataclass(frozen=True)

@@ -17,10 +17,20 @@ from graspbo_common.writable import check_writable_file
 
 def register(sub: Any) -> None:
     objects = sub.add_parser("objects", help="list the objects, their sizes and grasp spaces")
+    objects.add_argument(
+        "--hand", default=None, help="the grasp spaces for this hand (default barrett)"
+    )
     objects.add_argument("--json", action="store_true", help="print JSON")
     add_object_file_arguments(objects)
     objects.set_defaults(handler=_objects)
+    _register_evaluate(sub)
+    _register_scan(sub)
+    assets = sub.add_parser("assets", help="regenerate the hand URDF and the object meshes")
+    assets.add_argument("--out", type=Path, default=None, help="assets directory")
+    assets.set_defaults(handler=_assets)
 
+
+def _register_evaluate(sub: Any) -> None:
     evaluate = sub.add_parser("evaluate", help="simulate one grasp trial")
     evaluate.add_argument("--object", default=None, help="object name (see `graspbo objects`)")
     add_object_file_arguments(evaluate)
@@ -49,6 +59,8 @@ def register(sub: Any) -> None:
     evaluate.add_argument("--json", action="store_true", help="print JSON")
     evaluate.set_defaults(handler=_evaluate)
 
+
+def _register_scan(sub: Any) -> None:
     scan = sub.add_parser("scan", help="dense grid of grasp qualities and a heat map")
     scan.add_argument("--object", default=None, help="object name (see `graspbo objects`)")
     add_object_file_arguments(scan)
@@ -72,10 +84,6 @@ def register(sub: Any) -> None:
     scan.add_argument("--seed", type=int_at_least(0), default=0, help="robust: pose-error seed")
     _grasping_arguments(scan)
     scan.set_defaults(handler=_scan)
-
-    assets = sub.add_parser("assets", help="regenerate the hand URDF and the object meshes")
-    assets.add_argument("--out", type=Path, default=None, help="assets directory")
-    assets.set_defaults(handler=_assets)
 
 
 def _grasping_arguments(p: argparse.ArgumentParser) -> None:
@@ -101,8 +109,10 @@ def _grasped(args: argparse.Namespace) -> str | MeshObject:
 
 
 def _objects(args: argparse.Namespace) -> int:
+    from graspbo_common.hands import DEFAULT_HAND, get_hand
     from graspbo_common.objects import OBJECTS, describe, grasp_space
 
+    hand = get_hand(args.hand or DEFAULT_HAND)
     loaded = load_object_file(args)
     described = [(OBJECTS[n], describe(OBJECTS[n])) for n in OBJECTS]
     if loaded is not None:
@@ -110,13 +120,24 @@ def _objects(args: argparse.Namespace) -> int:
     rows = []
     for obj, row in described:
         row["grasp_space"] = {
-            "1d": grasp_space(obj, 1).to_dict(),
-            "2d": grasp_space(obj, 2).to_dict(),
+            "1d": grasp_space(obj, 1, hand=hand.name).to_dict(),
+            "2d": grasp_space(obj, 2, hand=hand.name).to_dict(),
+            # Every parameter the hand has.
+            "all": grasp_space(obj, list(hand.parameters), hand=hand.name).to_dict(),
         }
         rows.append(row)
     if args.json:
-        print(json.dumps({"objects": rows}, indent=2))
+        summary = {
+            "name": hand.name,
+            "description": hand.description,
+            "reach_m": hand.reach_m,
+            "half_width_m": hand.half_width_m,
+            "parameters": list(hand.parameters),
+            "closures": list(hand.closures),
+        }
+        print(json.dumps({"hand": summary, "objects": rows}, indent=2))
         return 0
+    print(f"hand: {hand.name} ({hand.description})")
     for row in rows:
         size = " x ".join(f"{1000 * s:.0f}" for s in row["size_m"])
         bounds = ", ".join(
@@ -144,15 +165,17 @@ def _parse_sets(items: list[str]) -> dict[str, float]:
 
 def _evaluate(args: argparse.Namespace) -> int:
     from graspbo_common.grasping import check_closure, check_procedure, check_touch
+    from graspbo_common.objects import validate_grasp
 
     from graspbo_worker.pose import PoseNoise
     from graspbo_worker.simulator import GraspSimulator
 
     obj = _grasped(args)
-    check_closure(args.closure)
+    check_closure(args.closure, args.hand)
     check_procedure(args.procedure)
     check_touch(args.touch_tolerance_m)
     params = _parse_sets(args.set)
+    validate_grasp(obj, params, args.hand)  # before the engine loads
     noise = PoseNoise(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
     if args.robust is not None and not (args.noise_position_m > 0 or args.noise_rotation_rad > 0):
         raise ParameterError(
@@ -168,6 +191,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             closure=args.closure,
             procedure=args.procedure,
             touch_m=args.touch_tolerance_m,
+            hand=args.hand,
         )
         robust = (
             None
@@ -181,6 +205,7 @@ def _evaluate(args: argparse.Namespace) -> int:
                 closure=args.closure,
                 procedure=args.procedure,
                 touch_m=args.touch_tolerance_m,
+                hand=args.hand,
             )
         )
     summary = _evaluation_summary(outcome.to_dict())
@@ -198,6 +223,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 SUMMARY_FIELDS = (
     "object",
+    "hand",
     "params",
     "quality",
     "quality_noise_free",
@@ -229,7 +255,7 @@ def _scan(args: argparse.Namespace) -> int:
     from graspbo_worker.scan import RobustSettings, plot_scan, scan
 
     obj = _grasped(args)
-    check_closure(args.closure)
+    check_closure(args.closure, args.hand)
     check_procedure(args.procedure)
     check_touch(args.touch_tolerance_m)
     if args.grid < 2:
@@ -259,12 +285,14 @@ def _scan(args: argparse.Namespace) -> int:
         procedure=args.procedure,
         touch_m=args.touch_tolerance_m,
         robust=robust,
+        hand=args.hand,
     )
     result.save(out)
     if args.png is not None:
         plot_scan(result, args.png)
     print(
-        f"{result.object_name}: {result.quality.size} grasps in {result.seconds:.1f} s on "
+        f"{result.object_name} ({args.hand}): {result.quality.size} grasps in "
+        f"{result.seconds:.1f} s on "
         f"{result.workers} processes, force closure {int(result.force_closure.sum())}, "
         f"collision {int(result.collision.sum())}, best {result.quality.max():.4f} -> {out}",
         file=sys.stderr,
@@ -279,5 +307,6 @@ def _assets(args: argparse.Namespace) -> int:
     manifest = build_all(out)
     for name, entry in manifest["objects"].items():
         print(f"{name:15s} {entry['faces']:6d} faces  rho {entry['rho_m']:.4f} m  {entry['mesh']}")
-    print(f"hand -> {out}/{manifest['hand']}")
+    for name, urdf in manifest["hands"].items():
+        print(f"hand {name:10s} -> {out}/{urdf}")
     return 0

@@ -1,11 +1,12 @@
-"""The PyBullet world of one worker process: the hand and the objects, built once.
+"""The PyBullet world of one worker process: the hands and the objects, built once.
 
 Objects are static triangle meshes (``GEOM_FORCE_CONCAVE_TRIMESH``, mass 0), so the mug,
 the wine glass and the star prism keep their concavity for collision; the sphere, being
 one, collides as the exact primitive (its mesh still gives ρ and the support). Each body is
 created on first use and cached, all at the origin (closest-point queries are pairwise, so
-they never see each other). The hand is a fixed-base multibody whose pose and joints are
-reset for every trial; nothing is reloaded between trials.
+they never see each other; nor do the hands, each loaded from its URDF on first use). A hand
+is a fixed-base multibody whose pose and joints are reset for every trial; nothing is
+reloaded between trials.
 """
 
 from __future__ import annotations
@@ -19,16 +20,26 @@ from typing import Any
 
 import numpy as np
 from graspbo_common.errors import GraspboError
+from graspbo_common.hands import DEFAULT_HAND
 from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objects import OBJECT_NAMES, Sphere, get_object
 from numpy.typing import NDArray
 
-from graspbo_worker import hand
+from graspbo_worker._pybullet import (
+    DISTANCE,
+    LINK_FRAME_ORIENTATION,
+    LINK_FRAME_POSITION,
+    NORMAL_ON_B,
+    POSITION_ON_B,
+)
 from graspbo_worker._pybullet import pybullet as load_pybullet
 from graspbo_worker.assets_build import MANIFEST
+from graspbo_worker.hands import hand_model
+from graspbo_worker.hands.base import SurfaceSamples
 from graspbo_worker.normals import SmoothNormals
+from graspbo_worker.pose import matrix_to_quaternion
 
-__all__ = ["AssetError", "HandModel", "ObjectModel", "World", "load_manifest", "read_obj"]
+__all__ = ["AssetError", "HandBody", "ObjectModel", "World", "load_manifest", "read_obj"]
 
 
 class AssetError(GraspboError, ValueError):
@@ -36,6 +47,15 @@ class AssetError(GraspboError, ValueError):
 
 
 _REGENERATE = "regenerate the assets with `graspbo assets`"
+
+
+def _z_along(direction: NDArray[np.float64]) -> tuple[float, float, float, float]:
+    """A quaternion (xyzw) turning local z onto ``direction``."""
+    z = direction / float(np.linalg.norm(direction))
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= float(np.linalg.norm(x))
+    return matrix_to_quaternion(np.column_stack([x, np.cross(z, x), z]))
 
 
 def read_obj(path: Path) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -132,7 +152,9 @@ class ObjectModel:
 
 
 @dataclass(frozen=True)
-class HandModel:
+class HandBody:
+    """A hand loaded into the world."""
+
     body: int
     link_index: dict[str, int]  # link name -> PyBullet link index (palm = -1)
     joint_index: dict[str, int]  # joint name -> PyBullet joint index
@@ -177,21 +199,41 @@ def _is_convex(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> bool:
 
 
 class World:
-    """One PyBullet DIRECT client with the hand loaded and objects created on demand."""
+    """One PyBullet DIRECT client with the hands and objects created on demand."""
 
     def __init__(self, assets_dir: Path) -> None:
         pb = load_pybullet()
 
         self.assets_dir = assets_dir
         self.manifest = load_manifest(assets_dir)
-        urdf = assets_dir / self.manifest["hand"]
+        self.client = pb.connect(pb.DIRECT)
+        self._hands: dict[str, HandBody] = {}
+        self._objects: dict[str, ObjectModel] = {}
+        self._probes: dict[tuple[float, float], int] = {}  # surface probes by size
+
+    def hand(self, name: str = DEFAULT_HAND) -> HandBody:
+        """The hand's body, loaded from its URDF on first use (UnknownHandError for a bad
+        name, AssetError for a missing or wrong URDF)."""
+        cached = self._hands.get(name)
+        if cached is not None:
+            return cached
+        import pybullet as pb
+
+        model = hand_model(name)
+        relative = self.manifest.get("hands", {}).get(name)
+        if relative is None and name == DEFAULT_HAND:
+            relative = self.manifest["hand"]  # a manifest from before the hands map
+        if relative is None:
+            raise AssetError(
+                f"asset manifest {self.assets_dir / MANIFEST} lists no URDF for the {name} "
+                f"hand: {_REGENERATE}"
+            )
+        urdf = self.assets_dir / relative
         if not urdf.is_file():
             raise AssetError(f"hand URDF {urdf} does not exist: {_REGENERATE}")
-        self.client = pb.connect(pb.DIRECT)
         try:
             body = pb.loadURDF(str(urdf), useFixedBase=True, physicsClientId=self.client)
         except pb.error as exc:
-            pb.disconnect(self.client)
             raise AssetError(f"hand URDF {urdf} cannot be loaded ({exc}): {_REGENERATE}") from None
         joints: dict[str, int] = {}
         links: dict[str, int] = {"palm": -1}
@@ -199,15 +241,16 @@ class World:
             info = pb.getJointInfo(body, j, physicsClientId=self.client)
             joints[info[1].decode()] = j
             links[info[12].decode()] = j
-        expected = set(hand.LINK_GEOMETRY)
+        expected = set(model.links)
         if not expected <= set(links):
-            pb.disconnect(self.client)
+            pb.removeBody(body, physicsClientId=self.client)
             raise AssetError(
                 f"hand URDF {urdf} lacks links {', '.join(sorted(expected - set(links)))}: "
                 f"{_REGENERATE}"
             )
-        self.hand = HandModel(body, links, joints)
-        self._objects: dict[str, ObjectModel] = {}
+        hand = HandBody(body, links, joints)
+        self._hands[name] = hand
+        return hand
 
     def object(self, obj: str | MeshObject) -> ObjectModel:
         """The object's body, created on first use: a catalogue name (UnknownObjectError for a
@@ -315,6 +358,64 @@ class World:
         # Bullet pads a convex hull by a collision margin (1 mm here); the distances must be
         # the mesh's own.
         pb.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=self.client)
+        return body
+
+    def surface_points(
+        self, hand: int, link: int, samples: SurfaceSamples, obstacle: int, within_m: float
+    ) -> list[tuple[NDArray[np.float64], NDArray[np.float64], float]]:
+        """``(point on the obstacle, normal from it towards the hand, distance)`` of every
+        object point within ``within_m`` of a hand link's surface samples, as the engine
+        answers them: a capsule of the samples' radius along each segment (link frame), a
+        sphere for a segment of length 0."""
+        import pybullet as pb
+
+        c = self.client
+        if link == -1:
+            position, orientation = pb.getBasePositionAndOrientation(hand, physicsClientId=c)
+        else:
+            state = pb.getLinkState(hand, link, computeForwardKinematics=True, physicsClientId=c)
+            position, orientation = state[LINK_FRAME_POSITION], state[LINK_FRAME_ORIENTATION]
+        rotation = np.array(pb.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+        origin = np.asarray(position, dtype=float)
+        out = []
+        for a, b in samples.segments:
+            start, end = origin + rotation @ np.asarray(a), origin + rotation @ np.asarray(b)
+            length = float(np.linalg.norm(end - start))
+            probe = self._probe(length, samples.radius_m)
+            turn = _z_along(end - start) if length > 0 else (0.0, 0.0, 0.0, 1.0)
+            pb.resetBasePositionAndOrientation(
+                probe, ((start + end) / 2).tolist(), turn, physicsClientId=c
+            )
+            for p in pb.getClosestPoints(probe, obstacle, within_m, physicsClientId=c):
+                out.append(
+                    (
+                        np.asarray(p[POSITION_ON_B], dtype=float),
+                        np.asarray(p[NORMAL_ON_B], dtype=float),
+                        float(p[DISTANCE]),
+                    )
+                )
+        return out
+
+    def _probe(self, length_m: float, radius_m: float) -> int:
+        """A collision-only capsule body (``length_m`` between its cap centres; a sphere for
+        0), cached by its size."""
+        import pybullet as pb
+
+        key = (round(length_m, 7), round(radius_m, 7))
+        body = self._probes.get(key)
+        if body is None:
+            if key[0] > 0:
+                shape = pb.createCollisionShape(
+                    pb.GEOM_CAPSULE, radius=key[1], height=key[0], physicsClientId=self.client
+                )
+            else:
+                shape = pb.createCollisionShape(
+                    pb.GEOM_SPHERE, radius=key[1], physicsClientId=self.client
+                )
+            body = pb.createMultiBody(
+                baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=self.client
+            )
+            self._probes[key] = body
         return body
 
     def is_connected(self) -> bool:
