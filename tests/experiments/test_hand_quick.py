@@ -74,8 +74,8 @@ def test_the_folders_report_has_both_sections_and_its_links_resolve(quick: Path)
     [
         (
             ("table1", "--hand", "parallel"),
-            "experiment table1 runs the paper's set-up: --hand and --objects apply to truth "
-            "and random (run each of them, then `report`)",
+            "experiment table1 runs the paper's set-up: --hand, --objects and --object-file "
+            "apply to truth and random (run each of them, then `report`)",
         ),
         (("truth", "--hand", "robotiq"), "unknown hand 'robotiq': expected one of barrett, "),
         (("truth", "--objects", "sphere,cup"), "unknown object 'cup': expected one of sphere"),

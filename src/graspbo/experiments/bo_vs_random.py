@@ -12,6 +12,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from graspbo_common.mesh_object import MeshObject
+
 from graspbo.experiments.comparison import (
     boundary_share,
     curve_matrix,
@@ -33,12 +35,17 @@ RANDOM_DIR = "random"
 PAPER_FIGURES = (("fig10", "sphere"), ("fig11", "mug"), ("fig12", "star_prism"))
 
 
+def _mesh(plan: Plan, name: str) -> MeshObject | None:
+    target = plan.target(name)
+    return None if isinstance(target, str) else target
+
+
 def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     truth = load_truth(out, plan.hand, plan.objects)["objects"]
     folder = out / RANDOM_DIR
     folder.mkdir(parents=True, exist_ok=True)
     runs = [
-        CurveRun(method, o, s, plan.curve_trials, hand=plan.hand)
+        CurveRun(method, o, s, plan.curve_trials, hand=plan.hand, mesh=_mesh(plan, o))
         for method in ("bo", "random")
         for o in plan.objects
         for s in range(plan.random_seeds)

@@ -21,8 +21,11 @@ import shlex
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
+
+from graspbo_common.mesh_cli import add_object_file_arguments, load_object_file
 
 EXPERIMENTS = ("truth", "scan1d", "table1", "random", "peers", "robust", "highdim")
 # What --hand and --objects apply to.
@@ -52,6 +55,7 @@ def register(sub: Any) -> None:
         metavar="A,B,...",
         help="truth and random on these objects (default: the paper's seven)",
     )
+    add_object_file_arguments(p.add_argument_group("truth and random on your own mesh"))
     p.add_argument(
         "--doc",
         type=Path,
@@ -167,12 +171,16 @@ def _experiment(args: argparse.Namespace) -> int:
     if args.seeds is not None and args.seeds < 1:
         raise GraspboError(f"--seeds must be >= 1, got {args.seeds}")
     scope = _scope(args)
-    plan = plan_for(args.quick, args.seeds, *scope)
+    plan = plan_for(args.quick, args.seeds, *scope, meshes=_user_meshes(args))
+    if plan.meshes:
+        scope = (scope[0], tuple(mesh.name for mesh, _ in plan.meshes))
+        plan = replace(plan, objects=scope[1])
     out: Path = args.out
     names = EXPERIMENTS if args.which == "all" else () if args.which == "report" else (args.which,)
     if not plan.paper_setup and any(n not in SCOPED for n in names):
         raise GraspboError(
-            f"experiment {args.which} runs the paper's set-up: --hand and --objects apply to "
+            f"experiment {args.which} runs the paper's set-up: --hand, --objects and "
+            "--object-file apply to "
             f"{' and '.join(SCOPED)} (run each of them, then `report`)"
         )
     out.mkdir(parents=True, exist_ok=True)
@@ -183,6 +191,7 @@ def _experiment(args: argparse.Namespace) -> int:
             + ([f"--seeds={args.seeds}"] if args.seeds is not None else [])
             + ([f"--hand={args.hand}"] if args.hand is not None else [])
             + ([f"--objects={args.objects}"] if args.objects is not None else [])
+            + (shlex.split(plan.meshes[0][1]) if plan.meshes else [])
         )
         t, cpu, source = time.perf_counter(), cpu_seconds(), provenance()
         print(f"experiment {name} ...", file=sys.stderr, flush=True)
@@ -202,6 +211,25 @@ def _experiment(args: argparse.Namespace) -> int:
         write_hand_report(out, doc, plan)
     print(f"report {doc}", file=sys.stderr)
     return 0
+
+
+def _user_meshes(args: argparse.Namespace) -> tuple[tuple[Any, str], ...]:
+    """``--object-file``'s mesh with the options that load it again, or nothing."""
+    from graspbo_common.errors import GraspboError
+
+    loaded = load_object_file(args)
+    if loaded is None:
+        return ()
+    if args.objects is not None:
+        raise GraspboError("--objects and --object-file name the objects twice: give one")
+    flags = shlex.join(
+        [
+            f"--object-file={args.object_file}",
+            f"--object-scale={args.object_scale:g}",
+            f"--object-frame={args.object_frame}",
+        ]
+    )
+    return ((loaded.mesh, flags),)
 
 
 def _scope(args: argparse.Namespace) -> tuple[str, tuple[str, ...]]:

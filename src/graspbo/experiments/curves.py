@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 from graspbo_common.hands import DEFAULT_HAND
+from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objects import grasp_space
 from numpy.typing import NDArray
 
@@ -41,6 +42,7 @@ class CurveRun:
     n_trials: int
     parameters: tuple[str, ...] = ("distance_m", "offset_m")  # the grasp space's axes
     hand: str = DEFAULT_HAND
+    mesh: MeshObject | None = None  # a user's mesh named object_name (--object-file)
 
 
 def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64], float]:
@@ -49,7 +51,8 @@ def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64
     from graspbo.experiments.searchers import search
 
     noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, NOISE.output)
-    space = grasp_space(run.object_name, list(run.parameters), hand=run.hand)
+    target = run.object_name if run.mesh is None else run.mesh
+    space = grasp_space(target, list(run.parameters), hand=run.hand)
     observed: list[float] = []
     noise_free: list[float] = []
     units: list[Array] = []
@@ -57,7 +60,7 @@ def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64
     def f(params: Any) -> float:
         k = len(observed)
         outcome = simulator().evaluate(
-            run.object_name, dict(params), noise=noise, seed=noise_seed(run.seed, k), hand=run.hand
+            target, dict(params), noise=noise, seed=noise_seed(run.seed, k), hand=run.hand
         )
         clean = outcome.quality_noise_free
         observed.append(outcome.quality)

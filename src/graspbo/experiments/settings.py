@@ -9,9 +9,10 @@ distributed service does, so every method sees the same noise sequence.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 from graspbo_common.hands import DEFAULT_HAND
+from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objects import OBJECT_NAMES
 
 __all__ = ["FULL", "NOISE", "QUICK", "Noise", "Plan", "noise_seed", "plan_for"]
@@ -65,9 +66,19 @@ class Plan:
     # What truth and random run on (the paper's set-up unless --hand / --objects say so).
     hand: str = DEFAULT_HAND
     objects: tuple[str, ...] = OBJECT_NAMES
+    # A user's mesh (--object-file) among the objects, by name, with the flags that load it.
+    meshes: tuple[tuple[MeshObject, str], ...] = field(default=(), compare=False)
 
     def peer_seed_count(self, peer: str) -> int:
         return dict(self.peer_seeds)[peer]
+
+    def target(self, name: str) -> str | MeshObject:
+        """What the simulator grasps for object ``name``: a catalogue name or a user's mesh."""
+        return next((mesh for mesh, _ in self.meshes if mesh.name == name), name)
+
+    def object_flags(self, name: str) -> str:
+        """The command-line options that name object ``name``."""
+        return next((flags for mesh, flags in self.meshes if mesh.name == name), f"--object {name}")
 
     @property
     def paper_setup(self) -> bool:
@@ -104,10 +115,12 @@ def plan_for(
     seeds: int | None = None,
     hand: str = DEFAULT_HAND,
     objects: tuple[str, ...] = OBJECT_NAMES,
+    meshes: tuple[tuple[MeshObject, str], ...] = (),
 ) -> Plan:
     """The full or quick plan; ``seeds`` replaces every seed count (peers included); ``hand``
-    and ``objects`` what the ground truth and BO vs random run on."""
-    plan = replace(QUICK if quick else FULL, hand=hand, objects=tuple(objects))
+    and ``objects`` what the ground truth and BO vs random run on (``meshes``: a user's mesh
+    among them, with the flags that load it)."""
+    plan = replace(QUICK if quick else FULL, hand=hand, objects=tuple(objects), meshes=meshes)
     if seeds is None:
         return plan
     return replace(

@@ -36,13 +36,13 @@ TRUTH_DIR = "truth"
 SMALL_GRID_POINTS = 2_000
 
 
-def scan_command(object_name: str, grid: int, out: Path, hand: str = DEFAULT_HAND) -> str:
+def scan_command(object_name: str, grid: int, out: Path, plan: Plan) -> str:
     """The stand-alone command that makes the same scan."""
     command = (
-        f"graspbo scan --object {object_name} --dims 2 --grid {grid} "
+        f"graspbo scan {plan.object_flags(object_name)} --dims 2 --grid {grid} "
         f"--out {out / TRUTH_DIR / object_name}.npz"
     )
-    return command if hand == DEFAULT_HAND else f"{command} --hand {hand}"
+    return command if plan.hand == DEFAULT_HAND else f"{command} --hand {plan.hand}"
 
 
 def shares(quality: np.ndarray, collision: np.ndarray, n_contacts: np.ndarray) -> dict[str, float]:
@@ -88,8 +88,9 @@ def run_truth(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     folder.mkdir(parents=True, exist_ok=True)
     objects: dict[str, Any] = {}
     for name in plan.objects:
+        target = plan.target(name)
         result = scan(
-            name, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid), hand=plan.hand
+            target, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid), hand=plan.hand
         )
         npz = folder / f"{name}.npz"
         result.save(npz)
@@ -100,12 +101,12 @@ def run_truth(out: Path, plan: Plan, command: str) -> dict[str, Any]:
             npz,
             **arrays,
             command=np.array(command),
-            scan_command=np.array(scan_command(name, plan.truth_grid, out, plan.hand)),
+            scan_command=np.array(scan_command(name, plan.truth_grid, out, plan)),
         )
         plot_scan(result, folder / f"{name}.png")
         summary = summarise_scan(result.axes[0], result.axes[1], result.quality)
         approach = scan(
-            name, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid),
+            target, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid),
             procedure="approach", hand=plan.hand,
         )  # fmt: skip
         objects[name] = {
@@ -120,7 +121,7 @@ def run_truth(out: Path, plan: Plan, command: str) -> dict[str, Any]:
             "workers": result.workers,
             "npz": f"{TRUTH_DIR}/{name}.npz",
             "png": f"{TRUTH_DIR}/{name}.png",
-            "scan_command": scan_command(name, plan.truth_grid, out, plan.hand),
+            "scan_command": scan_command(name, plan.truth_grid, out, plan),
         }
     record = {"grid": plan.truth_grid, "hand": plan.hand, "command": command, "objects": objects}
     write_json(folder / "truth.json", record)
