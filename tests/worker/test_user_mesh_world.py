@@ -9,6 +9,7 @@ import pytest
 import trimesh
 from graspbo_common.mesh_object import load_mesh_file
 from graspbo_common.objects import grasp_space
+from graspbo_worker import closure
 from graspbo_worker.simulator import GraspSimulator
 from graspbo_worker.world import MAX_HULL_VERTICES, _bounding_polytope
 from scipy.spatial import ConvexHull
@@ -46,6 +47,9 @@ def test_a_dense_mesh_gets_a_cheap_bound_and_a_built_in_object_does_not(
     assert model.convex and model.bound_body is not None and model.obstacle == model.hull_body
     mug = simulator._ensure_world().object("mug")
     assert mug.bound_body is None and mug.bound == mug.hull_body and mug.obstacle == mug.body
+    # A fine mesh's probes look less far and grow their radius slower; the catalogue's not.
+    assert model.query_radius_m < mug.query_radius_m == closure.QUERY_RADIUS_M
+    assert model.radius_growth < mug.radius_growth == closure.RADIUS_GROWTH
 
 
 def test_a_mesh_ball_grasps_like_the_built_in_sphere(tmp_path: Path, simulator: GraspSimulator):

@@ -80,6 +80,8 @@ class Grasper:
         obstacle: int,
         obstacle_box: tuple[Vector, Vector],
         hull: int | None = None,
+        query_radius_m: float = closure.QUERY_RADIUS_M,
+        radius_growth: float = closure.RADIUS_GROWTH,
     ) -> None:
         self.model = model
         self.client = client
@@ -88,6 +90,8 @@ class Grasper:
         self.joint_index = joint_index
         self.obstacle = obstacle  # the body distances are measured to
         self.hull = hull  # a concave obstacle's convex hull (a cheap lower bound), or None
+        self.query_radius_m = query_radius_m  # how far a mesh query looks at most
+        self.radius_growth = radius_growth  # how a query's radius grows after a miss
         lo, hi = obstacle_box
         self._box = (tuple(float(x) for x in lo), tuple(float(x) for x in hi))
         self._c: list[float] = [0.0, 0.0, 0.0]
@@ -260,7 +264,7 @@ class Grasper:
                     continue
                 bound = max(bound, min(p[DISTANCE] for p in hull))
             radius = max(bound * 1.02 + 1e-4, closure.MIN_QUERY_RADIUS_M)
-            while radius < best * closure.RADIUS_GROWTH:
+            while radius < best * self.radius_growth:
                 points = pb.getClosestPoints(
                     self.body,
                     self.obstacle,
@@ -271,7 +275,7 @@ class Grasper:
                 if points:
                     best = min(best, *(p[DISTANCE] for p in points))
                     break
-                radius *= closure.RADIUS_GROWTH
+                radius *= self.radius_growth
         return max(best, 0.0)
 
 

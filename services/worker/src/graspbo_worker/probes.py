@@ -48,6 +48,7 @@ class Probe:
         bound: Callable[[], float] | None = None,
         max_radius_m: float = closure.QUERY_RADIUS_M,
         hull: int | None = None,
+        growth: float = closure.RADIUS_GROWTH,
     ) -> None:
         self.client = client
         self.hand = hand
@@ -58,6 +59,7 @@ class Probe:
         self.bound = bound
         self.max_radius_m = max_radius_m
         self.hull = hull
+        self.growth = growth
 
     def distance(self, guess: float, upper: float = math.inf) -> tuple[float, bool]:
         """``(d, exact)``; ``exact`` is False when ``d`` is only a lower bound (nothing
@@ -107,7 +109,7 @@ class Probe:
                 return d, True
             if radius >= top:
                 return top, False
-            grown = closure.RADIUS_GROWTH * radius
+            grown = self.growth * radius
             if not missed and upper < top:
                 grown = max(grown, 1.02 * upper + 1e-4)
             missed = True

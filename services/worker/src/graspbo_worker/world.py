@@ -25,6 +25,7 @@ from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objects import OBJECT_NAMES, Sphere, get_object
 from numpy.typing import NDArray
 
+from graspbo_worker import closure
 from graspbo_worker._pybullet import (
     DISTANCE,
     LINK_FRAME_ORIENTATION,
@@ -137,6 +138,12 @@ class ObjectModel:
     # polytope of KDOP_DIRECTIONS faces round it (distances within ~1 mm of the hull's, never
     # above) then stands in as the cheap lower bound. None for the built-in objects.
     bound_body: int | None = None
+    # How far a mesh query looks and how its radius grows after a miss (probes.py). A fine
+    # mesh answers a query with every triangle within its radius: one query at 16 mm costs
+    # ~1000 points on a 20 000-triangle ring, so there the probes look 4 mm at most (beyond,
+    # that lower bound is the safe step) and grow the radius by half.
+    query_radius_m: float = closure.QUERY_RADIUS_M
+    radius_growth: float = closure.RADIUS_GROWTH
 
     @property
     def obstacle(self) -> int:
@@ -164,6 +171,10 @@ class HandBody:
 # exact hull as the bound; a denser user mesh gets a bounding polytope.
 MAX_HULL_VERTICES = 256
 KDOP_DIRECTIONS = 128
+# The built-in meshes have at most 1856 triangles (the wine glass).
+FINE_MESH_FACES = 8000
+FINE_QUERY_RADIUS_M = 0.004
+FINE_RADIUS_GROWTH = 1.5
 
 
 def _bounding_polytope(hull_points: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -321,6 +332,7 @@ class World:
         body = self._static_body(shape, source)
         hull = ConvexHull(vertices)
         dense = len(hull.vertices) > MAX_HULL_VERTICES
+        fine = len(faces) > FINE_MESH_FACES
         return ObjectModel(
             name,
             body,
@@ -333,6 +345,8 @@ class World:
             bound_body=self._hull_body(_bounding_polytope(vertices[hull.vertices]))
             if dense
             else None,
+            query_radius_m=FINE_QUERY_RADIUS_M if fine else closure.QUERY_RADIUS_M,
+            radius_growth=FINE_RADIUS_GROWTH if fine else closure.RADIUS_GROWTH,
         )
 
     def _static_body(self, shape: int, source: str) -> int:

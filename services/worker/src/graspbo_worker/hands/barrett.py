@@ -496,14 +496,16 @@ def close_finger(grasper: Grasper, finger: str, breakaway: bool) -> FingerClosur
     target = closure.TARGET_GAP_M
     prox_name, dist_name = f"{finger}_proximal", f"{finger}_distal"
     # A convex obstacle answers with one point per query, a mesh with one per triangle.
-    radius = FAR_QUERY_RADIUS_M if grasper.hull is None else closure.QUERY_RADIUS_M
+    radius = FAR_QUERY_RADIUS_M if grasper.hull is None else grasper.query_radius_m
     prox_obj = Probe(
         grasper.client, grasper.body, grasper.link_index[prox_name], grasper.obstacle,
         bound=_bound(grasper, finger, distal=False), hull=grasper.hull, max_radius_m=radius,
+        growth=grasper.radius_growth,
     )  # fmt: skip
     dist_obj = Probe(
         grasper.client, grasper.body, grasper.link_index[dist_name], grasper.obstacle,
         bound=_bound(grasper, finger, distal=True), hull=grasper.hull, max_radius_m=radius,
+        growth=grasper.radius_growth,
     )  # fmt: skip
     prox_self, dist_self = _self_probes(grasper, finger)
     prox_tracks = [

@@ -277,7 +277,7 @@ def _close_jaw(grasper: Grasper, side: str) -> tuple[float, str]:
     """
     joint = joint_name(side)
     # A convex obstacle answers with one point per query, a mesh with one per triangle.
-    radius = FAR_QUERY_RADIUS_M if grasper.hull is None else closure.QUERY_RADIUS_M
+    radius = FAR_QUERY_RADIUS_M if grasper.hull is None else grasper.query_radius_m
     tracks = []
     for link in (f"{side}_pad", f"{side}_finger"):
         probe = Probe(
@@ -288,6 +288,7 @@ def _close_jaw(grasper: Grasper, side: str) -> tuple[float, str]:
             bound=_box_bound(grasper, link),
             hull=grasper.hull,
             max_radius_m=radius,
+            growth=grasper.radius_growth,
         )
         tracks.append(Track(probe, 1.0))
     binding: dict[float, Track] = {}
