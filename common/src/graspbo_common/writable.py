@@ -1,4 +1,5 @@
-"""Checking that an output can be written before the work that produces it is done."""
+"""Checking that an output can be written before the work that produces it is done, and
+writing one whole or not at all."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from pathlib import Path
 
 from graspbo_common.errors import GraspboError
 
-__all__ = ["check_writable_dir", "check_writable_file"]
+__all__ = ["check_writable_dir", "check_writable_file", "write_atomically"]
 
 
 def _why(exc: OSError) -> str:
@@ -43,3 +44,18 @@ def check_writable_dir(path: Path, flag: str) -> None:
             pass
     except OSError as exc:
         raise GraspboError(f"{flag} {path} cannot be written: {_why(exc)}") from None
+
+
+def write_atomically(path: Path, data: bytes) -> str | None:
+    """Write ``path`` whole or not at all (a full disk must not leave half a file in its
+    place): the bytes go to ``<path>.partial``, which then replaces ``path``. Why it failed,
+    or None."""
+    partial = path.with_name(path.name + ".partial")
+    try:
+        partial.write_bytes(data)
+        partial.replace(path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            partial.unlink()
+        return exc.strerror or str(exc)
+    return None

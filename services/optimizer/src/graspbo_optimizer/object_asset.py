@@ -19,6 +19,7 @@ import zenoh
 from graspbo_common import keys
 from graspbo_common.errors import GraspboError
 from graspbo_common.mesh_object import MAX_ASSET_BYTES
+from graspbo_common.writable import write_atomically
 
 __all__ = ["OBJECT_ASSET", "ObjectAssetError", "load_object_asset", "save_object_asset", "serve"]
 
@@ -34,16 +35,9 @@ class ObjectAssetError(GraspboError, RuntimeError):
 def save_object_asset(run_dir: Path, data: bytes) -> None:
     """Write the asset whole or not at all (a full disk must not leave half a mesh)."""
     path = Path(run_dir) / OBJECT_ASSET
-    partial = path.with_name(path.name + ".partial")
-    try:
-        partial.write_bytes(data)
-        partial.replace(path)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            partial.unlink()
-        raise ObjectAssetError(
-            f"cannot write the run's object mesh {path}: {exc.strerror or exc}"
-        ) from None
+    failure = write_atomically(path, data)
+    if failure is not None:
+        raise ObjectAssetError(f"cannot write the run's object mesh {path}: {failure}")
 
 
 def load_object_asset(run_dir: Path, sha256: str) -> bytes:

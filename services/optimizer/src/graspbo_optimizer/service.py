@@ -57,6 +57,7 @@ from graspbo_common.protocol import (
     encode,
 )
 from graspbo_common.space import ParameterSpace
+from graspbo_common.writable import write_atomically
 
 from graspbo_optimizer import object_asset
 from graspbo_optimizer.journal import Journal, JournalError, JournalWriteError, replay
@@ -141,20 +142,6 @@ def settings_of_header(header: dict[str, Any], path: Path) -> RunSettings:
         raise JournalError(
             f"{path}:1 run record's settings cannot be read ({type(exc).__name__}: {exc})"
         ) from None
-
-
-def _write_atomically(path: Path, text: str) -> str | None:
-    """Write ``path`` whole or not at all (a full disk must not leave half a summary); why
-    it failed, or None."""
-    partial = path.with_name(path.name + ".partial")
-    try:
-        partial.write_text(text)
-        partial.replace(path)
-    except OSError as exc:
-        with contextlib.suppress(OSError):
-            partial.unlink()
-        return exc.strerror or str(exc)
-    return None
 
 
 @dataclass
@@ -716,8 +703,8 @@ class OptimizerService:
         for observer in self.observers:
             with contextlib.suppress(Exception):
                 observer.close()
-        self.summary_failure = _write_atomically(
-            self.run_dir / "summary.json", json.dumps(summary, indent=2) + "\n"
+        self.summary_failure = write_atomically(
+            self.run_dir / "summary.json", (json.dumps(summary, indent=2) + "\n").encode()
         )
         return summary
 
