@@ -3,17 +3,31 @@ test verdicts."""
 
 from __future__ import annotations
 
+import os
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from functools import cache
 from importlib.resources import files
+from pathlib import Path
 from string import Template
 
-from graspbo.experiments.report_json import Verdict
+from graspbo.experiments.report_json import Count, Grasp, Verdict
 
-__all__ = ["fill", "fragments", "image", "table", "tally", "verdict_text"]
+__all__ = [
+    "Link",
+    "doc_links",
+    "fill",
+    "fragments",
+    "image",
+    "millimetres",
+    "table",
+    "tally",
+    "trial_count",
+    "verdict_text",
+]
 
 TEMPLATE = "report_template.md"
+Link = Callable[[str], str]  # a path under the results folder -> its link from the document
 _FRAGMENT = re.compile(r"^<!-- fragment: (\w+) -->\n", re.MULTILINE)
 _LONE_PLACEHOLDER = re.compile(r"\$(?:(\w+)|\{(\w+)\})")
 
@@ -78,3 +92,33 @@ def tally(verdicts: list[Verdict]) -> str:
     return (
         f"better on {counts['better']}, worse on {counts['worse']}, no clear difference on {rest}"
     )
+
+
+def doc_links(out: Path, doc: Path) -> Link:
+    """Links from the document ``doc`` to files under the results folder ``out``."""
+    doc_dir, root = doc.parent.resolve(), out.resolve()
+
+    def link(relative: str) -> str:
+        return Path(os.path.relpath(root / relative, doc_dir)).as_posix()
+
+    return link
+
+
+def millimetres(grasp: Grasp) -> str:
+    return f"({grasp['distance_m'] * 1000:.1f}, {grasp['offset_m'] * 1000:.1f}) mm"
+
+
+def trial_count(summary: Count, budget: int | str | None) -> str:
+    """``median [q25-q75]``; a quantile decided by runs that never got there is ``>budget``,
+    or ``never`` when the runs end at the stop rule (``budget`` None)."""
+
+    def one(v: float | None) -> str:
+        if v is None:
+            return "never" if budget is None else f">{budget}"
+        return f"{v:g}"
+
+    median, q25, q75 = summary["median"], summary["q25"], summary["q75"]
+    text = f"{one(median)} [{one(q25)}–{one(q75)}]"
+    if summary["reached"] < summary["runs"]:
+        text += f" ({summary['reached']}/{summary['runs']})"
+    return text

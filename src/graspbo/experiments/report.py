@@ -8,17 +8,25 @@ experiment has not run says so instead of showing numbers.
 
 from __future__ import annotations
 
-import json
-import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from graspbo_common.objects import OBJECT_NAMES
 
-from graspbo.experiments.markdown import fill, image, table, tally, verdict_text
+from graspbo.experiments.markdown import (
+    Link,
+    doc_links,
+    fill,
+    image,
+    millimetres,
+    table,
+    tally,
+    trial_count,
+    verdict_text,
+)
 from graspbo.experiments.report_highdim import highdim_values
-from graspbo.experiments.report_json import Count, Grasp
+from graspbo.experiments.report_json import load
 from graspbo.experiments.report_robust import robust_summary, robust_values
 from graspbo.experiments.searchers import LABELS, PEERS
 from graspbo.experiments.settings import NOISE, Plan
@@ -29,37 +37,10 @@ PERCENTS = (5, 10, 20)
 # The rows of the timing table, in the order the experiments run.
 TIMED = ("truth", "scan1d", "table1", "random", "peers", "robust", "all")
 
-Link = Callable[[str], str]
-
-
-def _load(out: Path, relative: str) -> dict[str, Any] | None:
-    path = out / relative
-    return json.loads(path.read_text()) if path.exists() else None
-
-
-def _count(summary: Count, budget: int | str | None) -> str:
-    """``median [q25-q75]``; a quantile decided by runs that never got there is ``>budget``,
-    or ``never`` when the runs end at the stop rule (``budget`` None)."""
-
-    def one(v: float | None) -> str:
-        if v is None:
-            return "never" if budget is None else f">{budget}"
-        return f"{v:g}"
-
-    median, q25, q75 = summary["median"], summary["q25"], summary["q75"]
-    text = f"{one(median)} [{one(q25)}–{one(q75)}]"
-    if summary["reached"] < summary["runs"]:
-        text += f" ({summary['reached']}/{summary['runs']})"
-    return text
-
 
 def _in_order(objects: dict[str, Any]) -> list[tuple[str, Any]]:
     """Every object's entry, in the objects' order (each must be there)."""
     return [(o, objects[o]) for o in OBJECT_NAMES]
-
-
-def _mm(grasp: Grasp) -> str:
-    return f"({grasp['distance_m'] * 1000:.1f}, {grasp['offset_m'] * 1000:.1f}) mm"
 
 
 def _percent(share: float, digits: int = 0) -> str:
@@ -148,9 +129,9 @@ def _truth_values(truth: dict[str, Any], link: Link) -> dict[str, str]:
         [
             o,
             f"{t['max']:.4f}",
-            _mm(t["argmax"]),
+            millimetres(t["argmax"]),
             f"{t['max_palm_clear']:.4f}",
-            _mm(t["argmax_palm_clear"]),
+            millimetres(t["argmax_palm_clear"]),
             f"{t['min']:.3f}",
             _percent(t["force_closure_fraction"], 1),
             f"[png]({link(t['png'])})",
@@ -247,9 +228,9 @@ def _table1_values(table1: dict[str, Any]) -> dict[str, str]:
     rows = [
         [
             o,
-            _count(r["trials"], budget),
+            trial_count(r["trials"], budget),
             f"{r['stopped_by_ei']}/{r['trials']['runs']}",
-            *(_count(r[f"t{p}"], None) for p in PERCENTS),
+            *(trial_count(r[f"t{p}"], None) for p in PERCENTS),
             *(f"{r['paper'][key]}" for key in ("trials", "t5", "t10", "t20")),
         ]
         for o, r in _in_order(objects)
@@ -284,7 +265,7 @@ def _table1_palm_clear(objects: dict[str, Any]) -> str:
         [
             o,
             f"{objects[o]['max_palm_clear']:.4f}",
-            *(_count(objects[o][f"clear_t{p}"], None) for p in PERCENTS),
+            *(trial_count(objects[o][f"clear_t{p}"], None) for p in PERCENTS),
         ]
         for o in OBJECT_NAMES
     ]
@@ -403,10 +384,10 @@ def _random_reach_table(random: dict[str, Any]) -> str:
         rows.append(
             [
                 o,
-                _count(b["clear_t5"], n),
-                _count(x["clear_t5"], n),
-                _count(b["t5"], n),
-                _count(x["t5"], n),
+                trial_count(b["clear_t5"], n),
+                trial_count(x["clear_t5"], n),
+                trial_count(b["t5"], n),
+                trial_count(x["t5"], n),
                 _percent(share["bo"]) + bo_near,
                 _percent(share["random"]) + random_near,
             ]
@@ -486,7 +467,10 @@ def _peer_reach_tables(peers: dict[str, Any], ran: list[str]) -> dict[str, str]:
     reach, shares = [], []
     for o in OBJECT_NAMES:
         r = peers["objects"][o]
-        cells = [f"{_count(r[m]['clear_t5'], n)} / {_count(r[m]['t5'], n)}" for m in ("bo", *ran)]
+        cells = [
+            f"{trial_count(r[m]['clear_t5'], n)} / {trial_count(r[m]['t5'], n)}"
+            for m in ("bo", *ran)
+        ]
         reach.append([o, *cells])
         on_a_face = [r["bo_boundary_share"], *(r[p]["boundary_share"] for p in ran)]
         shares.append([o, *(_percent(v) for v in on_a_face)])
@@ -560,25 +544,20 @@ def _summary_peers(peers: dict[str, Any]) -> list[str]:
 
 
 def render_report(out: Path, doc: Path, plan: Plan) -> str:
-    doc_dir = doc.parent.resolve()
-    out = out.resolve()
-
-    def link(relative: str) -> str:
-        return Path(os.path.relpath(out / relative, doc_dir)).as_posix()
-
-    truth = _load(out, "truth/truth.json")
-    table1 = _load(out, "table1/table1.json")
-    random = _load(out, "random/random.json")
-    peers = _load(out, "peers/peers.json")
-    robust = _load(out, "robust/robust.json")
-    highdim = _load(out, "highdim/highdim.json")
+    link = doc_links(out, doc)
+    truth = load(out, "truth/truth.json")
+    table1 = load(out, "table1/table1.json")
+    random = load(out, "random/random.json")
+    peers = load(out, "peers/peers.json")
+    robust = load(out, "robust/robust.json")
+    highdim = load(out, "highdim/highdim.json")
     # What the results were made with, where they say it; the plan otherwise.
     budget = table1["max_trials"] if table1 else plan.table1_max_trials
     grid = truth["grid"] if truth else plan.truth_grid
     values = {
-        "results_dir": Path(os.path.relpath(out, doc_dir)).as_posix(),
+        "results_dir": link("."),
         "summary": _summary(table1, random, peers, robust),
-        "timing": _timing(_load(out, "timing.json")),
+        "timing": _timing(load(out, "timing.json")),
         "maximum_notes": _maximum_notes(truth),
         "budget": str(budget),
         "noise_position_mm": f"{NOISE.position_m * 1000:g}",
@@ -588,7 +567,7 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
         "non_positive": _non_positive(truth),
         "truth": _section("truth", truth, lambda t: _truth_values(t, link)),
         "scan1d": _section(
-            "scan1d", _load(out, "scan1d/scan1d.json"), lambda s: _scan1d_values(s, link)
+            "scan1d", load(out, "scan1d/scan1d.json"), lambda s: _scan1d_values(s, link)
         ),
         "table1": _section("table1", table1, _table1_values),
         "random": _section("random", random, lambda r: _random_values(r, link)),

@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
-from typing import NotRequired, TypedDict
+import json
+from pathlib import Path
+from typing import Any, NotRequired, TypedDict
 
-__all__ = ["Count", "Grasp", "Verdict"]
+__all__ = ["Count", "Grasp", "Verdict", "load"]
+
+
+def load(out: Path, relative: str) -> dict[str, Any] | None:
+    """An experiment's JSON file under ``out``, or None where it has not run."""
+    path = out / relative
+    return json.loads(path.read_text()) if path.exists() else None
 
 
 class Verdict(TypedDict):
