@@ -199,14 +199,11 @@ def _box(vertices: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np
     return vertices.min(axis=0), vertices.max(axis=0)
 
 
-def _is_convex(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> bool:
+def _is_convex(vertices: NDArray[np.float64], faces: NDArray[np.int64], hull_volume: float) -> bool:
     """A closed mesh is convex when it fills its convex hull (volumes within 1e-6)."""
-    from scipy.spatial import ConvexHull
-
     tri = vertices[faces]
     volume = abs(float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum())) / 6
-    hull = float(ConvexHull(vertices).volume)
-    return abs(hull - volume) <= 1e-6 * hull
+    return abs(hull_volume - volume) <= 1e-6 * hull_volume
 
 
 class World:
@@ -341,7 +338,7 @@ class World:
             SmoothNormals.from_mesh(vertices, faces),
             _box(vertices),
             hull_body=self._hull_body(vertices),
-            convex=_is_convex(vertices, faces),
+            convex=_is_convex(vertices, faces, float(hull.volume)),
             bound_body=self._hull_body(_bounding_polytope(vertices[hull.vertices]))
             if dense
             else None,
