@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from graspbo_common.cli_types import positive_float
+from graspbo_common.hands import DEFAULT_HAND
 
 __all__ = ["add_object_file_arguments", "load_object_file"]
 
@@ -38,7 +39,7 @@ def add_object_file_arguments(group: Any) -> None:
 def load_object_file(args: argparse.Namespace) -> Any:
     """The checked mesh of ``--object-file`` (a :class:`LoadedMesh`; its warnings printed
     once on stderr), or None when the command grasps a catalogue object."""
-    if getattr(args, "object_file", None) is None:
+    if args.object_file is None:
         return None
     from graspbo_common.mesh_object import load_mesh_file
 
@@ -46,7 +47,7 @@ def load_object_file(args: argparse.Namespace) -> Any:
         args.object_file,
         scale=args.object_scale,
         frame=args.object_frame,
-        hand=getattr(args, "hand", None) or "barrett",
+        hand=args.hand or DEFAULT_HAND,
     )
     for warning in loaded.warnings:
         print(f"graspbo: warning: {args.object_file}: {warning}", file=sys.stderr)

@@ -294,6 +294,7 @@ class OptimizerService:
     def start_new(self) -> None:
         if self.settings.object_asset is not None:
             object_asset.save_object_asset(self.run_dir, self.settings.object_asset)
+            self._object_data = self.settings.object_asset
         self._journal = Journal.create(self.journal_path)
         self._journal.append("run", settings=self.settings.to_json(), started=self.started)
 
