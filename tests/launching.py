@@ -16,6 +16,14 @@ from typing import Any
 
 import pytest
 from graspbo_common import keys
+from graspbo_common.protocol import (
+    ObjectiveSpec,
+    TrialError,
+    TrialRequest,
+    TrialResult,
+    decode_reply,
+    encode,
+)
 from graspbo_optimizer.journal import read_journal
 from support import GRASPBO
 
@@ -42,6 +50,37 @@ def wait_for_worker(router: Any, worker_id: str) -> None:
     )
     assert alive.wait(60), f"worker {worker_id} never announced itself"
     sub.undeclare()
+
+
+def trial_request(objective: ObjectiveSpec, params: dict[str, float], trial: int = 0) -> bytes:
+    """A trial request's payload, as the optimiser sends it."""
+    return encode(
+        TrialRequest(
+            run_id="r", trial=trial, attempt=0, objective=objective, params=params, noise_seed=trial
+        )
+    )
+
+
+def ask_worker(
+    session: Any, worker_id: str, payload: bytes, timeout: float = 20.0
+) -> list[tuple[bool, bytes]]:
+    """Every reply of a worker to one query: ``(ok, payload)``."""
+    replies: list[tuple[bool, bytes]] = []
+    for reply in session.get(keys.worker_trial(worker_id), payload=payload, timeout=timeout):
+        if reply.ok is not None:
+            replies.append((True, reply.ok.payload.to_bytes()))
+        else:
+            replies.append((False, reply.err.payload.to_bytes()))
+    return replies
+
+
+def one_reply(
+    session: Any, worker_id: str, payload: bytes, timeout: float = 20.0
+) -> TrialResult | TrialError:
+    """The one reply of a worker to one request, decoded (failing the test on anything else)."""
+    replies = ask_worker(session, worker_id, payload, timeout)
+    assert len(replies) == 1 and replies[0][0], replies
+    return decode_reply(replies[0][1])
 
 
 def pid_alive(pid: int) -> bool:

@@ -17,28 +17,19 @@ from graspbo_common.mesh_object import load_mesh_file
 from graspbo_common.protocol import (
     ObjectiveSpec,
     TrialError,
-    TrialRequest,
     TrialResult,
-    decode_reply,
-    encode,
 )
 from graspbo_common.zenoh_config import session_config
-from launching import wait_for_worker
+from launching import one_reply, trial_request, wait_for_worker
 from support import GRASPBO
 
 from graspbo.launch import free_port
 
 
-def grasp_request(objective: ObjectiveSpec) -> bytes:
-    params = {"distance_m": 0.01, "offset_m": 0.0}
-    return encode(TrialRequest(run_id="r", trial=0, attempt=0, objective=objective, params=params))
-
-
-def ask_worker(session: Any, worker_id: str, payload: bytes) -> bytes:
-    """The one reply of a worker to one request (failing the test on anything else)."""
-    replies = list(session.get(keys.worker_trial(worker_id), payload=payload, timeout=30.0))
-    assert len(replies) == 1 and replies[0].ok is not None, replies
-    return bytes(replies[0].ok.payload.to_bytes())
+def _grasp(session: Any, worker_id: str, objective: ObjectiveSpec) -> TrialResult | TrialError:
+    """One grasp the worker is asked for (long enough a wait for its fetch to time out)."""
+    payload = trial_request(objective, {"distance_m": 0.01, "offset_m": 0.0})
+    return one_reply(session, worker_id, payload, timeout=30.0)
 
 
 def _standing_torus(path: Path) -> Path:
@@ -135,14 +126,12 @@ def test_a_hash_nobody_serves_times_out_into_an_error_reply(
 ) -> None:
     session = _worker_with_cache(tmp_path, router, workers)
     spec = ObjectiveSpec("grasp", object="ghost", object_sha256="ab" * 32)
-    reply = decode_reply(ask_worker(session, "w-mesh", grasp_request(spec)))
+    reply = _grasp(session, "w-mesh", spec)
     assert isinstance(reply, TrialError) and reply.kind == "bad_request"
     assert "cannot fetch mesh abababababab" in reply.error and "no answer within 2 s" in reply.error
     assert "\n" not in reply.error
     # ... and the worker goes on serving.
-    good = decode_reply(
-        ask_worker(session, "w-mesh", grasp_request(ObjectiveSpec("grasp", object="sphere")))
-    )
+    good = _grasp(session, "w-mesh", ObjectiveSpec("grasp", object="sphere"))
     assert isinstance(good, TrialResult)
 
 
@@ -157,14 +146,14 @@ def test_bytes_that_do_not_match_the_hash_are_refused_and_not_cached(
     )
     try:
         spec = ObjectiveSpec("grasp", object="ring", object_sha256=good.mesh.sha256)
-        reply = decode_reply(ask_worker(session, "w-mesh", grasp_request(spec)))
+        reply = _grasp(session, "w-mesh", spec)
     finally:
         queryable.undeclare()
     assert isinstance(reply, TrialError) and reply.kind == "bad_request"
     assert "not the object the request names" in reply.error
     assert not (tmp_path / "cache" / f"{good.mesh.sha256}.obj").exists()
     bad_name = ObjectiveSpec("grasp", object="x", object_sha256="../../etc/passwd")
-    reply = decode_reply(ask_worker(session, "w-mesh", grasp_request(bad_name)))
+    reply = _grasp(session, "w-mesh", bad_name)
     assert isinstance(reply, TrialError) and "is not a SHA-256" in reply.error
 
 

@@ -16,13 +16,17 @@ from graspbo_common import keys
 from graspbo_common.protocol import (
     ObjectiveSpec,
     TrialError,
-    TrialRequest,
     TrialResult,
-    decode_reply,
-    encode,
 )
 from graspbo_common.zenoh_config import session_config
-from launching import SLOW_OBJECTIVE, pid_alive, wait_for_worker
+from launching import (
+    SLOW_OBJECTIVE,
+    ask_worker,
+    one_reply,
+    pid_alive,
+    trial_request,
+    wait_for_worker,
+)
 from support import GRASPBO
 
 from graspbo.launch import free_port
@@ -49,33 +53,19 @@ def worker_session() -> Iterator[Any]:
 
 
 def ask(session: Any, payload: bytes) -> list[tuple[bool, bytes]]:
-    replies: list[tuple[bool, bytes]] = []
-    for reply in session.get(keys.worker_trial("w-test"), payload=payload, timeout=20.0):
-        if reply.ok is not None:
-            replies.append((True, reply.ok.payload.to_bytes()))
-        else:
-            replies.append((False, reply.err.payload.to_bytes()))
-    return replies
-
-
-def request(objective: ObjectiveSpec, params: dict[str, float], trial: int = 0) -> bytes:
-    return encode(
-        TrialRequest(
-            run_id="r", trial=trial, attempt=0, objective=objective, params=params, noise_seed=trial
-        )
-    )
+    return ask_worker(session, "w-test", payload)
 
 
 def one(session: Any, payload: bytes) -> TrialResult | TrialError:
-    replies = ask(session, payload)
-    assert len(replies) == 1 and replies[0][0], replies
-    return decode_reply(replies[0][1])
+    return one_reply(session, "w-test", payload)
 
 
 def test_worker_evaluates_a_grasp_and_sends_what_a_viewer_needs(worker_session) -> None:
     reply = one(
         worker_session,
-        request(ObjectiveSpec("grasp", object="sphere"), {"distance_m": 0.01, "offset_m": 0.0}),
+        trial_request(
+            ObjectiveSpec("grasp", object="sphere"), {"distance_m": 0.01, "offset_m": 0.0}
+        ),
     )
     assert isinstance(reply, TrialResult), reply
     assert reply.worker_id == "w-test" and reply.trial == 0
@@ -84,12 +74,12 @@ def test_worker_evaluates_a_grasp_and_sends_what_a_viewer_needs(worker_session) 
     assert "backoff_m" in reply.diagnostics and "finger_stops" in reply.diagnostics
     # The request chooses how the hand grasps: OpenRAVE's free-flying approach, breakaway.
     spec = ObjectiveSpec("grasp", object="sphere", procedure="approach", closure="breakaway")
-    approach = one(worker_session, request(spec, {"distance_m": 0.0, "offset_m": 0.0}))
+    approach = one(worker_session, trial_request(spec, {"distance_m": 0.0, "offset_m": 0.0}))
     assert isinstance(approach, TrialResult), approach
     assert "palm" in approach.grasp.contact_links
     # And which hand: the same worker closes the parallel gripper on the next request.
     jaws = ObjectiveSpec("grasp", object="cuboid", hand="parallel")
-    reply = one(worker_session, request(jaws, {"distance_m": 0.01, "offset_m": 0.0}))
+    reply = one(worker_session, trial_request(jaws, {"distance_m": 0.01, "offset_m": 0.0}))
     assert isinstance(reply, TrialResult), reply
     assert reply.diagnostics["finger_stops"] == {"left": "object", "right": "object"}
     assert set(reply.grasp.contact_links) == {"left_pad", "right_pad"}
@@ -97,7 +87,9 @@ def test_worker_evaluates_a_grasp_and_sends_what_a_viewer_needs(worker_session) 
 
 
 def test_worker_evaluates_a_synthetic_objective(worker_session) -> None:
-    reply = one(worker_session, request(ObjectiveSpec("branin"), {"x1": 3.14159, "x2": 2.275}))
+    reply = one(
+        worker_session, trial_request(ObjectiveSpec("branin"), {"x1": 3.14159, "x2": 2.275})
+    )
     assert isinstance(reply, TrialResult)
     assert reply.value == pytest.approx(-0.397887, abs=1e-4)
 
@@ -143,7 +135,7 @@ def test_worker_evaluates_a_synthetic_objective(worker_session) -> None:
 def test_worker_rejects_bad_requests_with_a_clear_error(
     worker_session, objective: ObjectiveSpec, params: dict[str, float], message: str
 ) -> None:
-    reply = one(worker_session, request(objective, params))
+    reply = one(worker_session, trial_request(objective, params))
     assert isinstance(reply, TrialError) and reply.kind == "bad_request"
     assert message in reply.error
 
@@ -155,7 +147,7 @@ def test_malformed_payload_gets_an_error_reply_and_the_worker_keeps_serving(
     assert len(replies) == 1 and not replies[0][0]
     assert b"malformed trial request" in replies[0][1]
     t = time.perf_counter()
-    reply = one(worker_session, request(ObjectiveSpec("branin"), {"x1": 0.0, "x2": 0.0}))
+    reply = one(worker_session, trial_request(ObjectiveSpec("branin"), {"x1": 0.0, "x2": 0.0}))
     assert isinstance(reply, TrialResult) and time.perf_counter() - t < 5
 
 
@@ -182,7 +174,7 @@ def test_a_worker_whose_parent_dies_mid_trial_does_not_outlive_it(tmp_path) -> N
     worker_pid = int(parent.stdout.readline())
     try:
         wait_for_worker(router, "orphan")
-        payload = request(ObjectiveSpec(name="slow:quality"), {"a": 0.5, "b": 0.5})
+        payload = trial_request(ObjectiveSpec(name="slow:quality"), {"a": 0.5, "b": 0.5})
         router.get(keys.worker_trial("orphan"), lambda _r: None, payload=payload, timeout=90.0)
         time.sleep(1.0)  # the worker is inside its 60 s trial
         parent.kill()
