@@ -11,11 +11,11 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pytest
+from recorded_runs import QUIET, Run, start
 from support import run_graspbo
 
 rr_chunk = pytest.importorskip("rerun.chunk")
@@ -24,30 +24,6 @@ pytestmark = pytest.mark.filterwarnings("ignore:RRD file has no footer")
 
 RERUN = str(Path(sys.executable).with_name("rerun"))
 SPHERE = ("--objective", "grasp", "--object", "sphere", "--workers", "2", "--stop-ei", "0")
-QUIET = ("--quiet", "--json")
-
-
-@dataclass
-class Run:
-    run_dir: Path
-    summary: dict[str, Any]
-    journal: list[dict[str, Any]]
-
-    @property
-    def completed(self) -> dict[int, dict[str, Any]]:
-        return {r["trial"]: r for r in self.journal if r.get("event") == "completed"}
-
-    @property
-    def recording(self) -> Path:
-        return self.run_dir / "recording.rrd"
-
-
-def start(out: Path, run_id: str, *args: str) -> Run:
-    done = run_graspbo("run", *args, "--out", str(out), "--run-id", run_id, *QUIET, timeout=120)
-    assert done.returncode == 0, done.stderr
-    run_dir = out / run_id
-    journal = [json.loads(line) for line in (run_dir / "trials.jsonl").read_text().splitlines()]
-    return Run(run_dir, json.loads(done.stdout), journal)
 
 
 @pytest.fixture(scope="module")

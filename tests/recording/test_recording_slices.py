@@ -4,58 +4,22 @@ checked through the command line."""
 
 from __future__ import annotations
 
-import json
 import re
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from graspbo_common.space import ParameterSpace
 from graspbo_optimizer.model_maps import GRID_2D
 from graspbo_optimizer.recording_labels import physical_text
+from recorded_runs import Run, start
 from support import run_graspbo
 
 rr_chunk = pytest.importorskip("rerun.chunk")
 
 FOUR_D = "distance_m,offset_m,roll_rad,spread_rad"
 MUG = ("--objective", "grasp", "--object", "mug", "--workers", "2", "--stop-ei", "0")
-QUIET = ("--quiet", "--json")
 YELLOW = 0xFFDD00FF  # the incumbent's colour (RGBA) on a slice's maps
-
-
-@dataclass
-class Run:
-    run_dir: Path
-    summary: dict[str, Any]
-    journal: list[dict[str, Any]]
-
-    @property
-    def recording(self) -> Path:
-        return self.run_dir / "recording.rrd"
-
-    @property
-    def space(self) -> ParameterSpace:
-        return ParameterSpace.from_dict(self.journal[0]["settings"]["space"])
-
-    def params(self, trial: int) -> dict[str, float]:
-        (issued, *_) = [
-            r for r in self.journal if r.get("event") == "issued" and r["trial"] == trial
-        ]
-        return issued["params"]
-
-    def value(self, trial: int) -> float:
-        (done,) = [r for r in self.journal if r.get("event") == "completed" and r["trial"] == trial]
-        return float(done["value"])
-
-
-def start(out: Path, run_id: str, *args: str) -> Run:
-    done = run_graspbo("run", *args, "--out", str(out), "--run-id", run_id, *QUIET, timeout=120)
-    assert done.returncode == 0, done.stderr
-    run_dir = out / run_id
-    journal = [json.loads(line) for line in (run_dir / "trials.jsonl").read_text().splitlines()]
-    return Run(run_dir, json.loads(done.stdout), journal)
 
 
 def rows(path: Path, entity: str, component: str) -> dict[int, Any]:
