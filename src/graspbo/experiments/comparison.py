@@ -29,6 +29,7 @@ __all__ = [
     "boundary_share",
     "curve_matrix",
     "picked_curve_matrix",
+    "summarise_curves",
     "summarise_method",
     "verdict",
 ]
@@ -52,9 +53,11 @@ def picked_curve_matrix(noise_free: Array, picks: NDArray[np.int64]) -> Array:
     return np.take_along_axis(np.asarray(noise_free, dtype=float), picks, axis=1)
 
 
-def summarise_method(C: Array, truth: dict[str, Any], percents: tuple[int, ...]) -> dict[str, Any]:
+def summarise_curves(C: Array) -> dict[str, Any]:
+    """Seeds, trials, and the mean and sd over seeds of the curve area and of the incumbent
+    at the last trial."""
     area = C.mean(axis=1)
-    out: dict[str, Any] = {
+    return {
         "seeds": int(C.shape[0]),
         "trials": int(C.shape[1]),
         "final_mean": float(C[:, -1].mean()),
@@ -62,6 +65,11 @@ def summarise_method(C: Array, truth: dict[str, Any], percents: tuple[int, ...])
         "area_mean": float(area.mean()),
         "area_sd": float(area.std(ddof=1)) if C.shape[0] > 1 else 0.0,
     }
+
+
+def summarise_method(C: Array, truth: dict[str, Any], percents: tuple[int, ...]) -> dict[str, Any]:
+    """:func:`summarise_curves` and, per percentage, the trials to within it of the maxima."""
+    out = summarise_curves(C)
     for key, maximum in (("", truth["max"]), ("clear_", truth["max_palm_clear"])):
         for p in percents:
             level = threshold(maximum, truth["min"], p)

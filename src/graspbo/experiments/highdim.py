@@ -26,7 +26,12 @@ from typing import Any
 
 import numpy as np
 
-from graspbo.experiments.comparison import curve_matrix, picked_curve_matrix, verdict
+from graspbo.experiments.comparison import (
+    curve_matrix,
+    picked_curve_matrix,
+    summarise_curves,
+    verdict,
+)
 from graspbo.experiments.curve_plots import Line, plot_curves_with_lines
 from graspbo.experiments.curves import CurveRun, run_curves, save_curves
 from graspbo.experiments.files import write_json
@@ -70,14 +75,10 @@ def run_highdim(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     return record
 
 
-def _summary(C: np.ndarray) -> dict[str, float]:
-    area = C.mean(axis=1)
-    return {
-        "final_median": float(np.median(C[:, -1])),
-        "final_mean": float(C[:, -1].mean()),
-        "final_sd": float(C[:, -1].std(ddof=1)) if len(C) > 1 else 0.0,
-        "area_mean": float(area.mean()),
-    }
+def _summary(C: np.ndarray) -> dict[str, Any]:
+    """:func:`summarise_curves` and the median incumbent at the last trial (no truth scan of
+    these spaces gives levels to count trials to)."""
+    return {**summarise_curves(C), "final_median": float(np.median(C[:, -1]))}
 
 
 def _summarise_space(
