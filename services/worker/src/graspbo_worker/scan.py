@@ -97,23 +97,26 @@ class ScanResult:
 
 
 _SIMULATOR: Any = None
+_OBJECT: str | MeshObject = ""
 
 
-def _init_worker(assets_dir: str | None) -> None:
-    global _SIMULATOR
+def _init_worker(assets_dir: str | None, obj: str | MeshObject) -> None:
+    # The object comes once per process: a user's mesh is ~1 MB to pickle, per chunk it
+    # would be sent a hundred times.
+    global _SIMULATOR, _OBJECT
     from graspbo_worker.simulator import GraspSimulator
 
     _SIMULATOR = GraspSimulator(Path(assets_dir) if assets_dir else None)
+    _OBJECT = obj
 
 
 def _evaluate_chunk(
-    task: tuple[
-        str | MeshObject, list[dict[str, float]], str, str, float, RobustSettings | None, str
-    ],
+    task: tuple[list[dict[str, float]], str, str, float, RobustSettings | None, str],
 ) -> list[tuple[float, bool, bool, int, float, float]]:
     from graspbo_worker.pose import PoseNoise
 
-    obj, points, closure, procedure, touch_m, robust, hand = task
+    points, closure, procedure, touch_m, robust, hand = task
+    obj = _OBJECT
     out = []
     for params in points:
         o = _SIMULATOR.evaluate(
@@ -162,18 +165,17 @@ def scan(
     workers = max(1, workers or os.cpu_count() or 1)
     chunk = max(1, min(grid, len(flat) // (8 * workers) or 1))
     tasks = [
-        (obj, flat[i : i + chunk], closure, procedure, touch_m, robust, hand)
+        (flat[i : i + chunk], closure, procedure, touch_m, robust, hand)
         for i in range(0, len(flat), chunk)
     ]
     start = time.perf_counter()
+    init = (str(assets_dir) if assets_dir else None, obj)
     if workers == 1:
-        _init_worker(str(assets_dir) if assets_dir else None)
+        _init_worker(*init)
         results = [_evaluate_chunk(t) for t in tasks]
     else:
         ctx = mp.get_context("spawn")
-        with ctx.Pool(
-            workers, initializer=_init_worker, initargs=(str(assets_dir) if assets_dir else None,)
-        ) as pool:
+        with ctx.Pool(workers, initializer=_init_worker, initargs=init) as pool:
             results = pool.map(_evaluate_chunk, tasks)
     seconds = time.perf_counter() - start
     rows = [r for chunk_rows in results for r in chunk_rows]
