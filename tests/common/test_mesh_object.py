@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import pickle
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +50,21 @@ def test_the_grasp_space_of_a_mesh_is_derived_from_its_bounds(tmp_path: Path) ->
     space = grasp_space(mesh, ["distance_m", "offset_m", "lateral_m"])
     assert space["offset_m"].low == pytest.approx(-0.01 - 0.048, abs=1e-4)
     assert space["lateral_m"].high == pytest.approx(0.04 + 0.048, abs=1e-4)
+
+
+def test_the_bounds_kept_with_a_mesh_are_its_vertices_whoever_changes_a_copy(
+    tmp_path: Path,
+) -> None:
+    mesh = load_mesh_file(_torus(tmp_path)).mesh
+    for copy in (mesh, pickle.loads(pickle.dumps(mesh))):  # as a scan's processes get it
+        lo, hi = copy.base_bounds()
+        np.testing.assert_array_equal(lo, mesh.vertices.min(axis=0))
+        np.testing.assert_array_equal(hi, mesh.vertices.max(axis=0))
+        lo[0] = hi[0] = 1.0
+        np.testing.assert_array_equal(copy.base_bounds()[0], mesh.vertices.min(axis=0))
+    moved = replace(mesh, vertices=mesh.vertices + np.array([0.0, 0.0, 0.01]))
+    assert moved.base_bounds()[1][2] == pytest.approx(mesh.vertices[:, 2].max() + 0.01)
+    assert moved.rho_m > mesh.rho_m
 
 
 def test_millimetres_are_scaled_and_the_frame_can_be_the_files(tmp_path: Path) -> None:

@@ -86,16 +86,26 @@ class MeshObject:
     faces: Faces = field(repr=False)
     watertight: bool
     kind: Literal["mesh"] = "mesh"
+    # Every trial validates its grasp against the object's space, which reads the bounds:
+    # over a 10 000-vertex mesh that costs ~0.8 ms a trial when computed each time.
+    _bounds: tuple[Vertices, Vertices] = field(init=False, repr=False, compare=False)
+    _rho_m: float = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        bounds = (self.vertices.min(axis=0), self.vertices.max(axis=0))
+        object.__setattr__(self, "_bounds", bounds)
+        object.__setattr__(self, "_rho_m", float(np.linalg.norm(self.vertices, axis=1).max()))
 
     def base_com(self) -> NDArray[np.float64]:
         return np.zeros(3)
 
     def base_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        return self.vertices.min(axis=0), self.vertices.max(axis=0)
+        lo, hi = self._bounds
+        return lo.copy(), hi.copy()  # a caller's change must not move the object
 
     @property
     def rho_m(self) -> float:
-        return float(np.linalg.norm(self.vertices, axis=1).max())
+        return self._rho_m
 
 
 @dataclass(frozen=True)
