@@ -12,12 +12,15 @@ warm-up per object (first use loads the mesh), in ``--repeats`` rounds over all 
 Prints the median over all rounds and the range of the per-round medians (the machine is
 shared), p90 and the touching / no contact / backed-off start counts. Scan: ``graspbo scan``
 wall time on ``--workers`` processes (default 2, the machine's cores). Goal: <= 5 ms median
-per evaluation, <= 60 s per scan.
+per evaluation, <= 60 s per scan. The last line, a digest of every quality in the first round,
+tells whether two versions of the code evaluate these grasps identically.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import struct
 import subprocess
 import sys
 import tempfile
@@ -65,6 +68,7 @@ def bench_evaluations(n: int, seed: int, repeats: int, objects: dict[str, Any], 
     # machine then hits every object alike, and the median over rounds discards it.
     times: dict[str, list[float]] = {name: [] for name in objects}
     kinds: dict[str, list[int]] = {name: [0, 0, 0] for name in objects}
+    digest = hashlib.sha256()
     for round_ in range(repeats):
         for name, obj in objects.items():
             for params in points[name]:
@@ -73,6 +77,7 @@ def bench_evaluations(n: int, seed: int, repeats: int, objects: dict[str, Any], 
                 times[name].append(time.perf_counter() - start)
                 if round_ == 0:
                     kinds[name][2 if outcome.collision else (0 if outcome.n_contacts else 1)] += 1
+                    digest.update(struct.pack("<d", outcome.quality))
     print(
         f"one evaluation, {hand} hand, {n} uniform 2-D grasps per object (seed {seed}), "
         f"{repeats} rounds, CPU: {_cpu()}"
@@ -92,6 +97,9 @@ def bench_evaluations(n: int, seed: int, repeats: int, objects: dict[str, Any], 
             f"{t.max():8.2f}  {kinds[name][0]}/{kinds[name][1]}/{kinds[name][2]}"
         )
     print(f"{'all objects':22s} {np.median(medians):9.2f} (median of the medians)")
+    # Two trees that give the same digest evaluated every grasp to the same bits: a speed-up
+    # that changes no outcome.
+    print(f"qualities sha256: {digest.hexdigest()[:16]}")
     sim.close()
 
 
