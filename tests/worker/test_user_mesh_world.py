@@ -48,8 +48,9 @@ def test_a_dense_mesh_gets_a_cheap_bound_and_a_built_in_object_does_not(
     mug = simulator._ensure_world().object("mug")
     assert mug.bound_body is None and mug.bound == mug.hull_body and mug.obstacle == mug.body
     # A fine mesh's probes look less far and grow their radius slower; the catalogue's not.
-    assert model.query_radius_m < mug.query_radius_m == closure.QUERY_RADIUS_M
-    assert model.radius_growth < mug.radius_growth == closure.RADIUS_GROWTH
+    assert model.radii.max_m < mug.radii.max_m == closure.QUERY_RADIUS_M
+    assert model.radii.min_m < mug.radii.min_m == closure.MIN_QUERY_RADIUS_M
+    assert model.radii.growth < mug.radii.growth == closure.RADIUS_GROWTH
 
 
 def test_a_mesh_ball_grasps_like_the_built_in_sphere(tmp_path: Path, simulator: GraspSimulator):

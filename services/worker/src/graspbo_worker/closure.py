@@ -21,15 +21,18 @@ landscape has no stepping noise.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from graspbo_common.grasping import DEFAULT_TOUCH_M
 
 __all__ = [
+    "DEFAULT_RADII",
     "GAP_TOLERANCE_M",
     "PENETRATION_M",
     "QUERY_RADIUS_M",
     "TARGET_GAP_M",
     "TOUCH_M",
+    "QueryRadii",
     "first_contact",
 ]
 
@@ -42,6 +45,21 @@ MIN_QUERY_RADIUS_M = 0.001
 RADIUS_GROWTH = 3.0  # an empty query costs little; a thick shell of answers costs much
 SECANT_CAP = 3.0
 MAX_STEPS = 60
+
+
+@dataclass(frozen=True)
+class QueryRadii:
+    """How a closest-point query on an obstacle chooses its radius (:mod:`probes`): at least
+    ``min_m`` (a guess of the distance, grown a little), at most ``max_m``, times ``growth``
+    after a miss. A mesh answers with every triangle within the radius, so the radius is what
+    a query costs; any radius at or above the distance gives the same, exact distance."""
+
+    max_m: float = QUERY_RADIUS_M
+    min_m: float = MIN_QUERY_RADIUS_M
+    growth: float = RADIUS_GROWTH
+
+
+DEFAULT_RADII = QueryRadii()
 
 
 SafeAngle = Callable[[float], tuple[float, float, bool]]

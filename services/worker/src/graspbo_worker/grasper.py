@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from graspbo_common.errors import GraspboError
@@ -34,7 +34,7 @@ from graspbo_worker import closure
 from graspbo_worker._pybullet import DISTANCE
 from graspbo_worker.hands.base import HandModel
 from graspbo_worker.pose import matrix_to_quaternion
-from graspbo_worker.probes import Probe, Track
+from graspbo_worker.probes import FAR_QUERY_RADIUS_M, Probe, Track
 
 __all__ = [
     "APPROACH_START_M",
@@ -80,8 +80,7 @@ class Grasper:
         obstacle: int,
         obstacle_box: tuple[Vector, Vector],
         hull: int | None = None,
-        query_radius_m: float = closure.QUERY_RADIUS_M,
-        radius_growth: float = closure.RADIUS_GROWTH,
+        radii: closure.QueryRadii = closure.DEFAULT_RADII,
     ) -> None:
         self.model = model
         self.client = client
@@ -90,8 +89,7 @@ class Grasper:
         self.joint_index = joint_index
         self.obstacle = obstacle  # the body distances are measured to
         self.hull = hull  # a concave obstacle's convex hull (a cheap lower bound), or None
-        self.query_radius_m = query_radius_m  # how far a mesh query looks at most
-        self.radius_growth = radius_growth  # how a query's radius grows after a miss
+        self.radii = radii  # how a mesh query chooses its radius
         lo, hi = obstacle_box
         self._box = (tuple(float(x) for x in lo), tuple(float(x) for x in hi))
         self._c: list[float] = [0.0, 0.0, 0.0]
@@ -238,6 +236,14 @@ class Grasper:
             best = min(best, self.hand_gap(best))
         return best
 
+    @property
+    def link_radii(self) -> closure.QueryRadii:
+        """The radii of a link's probe against the obstacle: a convex obstacle answers with
+        one point per query, so its queries may look far; a mesh with one per triangle."""
+        if self.hull is None:
+            return replace(self.radii, max_m=FAR_QUERY_RADIUS_M)
+        return self.radii
+
     def hand_gap(self, known: float = math.inf) -> float:
         """Smallest hand-object distance now (or ``known`` if nothing is nearer).
 
@@ -263,8 +269,8 @@ class Grasper:
                 if not hull:
                     continue
                 bound = max(bound, min(p[DISTANCE] for p in hull))
-            radius = max(bound * 1.02 + 1e-4, closure.MIN_QUERY_RADIUS_M)
-            while radius < best * self.radius_growth:
+            radius = max(bound * 1.02 + 1e-4, self.radii.min_m)
+            while radius < best * self.radii.growth:
                 points = pb.getClosestPoints(
                     self.body,
                     self.obstacle,
@@ -275,7 +281,7 @@ class Grasper:
                 if points:
                     best = min(best, *(p[DISTANCE] for p in points))
                     break
-                radius *= self.radius_growth
+                radius *= self.radii.growth
         return max(best, 0.0)
 
 

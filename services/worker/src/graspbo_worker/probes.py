@@ -5,8 +5,8 @@ obstacle: the object, or the rest of the hand (every link but the probed one and
 joined to it, e.g. :data:`graspbo_worker.hands.barrett.ADJACENT_LINKS`). A concave mesh
 answers with one point per triangle within the query radius, and those points are what
 costs; so the radius starts just above a guess of the distance and grows by
-``RADIUS_GROWTH`` while nothing answers, up to ``max_radius_m`` (then all that is known is
-``d >= max_radius_m``). A probe may carry a free lower bound of its distance (a link's
+``radii.growth`` while nothing answers, up to ``radii.max_m`` (then all that is known is
+``d >= radii.max_m``). A probe may carry a free lower bound of its distance (a link's
 bounding box against the object's): while that bound exceeds the query radius, PyBullet is
 not asked at all; and a concave object's convex hull, whose distance bounds the mesh's from
 below at the cost of one point.
@@ -46,9 +46,8 @@ class Probe:
         obstacle: int,
         targets: Iterable[int] = (),
         bound: Callable[[], float] | None = None,
-        max_radius_m: float = closure.QUERY_RADIUS_M,
+        radii: closure.QueryRadii = closure.DEFAULT_RADII,
         hull: int | None = None,
-        growth: float = closure.RADIUS_GROWTH,
     ) -> None:
         self.client = client
         self.hand = hand
@@ -57,9 +56,8 @@ class Probe:
         self.targets = tuple(targets)
         self.is_self = obstacle == hand
         self.bound = bound
-        self.max_radius_m = max_radius_m
+        self.radii = radii
         self.hull = hull
-        self.growth = growth
 
     def distance(self, guess: float, upper: float = math.inf) -> tuple[float, bool]:
         """``(d, exact)``; ``exact`` is False when ``d`` is only a lower bound (nothing
@@ -71,7 +69,7 @@ class Probe:
         """
         import pybullet as pb
 
-        top = self.max_radius_m
+        top = self.radii.max_m
         kwargs = {} if self.link is None else {"linkIndexA": self.link}
         if self.is_self:
             # Primitives: one point per pair, cheap at any radius.
@@ -98,7 +96,7 @@ class Probe:
                 lower = min(lower, p[DISTANCE])
             if lower >= HULL_NEAR_M:
                 return lower, False
-        radius = min(max(1.15 * guess + 2e-4, closure.MIN_QUERY_RADIUS_M), top)
+        radius = min(max(1.15 * guess + 2e-4, self.radii.min_m), top)
         missed = False
         while True:
             points = pb.getClosestPoints(
@@ -109,7 +107,7 @@ class Probe:
                 return d, True
             if radius >= top:
                 return top, False
-            grown = self.growth * radius
+            grown = self.radii.growth * radius
             if not missed and upper < top:
                 grown = max(grown, 1.02 * upper + 1e-4)
             missed = True

@@ -446,8 +446,7 @@ class GraspSimulator:
             model.obstacle,
             model.box,
             model.bound,
-            query_radius_m=model.query_radius_m,
-            radius_growth=model.radius_growth,
+            radii=model.radii,
         )
         joints = hand.open(grasper, mode.params)
         if mode.procedure == "approach":

@@ -138,12 +138,11 @@ class ObjectModel:
     # polytope of KDOP_DIRECTIONS faces round it (distances within ~1 mm of the hull's, never
     # above) then stands in as the cheap lower bound. None for the built-in objects.
     bound_body: int | None = None
-    # How far a mesh query looks and how its radius grows after a miss (probes.py). A fine
-    # mesh answers a query with every triangle within its radius: one query at 16 mm costs
-    # ~1000 points on a 20 000-triangle ring, so there the probes look 4 mm at most (beyond,
-    # that lower bound is the safe step) and grow the radius by half.
-    query_radius_m: float = closure.QUERY_RADIUS_M
-    radius_growth: float = closure.RADIUS_GROWTH
+    # How a mesh query chooses its radius (probes.py). A fine mesh answers a query with every
+    # triangle within its radius: one query at 16 mm costs ~1000 points on a 20 000-triangle
+    # ring, so there the probes look 4 mm at most (beyond, that lower bound is the safe step),
+    # grow the radius by half, and start as close as 0.25 mm to the distance guessed.
+    radii: closure.QueryRadii = closure.DEFAULT_RADII
 
     @property
     def obstacle(self) -> int:
@@ -173,8 +172,7 @@ MAX_HULL_VERTICES = 256
 KDOP_DIRECTIONS = 128
 # The built-in meshes have at most 1856 triangles (the wine glass).
 FINE_MESH_FACES = 8000
-FINE_QUERY_RADIUS_M = 0.004
-FINE_RADIUS_GROWTH = 1.5
+FINE_RADII = closure.QueryRadii(max_m=0.004, min_m=0.00025, growth=1.5)
 
 
 def _bounding_polytope(hull_points: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -342,8 +340,7 @@ class World:
             bound_body=self._hull_body(_bounding_polytope(vertices[hull.vertices]))
             if dense
             else None,
-            query_radius_m=FINE_QUERY_RADIUS_M if fine else closure.QUERY_RADIUS_M,
-            radius_growth=FINE_RADIUS_GROWTH if fine else closure.RADIUS_GROWTH,
+            radii=FINE_RADII if fine else closure.DEFAULT_RADII,
         )
 
     def _static_body(self, shape: int, source: str) -> int:

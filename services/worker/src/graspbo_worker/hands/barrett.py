@@ -55,6 +55,9 @@ from graspbo_worker.hands import urdf as u
 from graspbo_worker.hands.base import Closing, LinkGeometry, Point, SurfaceSamples
 from graspbo_worker.probes import FAR_QUERY_RADIUS_M, Probe, Track, conservative_step
 
+# The hand's links are primitives: one point per pair, cheap at any radius.
+_SELF_RADII = closure.QueryRadii(max_m=FAR_QUERY_RADIUS_M)
+
 if TYPE_CHECKING:
     from graspbo_worker.grasper import Grasper
 
@@ -484,7 +487,7 @@ def _self_probes(grasper: Grasper, finger: str) -> tuple[Probe | None, Probe | N
                 index,
                 grasper.body,
                 targets,
-                max_radius_m=FAR_QUERY_RADIUS_M,
+                radii=_SELF_RADII,
             )
             if targets
             else None
@@ -495,17 +498,14 @@ def _self_probes(grasper: Grasper, finger: str) -> tuple[Probe | None, Probe | N
 def close_finger(grasper: Grasper, finger: str, breakaway: bool) -> FingerClosure:
     target = closure.TARGET_GAP_M
     prox_name, dist_name = f"{finger}_proximal", f"{finger}_distal"
-    # A convex obstacle answers with one point per query, a mesh with one per triangle.
-    radius = FAR_QUERY_RADIUS_M if grasper.hull is None else grasper.query_radius_m
+    radii = grasper.link_radii
     prox_obj = Probe(
         grasper.client, grasper.body, grasper.link_index[prox_name], grasper.obstacle,
-        bound=_bound(grasper, finger, distal=False), hull=grasper.hull, max_radius_m=radius,
-        growth=grasper.radius_growth,
+        bound=_bound(grasper, finger, distal=False), hull=grasper.hull, radii=radii,
     )  # fmt: skip
     dist_obj = Probe(
         grasper.client, grasper.body, grasper.link_index[dist_name], grasper.obstacle,
-        bound=_bound(grasper, finger, distal=True), hull=grasper.hull, max_radius_m=radius,
-        growth=grasper.radius_growth,
+        bound=_bound(grasper, finger, distal=True), hull=grasper.hull, radii=radii,
     )  # fmt: skip
     prox_self, dist_self = _self_probes(grasper, finger)
     prox_tracks = [

@@ -72,7 +72,7 @@ from graspbo_common.hands import HANDS, HandSpec
 from graspbo_worker import closure
 from graspbo_worker.hands import urdf as u
 from graspbo_worker.hands.base import Closing, LinkGeometry, Point, SurfaceSamples, box_corners
-from graspbo_worker.probes import FAR_QUERY_RADIUS_M, Probe, Track, conservative_step
+from graspbo_worker.probes import Probe, Track, conservative_step
 
 if TYPE_CHECKING:
     from graspbo_worker.grasper import Grasper
@@ -276,8 +276,6 @@ def _close_jaw(grasper: Grasper, side: str) -> tuple[float, str]:
     ``(d - TARGET_GAP_M) / 1`` is a safe step (conservative advancement).
     """
     joint = joint_name(side)
-    # A convex obstacle answers with one point per query, a mesh with one per triangle.
-    radius = FAR_QUERY_RADIUS_M if grasper.hull is None else grasper.query_radius_m
     tracks = []
     for link in (f"{side}_pad", f"{side}_finger"):
         probe = Probe(
@@ -287,8 +285,7 @@ def _close_jaw(grasper: Grasper, side: str) -> tuple[float, str]:
             grasper.obstacle,
             bound=_box_bound(grasper, link),
             hull=grasper.hull,
-            max_radius_m=radius,
-            growth=grasper.radius_growth,
+            radii=grasper.link_radii,
         )
         tracks.append(Track(probe, 1.0))
     binding: dict[float, Track] = {}
