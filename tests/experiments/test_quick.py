@@ -156,15 +156,22 @@ def test_highdim_searches_the_4d_and_6d_spaces(quick: Path):
     for name, parameters in SPACES.items():
         assert record["spaces"][name]["parameters"] == list(parameters)
         with np.load(quick / "highdim" / f"curves_{name}.npz") as curves:
-            for method in ("bo", "random"):
+            for method in ("bo", "bo_ard", "random"):
                 unit = curves[f"{method}/mug/unit"]
                 assert unit.shape == (seeds, n, len(parameters))
                 assert ((unit >= 0) & (unit <= 1)).all()
                 assert np.isfinite(curves[f"{method}/mug/noise_free"]).all()
             # Every parameter is searched, not only the paper's two.
             assert curves["random/mug/unit"][..., 2:].std() > 0.1
+        # Above three parameters the default is the paper's isotropic kernel, so the other
+        # kernel is ARD, and the runs differ.
+        assert record["spaces"][name]["kernel"] == "isotropic"
+        assert record["spaces"][name]["other_kernel"] == "bo_ard"
+        with np.load(quick / "highdim" / f"curves_{name}.npz") as curves:
+            assert not np.array_equal(curves["bo/mug/unit"], curves["bo_ard/mug/unit"])
         mug = record["spaces"][name]["objects"]["mug"]
         assert mug["bo_vs_random"]["result"] in ("better", "worse", "no clear difference")
+        assert mug["other_kernel_vs_bo"]["result"] in ("better", "worse", "no clear difference")
         assert (quick / record["spaces"][name]["figure"]).stat().st_size > 10_000
 
 

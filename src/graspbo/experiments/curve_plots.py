@@ -14,6 +14,8 @@ __all__ = ["Line", "plot_curves", "plot_curves_with_lines"]
 
 COLOURS = {
     "bo": "black",
+    "bo_ard": "tab:brown",
+    "bo_isotropic": "tab:brown",
     "random": "tab:red",
     "skopt_gp": "tab:blue",
     "optuna_tpe": "tab:green",

@@ -78,7 +78,15 @@ def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64
 
 
 # Slowest first, so that the last runs in the pool are short ones.
-_COST = {"skopt_gp": 0, "optuna_gp": 1, "bo": 2, "optuna_tpe": 3, "random": 4}
+_COST = {
+    "skopt_gp": 0,
+    "optuna_gp": 1,
+    "bo_ard": 2,
+    "bo": 2,
+    "bo_isotropic": 2,
+    "optuna_tpe": 3,
+    "random": 4,
+}
 
 
 def run_curves(runs: Sequence[CurveRun], processes: int) -> dict[str, Any]:

@@ -14,9 +14,11 @@ without a symmetry that would make roll, spread or elevation redundant. The scor
 the BO-vs-random experiment, the noise-free quality of the incumbent after every trial.
 There is no dense truth scan of a 4-D or 6-D space; the best of the 2-D truth map
 (``distance_m``, ``offset_m``, the others at 0: a plane inside both spaces) is drawn as a
-level either method can reach and may pass. BO runs with its defaults: above three
-parameters that is the paper's isotropic kernel (ARD is the default up to three, see
-``docs/optimizer.md``).
+level either method can reach and may pass. BO runs with its defaults (above three
+parameters the paper's isotropic kernel; ARD is the default up to three, see
+``docs/optimizer.md``), and once more with the other kernel (``bo_ard`` or
+``bo_isotropic``): that cut-off was chosen on Hartmann-6 at 40 trials, and these runs
+measure it on the grasp spaces at 100.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from graspbo_optimizer.optimizer import BOConfig
 
 from graspbo.experiments.comparison import (
     curve_matrix,
@@ -45,7 +48,15 @@ SPACES: dict[str, tuple[str, ...]] = {
     "4d": ("distance_m", "offset_m", "roll_rad", "spread_rad"),
     "6d": ("distance_m", "offset_m", "lateral_m", "elevation_rad", "roll_rad", "spread_rad"),
 }
-METHODS = ("bo", "random")
+
+
+def other_kernel(dim: int) -> str:
+    """The BO method with the kernel that the defaults do not use in ``dim`` parameters."""
+    return "bo_isotropic" if BOConfig().uses_ard(dim) else "bo_ard"
+
+
+def methods(dim: int) -> tuple[str, str, str]:
+    return ("bo", other_kernel(dim), "random")
 
 
 def run_highdim(out: Path, plan: Plan, command: str) -> dict[str, Any]:
@@ -56,7 +67,7 @@ def run_highdim(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     for name, parameters in SPACES.items():
         runs = [
             CurveRun(method, o, s, plan.highdim_trials, parameters)
-            for method in METHODS
+            for method in methods(len(parameters))
             for o in plan.highdim_objects
             for s in range(plan.highdim_seeds)
         ]
@@ -89,24 +100,28 @@ def _summarise_space(
     truth: dict[str, Any],
     folder: Path,
 ) -> dict[str, Any]:
-    """Per object: each method's curve summary, BO's verdict against random, and the figure."""
+    """Per object: each method's curve summary, BO's verdicts against random and against
+    BO with the other kernel, and the figure."""
     panels: dict[str, dict[str, np.ndarray]] = {}
     objects: dict[str, Any] = {}
+    names = methods(len(parameters))
+    other = names[1]
     for o in plan.highdim_objects:
         C = {
             m: curve_matrix(curves[f"{m}/{o}"]["observed"], curves[f"{m}/{o}"]["noise_free"])
-            for m in METHODS
+            for m in names
         }
         bo = curves[f"bo/{o}"]
         picked = picked_curve_matrix(bo["noise_free"], bo["posterior_pick"])
         panels[o] = C
         objects[o] = {
-            **{m: _summary(C[m]) for m in METHODS},
+            **{m: _summary(C[m]) for m in names},
             "bo_posterior_mean": _summary(picked),
             "bo_vs_random": verdict(C["bo"], C["random"]),
             "bo_posterior_mean_vs_random": verdict(picked, C["random"]),
+            "other_kernel_vs_bo": verdict(C[other], C["bo"]),
             "best_2d_map": float(truth[o]["max"]),
-            "run_seconds": {m: float(curves[f"{m}/{o}"]["seconds"].mean()) for m in METHODS},
+            "run_seconds": {m: float(curves[f"{m}/{o}"]["seconds"].mean()) for m in names},
         }
     lines: dict[str, list[Line]] = {
         o: [(objects[o]["best_2d_map"], "best of the 2-D map (others at 0)", "0.3", "--")]
@@ -128,4 +143,10 @@ def _summarise_space(
         f"{name.upper()} ({', '.join(parameters)}): incumbent quality, mean ± sd over "
         f"{plan.highdim_seeds} seeds",
     )
-    return {"parameters": list(parameters), "figure": figure, "objects": objects}
+    return {
+        "parameters": list(parameters),
+        "figure": figure,
+        "kernel": "ard" if BOConfig().uses_ard(len(parameters)) else "isotropic",
+        "other_kernel": other,
+        "objects": objects,
+    }

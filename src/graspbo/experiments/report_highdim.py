@@ -17,28 +17,39 @@ def _cell(summary: dict[str, float]) -> str:
     )
 
 
+_KERNEL = {"ard": "ARD", "isotropic": "isotropic", "bo_ard": "ARD", "bo_isotropic": "isotropic"}
+
+
 def _space(name: str, entry: dict[str, Any], trials: int, link: Callable[[str], str]) -> str:
+    other = entry["other_kernel"]
     rows = []
     for o, r in entry["objects"].items():
-        versus = r["bo_vs_random"]
+        versus, kernels = r["bo_vs_random"], r["other_kernel_vs_bo"]
         rows.append(
             [
                 o,
                 _cell(r["random"]),
                 _cell(r["bo"]),
+                _cell(r[other]),
                 _cell(r["bo_posterior_mean"]),
                 f"{r['best_2d_map']:.3f}",
                 verdict_text(versus),
                 verdict_text(versus["final"]),
+                verdict_text(kernels),
+                verdict_text(kernels["final"]),
             ]
         )
+    default, alternative = _KERNEL[entry["kernel"]], _KERNEL[other]
     headers = [
         "object",
         "random",
-        "BO",
+        f"BO ({default}, the default)",
+        f"BO, {alternative}",
         "BO, posterior-mean pick",
         "2-D map best",
         "BO vs random (area)",
+        f"(trial {trials})",
+        f"{alternative} vs {default} (area)",
         f"(trial {trials})",
     ]
     return fill(
@@ -47,6 +58,8 @@ def _space(name: str, entry: dict[str, Any], trials: int, link: Callable[[str], 
             "title": name.upper(),
             "parameters": ", ".join(f"`{p}`" for p in entry["parameters"]),
             "trials": str(trials),
+            "default": default,
+            "alternative": alternative,
             "table": table(headers, rows),
             "figure": link(entry["figure"]),
         },

@@ -6,6 +6,8 @@ the acquisition named where it is a choice:
 
 * ``bo``: graspbo's Optimizer with the default BOConfig, its EI stop rule off
   (``stop_ei = 0``) so that every run has ``n_trials`` trials;
+* ``bo_ard``, ``bo_isotropic``: the same with the kernel's length scales forced (one per
+  parameter, or the paper's one), whatever the default for the space's dimension;
 * ``random``: graspbo's ``random`` strategy (uniform in the box);
 * ``skopt_gp``: scikit-optimize ``gp_minimize(acq_func="EI")`` on -f (10 random initial
   points, Matérn-5/2 GP with a learnt noise level, L-BFGS on EI);
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import importlib.util
 from collections.abc import Callable, Mapping
+from typing import Literal
 
 import numpy as np
 from graspbo_common.space import ParameterSpace
@@ -26,9 +29,12 @@ __all__ = ["METHODS", "PEERS", "missing_requirement", "search"]
 
 Objective = Callable[[Mapping[str, float]], float]
 PEERS = ("skopt_gp", "optuna_tpe", "optuna_gp")
-METHODS = ("bo", "random", *PEERS)
+_KERNELS: dict[str, bool | Literal["auto"]] = {"bo": "auto", "bo_ard": True, "bo_isotropic": False}
+METHODS = (*_KERNELS, "random", *PEERS)
 LABELS = {
     "bo": "graspbo BO (GP-EI-DIRECT)",
+    "bo_ard": "graspbo BO, ARD kernel",
+    "bo_isotropic": "graspbo BO, isotropic kernel",
     "random": "random search",
     "skopt_gp": "scikit-optimize gp_minimize (EI)",
     "optuna_tpe": "Optuna TPE",
@@ -49,9 +55,9 @@ def missing_requirement(method: str) -> str | None:
 def search(
     method: str, f: Objective, space: ParameterSpace, n_trials: int, seed: int
 ) -> list[int] | None:
-    """Run ``method``; for ``bo``, also the trial (0-based) that the posterior-mean rule
-    would report after each trial (the run itself reports the best observation)."""
-    if method in ("bo", "random"):
+    """Run ``method``; for graspbo's BO, also the trial (0-based) that the posterior-mean
+    rule would report after each trial (the run itself reports the best observation)."""
+    if method in _KERNELS or method == "random":
         return _graspbo(method, f, space, n_trials, seed)
     if method == "skopt_gp":
         _skopt(f, space, n_trials, seed)
@@ -67,15 +73,17 @@ def _graspbo(
 ) -> list[int] | None:
     from graspbo_optimizer.optimizer import BOConfig, Optimizer
 
-    opt = Optimizer(space, "bo" if method == "bo" else "random", seed, BOConfig(stop_ei=0.0))
+    bo = method in _KERNELS
+    config = BOConfig(stop_ei=0.0, ard=_KERNELS[method]) if bo else BOConfig(stop_ei=0.0)
+    opt = Optimizer(space, "bo" if bo else "random", seed, config)
     picks: list[int] = []
     for _ in range(n_trials):
         trial = opt.ask()
         opt.tell(trial.trial, f(trial.params))
-        if method == "bo":
+        if bo:
             chosen = opt.incumbent("posterior_mean")
             picks.append(-1 if chosen is None else chosen.trial)
-    return picks if method == "bo" else None
+    return picks if bo else None
 
 
 def _skopt(f: Objective, space: ParameterSpace, n_trials: int, seed: int) -> None:
