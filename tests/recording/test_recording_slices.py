@@ -246,3 +246,24 @@ def test_a_resume_checks_the_pair_against_the_runs_own_parameters(run_4d: Run) -
         "graspbo run: error: --record-slice lateral_m,roll_rad: unknown parameter "
         "'lateral_m': expected two of distance_m, offset_m, roll_rad, spread_rad"
     ]
+
+
+def test_a_resume_draws_the_pair_its_run_was_recorded_on_unless_given_another(
+    out: Path,
+) -> None:
+    first = start(out, "kept-pair", *MUG, "--dims", FOUR_D, "--max-trials", "3",
+                  "--record-slice", "roll_rad,spread_rad")  # fmt: skip
+    assert (first.run_dir / "recording-slice.txt").read_text() == "roll_rad,spread_rad\n"
+
+    def resume(trials: str, *more: str) -> list[str]:
+        done = run_graspbo(
+            "run", "--resume", str(first.run_dir), "--max-trials", trials, "--workers", "2",
+            *more, "--quiet", "--json", timeout=120,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        newest = max(first.run_dir.glob("recording-*.rrd"), key=lambda p: p.stat().st_mtime)
+        return list(static(newest, "/model/mean/axes", "Points2D:labels")[-2:])
+
+    assert resume("5") == ["roll (deg)", "spread (deg)"]
+    assert resume("7", "--record-slice", "offset_m,distance_m") == ["offset (mm)", "distance (mm)"]
+    assert (first.run_dir / "recording-slice.txt").read_text() == "offset_m,distance_m\n"

@@ -85,6 +85,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from graspbo_common.writable import write_atomically
 
 from graspbo_optimizer.blas import blas_threads
 from graspbo_optimizer.model_maps import GRID_1D, GRID_2D, ModelSnapshot, Slice, snapshot_map
@@ -111,6 +112,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "RECORDING_NAME",
+    "SLICE_NAME",
     "RerunRecorder",
     "assets_dir",
     "check_viewer",
@@ -122,6 +124,9 @@ __all__ = [
 log = logging.getLogger("graspbo.recording")
 
 RECORDING_NAME = "recording.rrd"
+# The slice pair a run was recorded on (``--record-slice``), kept beside the journal: it is
+# how the run is drawn, not what it is, so a resume draws the same pair unless told another.
+SLICE_NAME = "recording-slice.txt"
 CLOSE_TIMEOUT_S = 60.0
 
 
@@ -265,6 +270,23 @@ class RerunRecorder(RunObserver):
         self._feeder = threading.Thread(target=self._feed, name="rerun-feeder", daemon=True)
         self._feeder.start()
 
+    def _kept_slice(self) -> str | None:
+        """The pair an earlier part of this run was recorded on, or None."""
+        try:
+            return (self.run_dir / SLICE_NAME).read_text().strip() or None
+        except (OSError, UnicodeDecodeError):
+            return None
+
+    def _keep_slice(self, names: str) -> None:
+        failure = write_atomically(self.run_dir / SLICE_NAME, f"{names}\n".encode())
+        if failure is not None:
+            log.warning(
+                "cannot keep the slice pair in %s (%s): a resume draws the default pair unless "
+                "--record-slice is given again",
+                self.run_dir / SLICE_NAME,
+                failure,
+            )
+
     # ------------------------------------------------------------------ hooks
     def run_started(self, settings: Any, optimizer: Optimizer) -> None:
         self._optimizer = optimizer
@@ -272,11 +294,15 @@ class RerunRecorder(RunObserver):
         from graspbo_common.errors import GraspboError
 
         # Maps along one parameter, over two, or on a slice through the incumbent.
+        names = self.slice_names or self._kept_slice()
         try:
-            self._slice_axes = slice_axes(settings.space, self.slice_names)
+            self._slice_axes = slice_axes(settings.space, names)
         except GraspboError as exc:  # the launchers check it first: this is a library caller
             log.warning("%s; the slice is drawn over the first two", exc)
             self._slice_axes = slice_axes(settings.space)
+        else:
+            if self.slice_names is not None:
+                self._keep_slice(self.slice_names)
         self.path = recording_path(self.run_dir)
         trials = len(optimizer.trials)
         config = self._config = optimizer.config
