@@ -237,39 +237,32 @@ def _finger(
     finger: str, base_xyz: tuple[float, float, float], spread: tuple[str, str] | None
 ) -> str:
     """Knuckle (spread or fixed), proximal and distal links of one finger."""
-    out = _box_link(f"{finger}_knuckle", _KNUCKLE, "0.55 0.55 0.6 1", 0.05)
+    knuckle, proximal, distal = f"{finger}_knuckle", f"{finger}_proximal", f"{finger}_distal"
+    out = _box_link(knuckle, _KNUCKLE, "0.55 0.55 0.6 1", 0.05)
     if spread is None:  # F3: fixed, turned half a turn so that it faces F1 and F2
-        out += (
-            f'  <joint name="{finger}_base" type="fixed"><parent link="palm"/>'
-            f'<child link="{finger}_knuckle"/>'
-            f'<origin xyz="{_v(*base_xyz)}" rpy="{_v(0, 0, math.pi)}"/></joint>\n'
-        )
+        out += u.joint(f"{finger}_base", "fixed", "palm", knuckle, base_xyz, rpy=(0, 0, math.pi))
     else:
         axis, mimic = spread
-        out += (
-            f'  <joint name="{finger}_spread" type="revolute"><parent link="palm"/>'
-            f'<child link="{finger}_knuckle"/><origin xyz="{_v(*base_xyz)}"/>'
-            f'<axis xyz="{axis}"/>{_limit(*SPREAD_RANGE_RAD)}{mimic}</joint>\n'
-        )
+        out += u.joint(
+            f"{finger}_spread", "revolute", "palm", knuckle, base_xyz, axis=axis,
+            tail=_limit(*SPREAD_RANGE_RAD) + mimic,
+        )  # fmt: skip
     # The proximal frame's z runs along the link. rpy = (π/2, 0, 0) turns it to the knuckle's
     # -y (radially out, flat: JF = 0); closing about -x swings it up towards +z.
-    out += _capsule_link(f"{finger}_proximal", _PROXIMAL, "0.3 0.3 0.35 1")
-    out += (
-        f'  <joint name="{finger}_proximal" type="revolute"><parent link="{finger}_knuckle"/>'
-        f'<child link="{finger}_proximal"/>'
-        f'<origin xyz="{_v(0, -KNUCKLE_OFFSET_M, PROXIMAL_AXIS_Z_M)}" '
-        f'rpy="{_v(math.pi / 2, 0, 0)}"/><axis xyz="-1 0 0"/>'
-        f"{_limit(*PROXIMAL_RANGE_RAD)}</joint>\n"
+    out += _capsule_link(proximal, _PROXIMAL, "0.3 0.3 0.35 1")
+    out += u.joint(
+        proximal, "revolute", knuckle, proximal, (0, -KNUCKLE_OFFSET_M, PROXIMAL_AXIS_Z_M),
+        rpy=(math.pi / 2, 0, 0), axis="-1 0 0", tail=_limit(*PROXIMAL_RANGE_RAD),
+    )  # fmt: skip
+    out += _capsule_link(distal, _DISTAL, "0.2 0.2 0.25 1")
+    coupling = (
+        f'<mimic joint="{proximal}" multiplier="{_f(DISTAL_COUPLING)}" '
+        f'offset="{_f(DISTAL_BEND_RAD)}"/>'
     )
-    out += _capsule_link(f"{finger}_distal", _DISTAL, "0.2 0.2 0.25 1")
-    out += (
-        f'  <joint name="{finger}_distal" type="revolute"><parent link="{finger}_proximal"/>'
-        f'<child link="{finger}_distal"/>'
-        f'<origin xyz="{_v(0, 0, PROXIMAL_LENGTH_M)}"/><axis xyz="-1 0 0"/>'
-        f"{_limit(*DISTAL_RANGE_RAD)}"
-        f'<mimic joint="{finger}_proximal" multiplier="{_f(DISTAL_COUPLING)}" '
-        f'offset="{_f(DISTAL_BEND_RAD)}"/></joint>\n'
-    )
+    out += u.joint(
+        distal, "revolute", proximal, distal, (0, 0, PROXIMAL_LENGTH_M), axis="-1 0 0",
+        tail=_limit(*DISTAL_RANGE_RAD) + coupling,
+    )  # fmt: skip
     return out
 
 

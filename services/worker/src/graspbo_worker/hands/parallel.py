@@ -190,20 +190,15 @@ def link_corners(link: str, joints: Mapping[str, float]) -> list[Point]:
 
 
 def _prismatic(side: str) -> str:
-    s = _SIGN[side]
-    return (
-        f'  <joint name="{joint_name(side)}" type="prismatic"><parent link="palm"/>'
-        f'<child link="{side}_finger"/><origin xyz="{u.numbers(0, 0, JOINT_Z_M)}"/>'
-        f'<axis xyz="{u.numbers(0, s, 0)}"/>'
-        f'<limit lower="0" upper="{u.number(OPEN_M)}" effort="100" velocity="0.2"/></joint>\n'
-    )
+    return u.joint(
+        joint_name(side), "prismatic", "palm", f"{side}_finger", (0, 0, JOINT_Z_M),
+        axis=u.numbers(0, _SIGN[side], 0),
+        tail=f'<limit lower="0" upper="{u.number(OPEN_M)}" effort="100" velocity="0.2"/>',
+    )  # fmt: skip
 
 
 def _fixed(side: str) -> str:
-    return (
-        f'  <joint name="{side}_pad" type="fixed"><parent link="{side}_finger"/>'
-        f'<child link="{side}_pad"/><origin xyz="0 0 0"/></joint>\n'
-    )
+    return u.joint(f"{side}_pad", "fixed", f"{side}_finger", f"{side}_pad", (0, 0, 0))
 
 
 def urdf() -> str:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from graspbo_worker.hands.base import LinkGeometry
 
-__all__ = ["box_link", "capsule_link", "inertial", "limit", "number", "numbers"]
+__all__ = ["box_link", "capsule_link", "inertial", "joint", "limit", "number", "numbers"]
 
 
 def number(x: float) -> str:
@@ -56,3 +56,24 @@ def capsule_link(name: str, geom: LinkGeometry, rgba: str) -> str:
 
 def limit(lo: float, hi: float) -> str:
     return f'<limit lower="{number(lo)}" upper="{number(hi)}" effort="5" velocity="1"/>'
+
+
+def joint(
+    name: str,
+    kind: str,
+    parent: str,
+    child: str,
+    xyz: tuple[float, float, float],
+    *,
+    rpy: tuple[float, float, float] | None = None,
+    axis: str | None = None,
+    tail: str = "",
+) -> str:
+    """One ``<joint>`` line: the child's frame at ``xyz`` (turned by ``rpy``) in the parent's,
+    its ``axis`` (``"x y z"``), then ``tail`` (the limit, a mimic)."""
+    turn = "" if rpy is None else f' rpy="{numbers(*rpy)}"'
+    along = "" if axis is None else f'<axis xyz="{axis}"/>'
+    return (
+        f'  <joint name="{name}" type="{kind}"><parent link="{parent}"/>'
+        f'<child link="{child}"/><origin xyz="{numbers(*xyz)}"{turn}/>{along}{tail}</joint>\n'
+    )
