@@ -80,7 +80,7 @@ def test_a_full_disk_stops_the_run_cleanly_and_it_resumes(
         )
     else:
         assert "summary.json not written (No space left on device)" in last
-        assert not (run_dir / "summary.json.partial").exists()
+        assert not list(run_dir.glob("summary.json*.partial"))
 
     grow(small_disk)
     total = len({r["trial"] for r in scan.records if r["event"] == "issued"}) + 3

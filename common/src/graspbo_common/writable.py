@@ -4,6 +4,7 @@ writing one whole or not at all."""
 from __future__ import annotations
 
 import contextlib
+import os
 import tempfile
 from pathlib import Path
 
@@ -48,9 +49,10 @@ def check_writable_dir(path: Path, flag: str) -> None:
 
 def write_atomically(path: Path, data: bytes) -> str | None:
     """Write ``path`` whole or not at all (a full disk must not leave half a file in its
-    place): the bytes go to ``<path>.partial``, which then replaces ``path``. Why it failed,
-    or None."""
-    partial = path.with_name(path.name + ".partial")
+    place): the bytes go to ``<path>.<pid>.partial``, which then replaces ``path``; two
+    processes writing the same path (workers on one host caching one mesh) each write their
+    own. Why it failed, or None."""
+    partial = path.with_name(f"{path.name}.{os.getpid()}.partial")
     try:
         partial.write_bytes(data)
         partial.replace(path)

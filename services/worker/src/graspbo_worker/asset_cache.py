@@ -21,6 +21,7 @@ from graspbo_common import keys
 from graspbo_common.errors import GraspboError
 from graspbo_common.keys import IdError
 from graspbo_common.mesh_object import MeshFileError, MeshObject, mesh_from_asset
+from graspbo_common.writable import write_atomically
 
 __all__ = ["AssetError", "AssetFetchError", "MeshCache", "default_cache_dir"]
 
@@ -108,12 +109,12 @@ class MeshCache:
 
     def _store(self, sha256: str, data: bytes) -> None:
         path = self._path(sha256)
-        partial = path.with_name(f"{path.name}.{os.getpid()}.partial")
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
-            partial.write_bytes(data)
-            partial.replace(path)  # atomic: another worker on this host may read it now
         except OSError as exc:
-            with contextlib.suppress(OSError):
-                partial.unlink()
-            log.warning("cannot cache mesh %s (%s): kept in memory only", path, exc.strerror)
+            failure: str | None = exc.strerror or str(exc)
+        else:
+            # Atomic: another worker on this host may read it now.
+            failure = write_atomically(path, data)
+        if failure is not None:
+            log.warning("cannot cache mesh %s (%s): kept in memory only", path, failure)
