@@ -90,6 +90,9 @@ class Grasper:
         self.obstacle = obstacle  # the body distances are measured to
         self.hull = hull  # a concave obstacle's convex hull (a cheap lower bound), or None
         self.radii = radii  # how a mesh query chooses its radius
+        # A link's probe against the obstacle: a convex obstacle answers with one point per
+        # query, so its queries may look far; a mesh with one per triangle.
+        self.link_radii = radii if hull is not None else replace(radii, max_m=FAR_QUERY_RADIUS_M)
         lo, hi = obstacle_box
         self._box = (tuple(float(x) for x in lo), tuple(float(x) for x in hi))
         self._c: list[float] = [0.0, 0.0, 0.0]
@@ -235,14 +238,6 @@ class Grasper:
             close_to(configurations[k])
             best = min(best, self.hand_gap(best))
         return best
-
-    @property
-    def link_radii(self) -> closure.QueryRadii:
-        """The radii of a link's probe against the obstacle: a convex obstacle answers with
-        one point per query, so its queries may look far; a mesh with one per triangle."""
-        if self.hull is None:
-            return replace(self.radii, max_m=FAR_QUERY_RADIUS_M)
-        return self.radii
 
     def hand_gap(self, known: float = math.inf) -> float:
         """Smallest hand-object distance now (or ``known`` if nothing is nearer).
