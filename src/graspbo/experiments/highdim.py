@@ -146,7 +146,7 @@ def _summarise_space(
     return {
         "parameters": list(parameters),
         "figure": figure,
-        "kernel": "ard" if BOConfig().uses_ard(len(parameters)) else "isotropic",
+        "kernel": "isotropic" if other == "bo_ard" else "ard",  # the defaults' kernel
         "other_kernel": other,
         "objects": objects,
     }

@@ -17,7 +17,7 @@ def _cell(summary: dict[str, float]) -> str:
     )
 
 
-_KERNEL = {"ard": "ARD", "isotropic": "isotropic", "bo_ard": "ARD", "bo_isotropic": "isotropic"}
+_KERNEL = {"ard": "ARD", "isotropic": "isotropic"}
 
 
 def _space(name: str, entry: dict[str, Any], trials: int, link: Callable[[str], str]) -> str:
@@ -39,7 +39,7 @@ def _space(name: str, entry: dict[str, Any], trials: int, link: Callable[[str], 
                 verdict_text(kernels["final"]),
             ]
         )
-    default, alternative = _KERNEL[entry["kernel"]], _KERNEL[other]
+    default, alternative = _KERNEL[entry["kernel"]], _KERNEL[other.removeprefix("bo_")]
     headers = [
         "object",
         "random",
