@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from graspbo_optimizer.model_maps import GRID_2D
 from graspbo_optimizer.recording_labels import physical_text
-from recorded_runs import Run, start
+from recorded_runs import QUIET, Run, start
 from support import run_graspbo
 
 rr_chunk = pytest.importorskip("rerun.chunk")
@@ -258,7 +258,7 @@ def test_a_resume_draws_the_pair_its_run_was_recorded_on_unless_given_another(
     def resume(trials: str, *more: str) -> list[str]:
         done = run_graspbo(
             "run", "--resume", str(first.run_dir), "--max-trials", trials, "--workers", "2",
-            *more, "--quiet", "--json", timeout=120,
+            *more, *QUIET, timeout=120,
         )  # fmt: skip
         assert done.returncode == 0, done.stderr
         newest = max(first.run_dir.glob("recording-*.rrd"), key=lambda p: p.stat().st_mtime)

@@ -23,7 +23,7 @@ from graspbo_common.zenoh_config import session_config
 from launching import one_reply, trial_request, wait_for_worker
 from support import GRASPBO
 
-from graspbo.launch import free_port
+from graspbo.launch import free_port, stop_processes
 
 
 def _grasp(session: Any, worker_id: str, objective: ObjectiveSpec) -> TrialResult | TrialError:
@@ -56,14 +56,7 @@ def router() -> Iterator[tuple[Any, str]]:
 def workers(tmp_path: Path) -> Iterator[list[subprocess.Popen[bytes]]]:
     started: list[subprocess.Popen[bytes]] = []
     yield started
-    for proc in started:
-        proc.terminate()
-    for proc in started:
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    stop_processes([("worker", proc) for proc in started], grace_s=10.0)
 
 
 def _start_worker(
