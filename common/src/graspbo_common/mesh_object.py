@@ -52,6 +52,7 @@ __all__ = [
     "asset_sha256",
     "load_mesh_file",
     "mesh_from_asset",
+    "object_name",
 ]
 
 # What a worker fetches and keeps, and what an optimiser reads from the user's disk: a 20 000
@@ -106,6 +107,11 @@ class MeshObject:
     @property
     def rho_m(self) -> float:
         return self._rho_m
+
+
+def object_name(obj: str | MeshObject) -> str:
+    """What an outcome calls the object: a catalogue name, or the user's mesh's name."""
+    return obj if isinstance(obj, str) else obj.name
 
 
 @dataclass(frozen=True)

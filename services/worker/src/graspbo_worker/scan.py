@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from graspbo_common.mesh_object import MeshObject
+from graspbo_common.mesh_object import MeshObject, object_name
 from graspbo_common.objects import grasp_space
 from numpy.typing import NDArray
 
@@ -182,7 +182,7 @@ def scan(
     shape = mesh[0].shape
     maps = None if robust is None else _robust_maps(rows, shape, robust)
     return ScanResult(
-        object_name=obj if isinstance(obj, str) else obj.name,
+        object_name=object_name(obj),
         names=space.names,
         axes=axes,
         quality=np.array([r[0] for r in rows]).reshape(shape),

@@ -40,7 +40,7 @@ from graspbo_common.grasping import (
     check_touch,
 )
 from graspbo_common.hands import DEFAULT_HAND
-from graspbo_common.mesh_object import MeshObject
+from graspbo_common.mesh_object import MeshObject, object_name
 from graspbo_common.objects import validate_grasp
 from numpy.typing import NDArray
 
@@ -295,8 +295,8 @@ class GraspSimulator:
         start = time.perf_counter()
         values, model = _checked(obj, params, closure, procedure, touch_m, hand)
         world = self._ensure_world()
-        object_name = obj if isinstance(obj, str) else obj.name
-        with self._failures(object_name, values):
+        name = object_name(obj)
+        with self._failures(name, values):
             body = world.hand(hand)
             target = world.object(obj)
             centre, rotation, mode = _commanded(target, values, model, closure, procedure, touch_m)
@@ -313,7 +313,7 @@ class GraspSimulator:
             link_poses = self._link_poses(world, body)
         placement = trial.placement
         return GraspOutcome(
-            object_name=object_name,
+            object_name=name,
             hand=hand,
             params=values,
             quality=float(quality),
@@ -358,7 +358,7 @@ class GraspSimulator:
         values, model = _checked(obj, params, closure, procedure, touch_m, hand)
         world = self._ensure_world()
         pose_noise = PoseNoise(noise.position_sigma_m, noise.rotation_sigma_rad, 0.0)
-        with self._failures(obj if isinstance(obj, str) else obj.name, values):
+        with self._failures(object_name(obj), values):
             body = world.hand(hand)
             target = world.object(obj)
             centre, rotation, mode = _commanded(target, values, model, closure, procedure, touch_m)
