@@ -5,6 +5,7 @@
     uv run python bench/bench_worker.py --scan none --n 200 --repeats 5
     uv run python bench/bench_worker.py --scan none --user-meshes 20000   # + user meshes
     uv run python bench/bench_worker.py --hand parallel # the parallel-jaw gripper
+    uv run python bench/bench_worker.py --scan none --user-meshes 20000 --queries
 
 Evaluations: ``--n`` grasps drawn uniformly (seeded) from each object's 2-D space
 (``distance_m``, ``offset_m``) for ``--hand`` (default barrett) in one process, after one
@@ -13,7 +14,10 @@ Prints the median over all rounds and the range of the per-round medians (the ma
 shared), p90 and the touching / no contact / backed-off start counts. Scan: ``graspbo scan``
 wall time on ``--workers`` processes (default 2, the machine's cores). Goal: <= 5 ms median
 per evaluation, <= 60 s per scan. The last line, a digest of every quality in the first round,
-tells whether two versions of the code evaluate these grasps identically.
+tells whether two versions of the code evaluate these grasps identically. ``--queries`` then
+evaluates the same grasps once more, counting PyBullet's closest-point queries per object by
+what they ask (the object's mesh, its convex hull, its bounding polytope, or anything else:
+the hand itself, the probes): where an evaluation's engine time goes.
 """
 
 from __future__ import annotations
@@ -103,6 +107,61 @@ def bench_evaluations(n: int, seed: int, repeats: int, objects: dict[str, Any], 
     sim.close()
 
 
+def _counting(query: Any, kinds: dict[int | None, str], tally: dict[str, list[float]]) -> Any:
+    """``query`` (pybullet.getClosestPoints) that adds each call's count, time and points to
+    ``tally`` under the kind of body it asks about."""
+
+    def counted(a: int, b: int, radius: float, **options: Any) -> Any:
+        start = time.perf_counter()
+        found = query(a, b, radius, **options)
+        row = tally.setdefault(kinds.get(b, "other"), [0, 0.0, 0])
+        row[0] += 1
+        row[1] += time.perf_counter() - start
+        row[2] += len(found)
+        return found
+
+    return counted
+
+
+def bench_queries(n: int, seed: int, objects: dict[str, Any], hand: str) -> None:
+    import pybullet
+    from graspbo_common.objects import grasp_space
+    from graspbo_worker.simulator import GraspSimulator
+
+    rng = np.random.default_rng(seed)
+    sim = GraspSimulator()
+    query = pybullet.getClosestPoints
+    print(f"closest-point queries per evaluation, {hand} hand, the same grasps once more")
+    print(f"{'object':22s} {'asks':6s} {'queries':>8s} {'ms':>7s} {'us/query':>9s} {'points':>7s}")
+    try:
+        for name, obj in objects.items():
+            space = grasp_space(obj, 2, hand=hand)
+            points = [space.from_unit(u) for u in rng.random((n, space.dim))]
+            sim.evaluate(obj, points[0], hand=hand)
+            # The bench reads the world's bodies: which query asks what is not an outcome.
+            model = sim._ensure_world().object(obj)
+            kinds: dict[int | None, str] = {
+                model.body: "mesh",
+                model.hull_body: "hull",
+                model.bound_body: "bound",
+            }
+            tally: dict[str, list[float]] = {}
+            pybullet.getClosestPoints = _counting(query, kinds, tally)
+            for params in points:
+                sim.evaluate(obj, params, hand=hand)
+            pybullet.getClosestPoints = query
+            for kind in ("mesh", "hull", "bound", "other"):
+                if kind in tally:
+                    calls, seconds, found = tally[kind]
+                    print(
+                        f"{name:22s} {kind:6s} {calls / n:8.1f} {seconds / n * 1e3:7.3f} "
+                        f"{seconds / calls * 1e6:9.1f} {found / calls:7.1f}"
+                    )
+    finally:
+        pybullet.getClosestPoints = query
+        sim.close()
+
+
 def _cpu() -> str:
     for line in Path("/proc/cpuinfo").read_text().splitlines():
         if line.startswith("model name"):
@@ -157,12 +216,17 @@ def main() -> int:
         help="also two generated user meshes of about FACES triangles (e.g. 20000)",
     )
     parser.add_argument("--hand", default="barrett", help="barrett | parallel")
+    parser.add_argument(
+        "--queries", action="store_true", help="then count the engine's queries per object"
+    )
     args = parser.parse_args()
     objects: dict[str, Any] = {name: name for name in OBJECT_NAMES}
     with tempfile.TemporaryDirectory() as tmp:
         if args.user_meshes:
             objects.update(user_meshes(args.user_meshes, Path(tmp)))
         bench_evaluations(args.n, args.seed, args.repeats, objects, args.hand)
+        if args.queries:
+            bench_queries(args.n, args.seed, objects, args.hand)
     if args.scan != "none":
         objects = list(OBJECT_NAMES) if args.scan == "all" else [args.scan]
         bench_scan(objects, args.workers, args.grid, args.hand)
