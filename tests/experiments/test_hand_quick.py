@@ -83,6 +83,20 @@ def test_the_folders_report_has_both_sections_and_its_links_resolve(quick: Path)
             ("truth", "--objects", "sphere,sphere"),
             "--objects 'sphere,sphere': expected distinct object names separated by commas",
         ),
+        (
+            ("random", "--dims", "distance_m,offset_m"),
+            "--dims applies to highdim (the experiment in grasp spaces of one's choice), not "
+            "to random",
+        ),
+        (
+            ("highdim", "--dims", "distance_m,roll"),
+            "--dims distance_m,roll: unknown grasp parameter 'roll': expected some of "
+            "distance_m, offset_m,",
+        ),
+        (
+            ("highdim", "--dims", "offset_m,offset_m"),
+            "--dims 'offset_m,offset_m': expected distinct parameter names separated by commas",
+        ),
     ],
 )
 def test_a_scope_that_cannot_run_is_one_line(

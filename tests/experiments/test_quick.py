@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -173,6 +174,31 @@ def test_highdim_searches_the_4d_and_6d_spaces(quick: Path):
         assert mug["bo_vs_random"]["result"] in ("better", "worse", "no clear difference")
         assert mug["other_kernel_vs_bo"]["result"] in ("better", "worse", "no clear difference")
         assert (quick / record["spaces"][name]["figure"]).stat().st_size > 10_000
+
+
+def test_highdim_searches_a_space_of_ones_own_with_dims(quick: Path, tmp_path: Path):
+    out = tmp_path / "mine"
+    shutil.copytree(quick / "truth", out / "truth")  # the 2-D map's best, as a level
+    dims = "offset_m,distance_m,roll_rad"
+    done = run_graspbo(
+        "experiment", "highdim", "--quick", "--dims", dims, "--out", str(out), timeout=600
+    )
+    assert done.returncode == 0, done.stderr
+    record = json.loads((out / "highdim" / "highdim.json").read_text())
+    assert f"--dims={dims}" in record["command"]
+    (name,) = record["spaces"]
+    space = record["spaces"][name]
+    assert name == "3d" and space["parameters"] == dims.split(",")
+    # Up to three parameters the default is ARD, so the other kernel is the paper's.
+    assert space["kernel"] == "ard" and space["other_kernel"] == "bo_isotropic"
+    with np.load(out / "highdim" / "curves_3d.npz") as curves:
+        for method in ("bo", "bo_isotropic", "random"):
+            unit = curves[f"{method}/mug/unit"]
+            assert unit.shape == (record["seeds"], record["trials"], 3)
+        assert curves["random/mug/unit"][..., 2].std() > 0.1  # the roll is searched too
+    text = (out / "results.md").read_text()
+    assert "**3D** (`offset_m`, `distance_m`, `roll_rad`)" in text
+    assert "BO (ARD, the default)" in text and "BO, isotropic" in text
 
 
 def test_report_is_generated_with_links_that_resolve(quick: Path):

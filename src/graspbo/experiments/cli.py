@@ -8,7 +8,9 @@ its wall time to ``<out>/timing.json``; every run ends by regenerating the repor
 some of the objects (e.g. ``graspbo experiment truth --hand parallel --objects
 sphere,cylinder,cuboid --out results/parallel``, then ``random`` with the same options); the
 report of such a folder has those two sections only (:mod:`graspbo.experiments.report_hand`).
-The other experiments are the paper's set-up.
+The other experiments are the paper's set-up. ``--dims`` gives ``highdim`` a grasp space of
+one's own (any of the hand's parameters, e.g. ``graspbo experiment highdim --dims
+distance_m,offset_m,roll_rad --out results/3d``) in place of its 4-D and 6-D spaces.
 """
 
 from __future__ import annotations
@@ -54,6 +56,12 @@ def register(sub: Any) -> None:
         default=None,
         metavar="A,B,...",
         help="truth and random on these objects (default: the paper's seven)",
+    )
+    p.add_argument(
+        "--dims",
+        default=None,
+        metavar="A,B,...",
+        help="highdim in this grasp space instead of its 4-D and 6-D ones",
     )
     add_object_file_arguments(p.add_argument_group("truth and random on your own mesh"))
     p.add_argument(
@@ -175,6 +183,7 @@ def _experiment(args: argparse.Namespace) -> int:
     if plan.meshes:
         scope = (scope[0], tuple(mesh.name for mesh, _ in plan.meshes))
         plan = replace(plan, objects=scope[1])
+    plan = _with_dims(args, plan)
     out: Path = args.out
     names = EXPERIMENTS if args.which == "all" else () if args.which == "report" else (args.which,)
     if not plan.paper_setup and any(n not in SCOPED for n in names):
@@ -191,6 +200,7 @@ def _experiment(args: argparse.Namespace) -> int:
             + ([f"--seeds={args.seeds}"] if args.seeds is not None else [])
             + ([f"--hand={args.hand}"] if args.hand is not None else [])
             + ([f"--objects={args.objects}"] if args.objects is not None else [])
+            + ([f"--dims={args.dims}"] if args.dims is not None else [])
             + (shlex.split(plan.meshes[0][1]) if plan.meshes else [])
         )
         t, cpu, source = time.perf_counter(), cpu_seconds(), provenance()
@@ -211,6 +221,32 @@ def _experiment(args: argparse.Namespace) -> int:
         write_hand_report(out, doc, plan)
     print(f"report {doc}", file=sys.stderr)
     return 0
+
+
+def _with_dims(args: argparse.Namespace, plan: Any) -> Any:
+    """``plan`` with ``--dims``'s space as highdim's only one (checked on every object it
+    runs on: one-line errors)."""
+    from graspbo_common.errors import GraspboError
+    from graspbo_common.objects import grasp_space
+
+    if args.dims is None:
+        return plan
+    if args.which != "highdim":
+        raise GraspboError(
+            f"--dims applies to highdim (the experiment in grasp spaces of one's choice), "
+            f"not to {args.which}"
+        )
+    names = tuple(n.strip() for n in args.dims.split(","))
+    if not all(names) or len(set(names)) != len(names):
+        raise GraspboError(
+            f"--dims {args.dims!r}: expected distinct parameter names separated by commas"
+        )
+    for obj in plan.highdim_objects:
+        try:
+            grasp_space(obj, list(names))
+        except GraspboError as exc:
+            raise GraspboError(f"--dims {args.dims}: {exc}") from None
+    return replace(plan, highdim_spaces=((f"{len(names)}d", names),))
 
 
 def _user_meshes(args: argparse.Namespace) -> tuple[tuple[Any, str], ...]:

@@ -8,9 +8,11 @@ The paper searches two parameters. Here the same two methods search
 * ``6d``: those and ``lateral_m`` and ``elevation_rad`` (the palm beside the centre line,
   the approach from above or below),
 
-each ``highdim_trials`` (100) trials on the noisy objective of Table I (trial k of seed s
-draws its noise from ``noise_seed(s, k)``), ``highdim_seeds`` (20) seeds, on objects
-without a symmetry that would make roll, spread or elevation redundant. The score is, as in
+(``graspbo experiment highdim --dims A,B,...`` searches one space of the user's instead,
+named by its dimension, e.g. ``3d``), each ``highdim_trials`` (100) trials on the noisy
+objective of Table I (trial k of seed s draws its noise from ``noise_seed(s, k)``),
+``highdim_seeds`` (20) seeds, on objects without a symmetry that would make roll, spread or
+elevation redundant. The score is, as in
 the BO-vs-random experiment, the noise-free quality of the incumbent after every trial.
 There is no dense truth scan of a 4-D or 6-D space; the best of the 2-D truth map
 (``distance_m``, ``offset_m``, the others at 0: a plane inside both spaces) is drawn as a
@@ -44,10 +46,7 @@ from graspbo.experiments.truth import load_truth
 __all__ = ["HIGHDIM_DIR", "SPACES", "run_highdim"]
 
 HIGHDIM_DIR = "highdim"
-SPACES: dict[str, tuple[str, ...]] = {
-    "4d": ("distance_m", "offset_m", "roll_rad", "spread_rad"),
-    "6d": ("distance_m", "offset_m", "lateral_m", "elevation_rad", "roll_rad", "spread_rad"),
-}
+SPACES: dict[str, tuple[str, ...]] = dict(Plan().highdim_spaces)  # the experiment's own two
 
 
 def other_kernel(dim: int) -> str:
@@ -64,7 +63,7 @@ def run_highdim(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     folder = out / HIGHDIM_DIR
     folder.mkdir(parents=True, exist_ok=True)
     spaces: dict[str, Any] = {}
-    for name, parameters in SPACES.items():
+    for name, parameters in plan.highdim_spaces:
         runs = [
             CurveRun(method, o, s, plan.highdim_trials, parameters)
             for method in methods(len(parameters))

@@ -63,6 +63,11 @@ class Plan:
     highdim_trials: int = 100
     # Objects with no symmetry that would make roll, spread or elevation redundant.
     highdim_objects: tuple[str, ...] = ("mug", "cuboid", "star_prism")
+    # name -> parameters of each space highdim searches (--dims: one space of the user's).
+    highdim_spaces: tuple[tuple[str, tuple[str, ...]], ...] = (
+        ("4d", ("distance_m", "offset_m", "roll_rad", "spread_rad")),
+        ("6d", ("distance_m", "offset_m", "lateral_m", "elevation_rad", "roll_rad", "spread_rad")),
+    )
     # What truth and random run on (the paper's set-up unless --hand / --objects say so).
     hand: str = DEFAULT_HAND
     objects: tuple[str, ...] = OBJECT_NAMES
