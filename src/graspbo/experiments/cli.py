@@ -236,11 +236,7 @@ def _with_dims(args: argparse.Namespace, plan: Any) -> Any:
             f"--dims applies to highdim (the experiment in grasp spaces of one's choice), "
             f"not to {args.which}"
         )
-    names = tuple(n.strip() for n in args.dims.split(","))
-    if not all(names) or len(set(names)) != len(names):
-        raise GraspboError(
-            f"--dims {args.dims!r}: expected distinct parameter names separated by commas"
-        )
+    names = _names(args.dims, "--dims", "parameter")
     for obj in plan.highdim_objects:
         try:
             grasp_space(obj, list(names))
@@ -282,15 +278,20 @@ def _scope(args: argparse.Namespace) -> tuple[str, tuple[str, ...]]:
     hand = get_hand(args.hand or DEFAULT_HAND).name
     if args.objects is None:
         return hand, OBJECT_NAMES
-    from graspbo_common.errors import GraspboError
 
-    names = tuple(o.strip() for o in args.objects.split(",") if o.strip())
-    if not names or len(set(names)) != len(names):
-        raise GraspboError(
-            f"--objects {args.objects!r}: expected distinct object names separated by commas"
-        )
+    names = _names(args.objects, "--objects", "object")
     for name in names:
         get_object(name)
     # The catalogue's order (the paper's seven first), so that the same set is the same scope.
     order = list(OBJECTS)
     return hand, tuple(sorted(names, key=order.index))
+
+
+def _names(value: str, flag: str, what: str) -> tuple[str, ...]:
+    """The names of a comma list option, or a one-line error for none or one twice."""
+    from graspbo_common.errors import GraspboError
+
+    names = tuple(n.strip() for n in value.split(",") if n.strip())
+    if not names or len(set(names)) != len(names):
+        raise GraspboError(f"{flag} {value!r}: expected distinct {what} names separated by commas")
+    return names
