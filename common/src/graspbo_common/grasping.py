@@ -11,6 +11,16 @@
   approach axis until it is free; ``approach`` (OpenRAVE's grasper for a free-flying hand)
   moves the open hand along the approach axis from outside until a link touches, then backs
   off by ``distance_m`` (the standoff). Both then close the fingers one after the other.
+- ``physics``: ``dynamic`` closes the hand on a free object that the fingers push and pull
+  into the palm, in PyBullet's dynamics, until it comes to rest; ``kinematic`` (for now the
+  default: the dynamic closing does not yet come to rest reliably on every object and pose,
+  docs/physics.md) is OpenRAVE's grasper (the paper's), the object welded in place while
+  each finger closes to its first touch.
+- ``score``: what a trial reports to the optimiser: ``quality`` (the wrench-space quality,
+  the paper's), ``held`` (1 when the lift-and-shake test held the object, else 0) or
+  ``quality_if_held`` (the quality when held, else a value below every held grasp). The
+  last two need the lift-and-shake test (``lift_test``), which ``dynamic`` physics has.
+- ``object_mass_kg``: the free object's mass (default: the solid mesh at 1000 kg/m³).
 - ``touch_m``: how near a hand link must be to the object to count as a contact, the same for
   every link. The paper does not say; 0.3 mm is the default (the worker README says why) and
   any value in ``[MIN_TOUCH_M, MAX_TOUCH_M]`` can be chosen.
@@ -25,19 +35,35 @@ from graspbo_common.errors import GraspboError
 __all__ = [
     "CLOSURES",
     "DEFAULT_CLOSURE",
+    "DEFAULT_PHYSICS",
     "DEFAULT_PROCEDURE",
+    "DEFAULT_SCORE",
     "DEFAULT_TOUCH_M",
+    "LEGACY_PHYSICS",
     "MAX_TOUCH_M",
     "MIN_TOUCH_M",
+    "PHYSICS",
     "PROCEDURES",
+    "SCORES",
     "GraspModeError",
     "add_grasping_arguments",
     "check_closure",
+    "check_lift",
+    "check_mass",
+    "check_physics",
     "check_procedure",
+    "check_score",
     "check_touch",
 ]
 
 CLOSURES = ("rigid", "breakaway")
+PHYSICS = ("dynamic", "kinematic")
+DEFAULT_PHYSICS = "kinematic"
+# A message or journal that names no physics predates the dynamic closing: it meant this.
+LEGACY_PHYSICS = "kinematic"
+SCORES = ("quality", "held", "quality_if_held")
+DEFAULT_SCORE = "quality"
+MAX_OBJECT_MASS_KG = 100.0
 PROCEDURES = ("place", "approach")
 DEFAULT_CLOSURE = "rigid"
 DEFAULT_PROCEDURE = "place"
@@ -74,6 +100,43 @@ def check_procedure(name: str) -> str:
     return name
 
 
+def check_physics(name: str) -> str:
+    if name not in PHYSICS:
+        raise GraspModeError(f"unknown physics {name!r}: expected one of {', '.join(PHYSICS)}")
+    return name
+
+
+def check_score(name: str, physics: str | None = None, lift_test: bool = True) -> str:
+    """``name`` if it is a score that the settings can give, else a one-line error."""
+    if name not in SCORES:
+        raise GraspModeError(f"unknown score {name!r}: expected one of {', '.join(SCORES)}")
+    if name != "quality" and physics == "kinematic":
+        raise GraspModeError(
+            f"score {name!r} needs the lift-and-shake test, which only physics 'dynamic' has"
+        )
+    if name != "quality" and not lift_test:
+        raise GraspModeError(f"score {name!r} needs the lift-and-shake test: add --lift-test")
+    return name
+
+
+def check_lift(lift_test: bool, physics: str) -> bool:
+    if lift_test and physics == "kinematic":
+        raise GraspModeError("the lift-and-shake test needs physics 'dynamic' (a free object)")
+    return lift_test
+
+
+def check_mass(value: float | None) -> float | None:
+    """A free object's mass in kg (None: from its mesh), finite and positive."""
+    if value is None:
+        return None
+    if not 0.0 < value <= MAX_OBJECT_MASS_KG:  # also rejects NaN
+        raise GraspModeError(
+            f"object mass {value!r} kg: expected a number above 0 and at most "
+            f"{MAX_OBJECT_MASS_KG:g} kg"
+        )
+    return float(value)
+
+
 def check_touch(value: float) -> float:
     if not MIN_TOUCH_M <= value <= MAX_TOUCH_M:  # also rejects NaN
         raise GraspModeError(
@@ -102,6 +165,31 @@ def add_grasping_arguments(group: Any) -> None:
         "--procedure",
         default=DEFAULT_PROCEDURE,
         help=f"{' | '.join(PROCEDURES)} (default {DEFAULT_PROCEDURE}: the palm where commanded)",
+    )
+    group.add_argument(
+        "--physics",
+        default=DEFAULT_PHYSICS,
+        help=f"{' | '.join(PHYSICS)} (default {DEFAULT_PHYSICS}: OpenRAVE's grasper, the object "
+        "welded, the paper's set-up; dynamic: the hand closes on a free object)",
+    )
+    group.add_argument(
+        "--lift-test",
+        action="store_true",
+        help="after closing, lift and shake the object (dynamic physics): held, slip_m",
+    )
+    group.add_argument(
+        "--score",
+        default=DEFAULT_SCORE,
+        help=f"{' | '.join(SCORES)}: what a trial reports (default {DEFAULT_SCORE}; the others "
+        "need --lift-test)",
+    )
+    group.add_argument(
+        "--object-mass-kg",
+        type=float,
+        default=None,
+        metavar="KG",
+        help=f"the free object's mass, (0, {MAX_OBJECT_MASS_KG:g}] kg (default: its solid "
+        "mesh at 1000 kg/m³)",
     )
     group.add_argument(
         "--touch-tolerance-m",

@@ -11,6 +11,9 @@ Layout::
     assets/hand/barrett_like.urdf  OpenRAVE's BarrettHand (graspbo_worker.hands.barrett)
     assets/hand/parallel_jaw.urdf  the parallel-jaw gripper (graspbo_worker.hands.parallel)
     assets/objects/<name>.obj
+    assets/decompositions/<sha256>.parts.obj
+                                   a concave object's convex parts, for the dynamic closing
+                                   (graspbo_worker.decomposition), by its mesh's hash
     assets/manifest.json           hands (name -> URDF); centre of mass (base frame), ρ,
                                    bounds, volume per object
 
@@ -39,6 +42,7 @@ from graspbo_common.objects import (
 )
 from numpy.typing import NDArray
 
+from graspbo_worker.decomposition import DECOMPOSITIONS_DIR, convex_parts, parts_text
 from graspbo_worker.hands import MODELS
 
 __all__ = ["build_all", "build_mesh", "default_assets_dir", "obj_text"]
@@ -180,14 +184,20 @@ def build_all(out_dir: Path | None = None) -> dict[str, Any]:
         text = obj_text(vertices, np.asarray(mesh.faces), f"graspbo object {name} ({spec.kind})")
         path = out_dir / "objects" / f"{name}.obj"
         path.write_text(text)
+        digest = hashlib.sha256(text.encode()).hexdigest()
+        concave = spec.kind in ("mug", "wine_glass", "star_prism")
+        if concave:
+            parts = convex_parts(vertices, np.asarray(mesh.faces))
+            (out_dir / DECOMPOSITIONS_DIR).mkdir(exist_ok=True)
+            (out_dir / DECOMPOSITIONS_DIR / f"{digest}.parts.obj").write_text(parts_text(parts))
         objects[name] = {
             "kind": spec.kind,
             "mesh": f"objects/{name}.obj",
-            "sha256": hashlib.sha256(text.encode()).hexdigest(),
+            "sha256": digest,
             "vertices": len(vertices),
             "faces": len(mesh.faces),
             "watertight": bool(mesh.is_watertight),
-            "concave": spec.kind in ("mug", "wine_glass", "star_prism"),
+            "concave": concave,
             "volume_m3": round(float(mesh.volume), 12),
             "centre_of_mass_base_m": [round(float(c), 9) for c in com],
             "rho_m": round(float(np.linalg.norm(vertices, axis=1).max()), 9),

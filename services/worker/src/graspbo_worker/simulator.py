@@ -25,7 +25,7 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -33,9 +33,13 @@ import numpy as np
 from graspbo_common.errors import GraspboError
 from graspbo_common.grasping import (
     DEFAULT_CLOSURE,
+    DEFAULT_PHYSICS,
     DEFAULT_PROCEDURE,
     DEFAULT_TOUCH_M,
     check_closure,
+    check_lift,
+    check_mass,
+    check_physics,
     check_procedure,
     check_touch,
 )
@@ -54,6 +58,8 @@ from graspbo_worker._pybullet import (
 )
 from graspbo_worker.assets_build import default_assets_dir
 from graspbo_worker.contacts import PATCH_TOLERANCE_M, select_contacts
+from graspbo_worker.dynamics import SimulationError
+from graspbo_worker.free_closing import FreeClosing, Rest
 from graspbo_worker.grasper import APPROACH_START_M, Grasper, GraspFailedError, HandPlacement
 from graspbo_worker.hands import HandModel, hand_model
 from graspbo_worker.pose import (
@@ -82,14 +88,18 @@ class Contact:
     point_m: tuple[float, float, float]
     normal: tuple[float, float, float]  # inward unit normal
     gap_m: float
+    normal_force_n: float | None = None  # dynamic physics: the force it presses with at rest
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "link": self.link,
             "point_m": list(self.point_m),
             "normal": list(self.normal),
             "gap_m": self.gap_m,
         }
+        if self.normal_force_n is not None:
+            out["normal_force_n"] = self.normal_force_n
+        return out
 
 
 Pose = dict[str, list[float]]
@@ -122,9 +132,29 @@ class GraspOutcome:
     link_geometry: dict[str, dict[str, Any]] = field(repr=False)
     quality_noise_free: float | None
     seconds: float
+    physics: str = "kinematic"
+    # Dynamic physics: how far the free object moved (and turned) while the hand closed, its
+    # mass, the deepest hand-object overlap at rest (exact mesh), the lift-and-shake test.
+    object_displacement_m: float = 0.0
+    object_rotation_rad: float = 0.0
+    object_mass_kg: float | None = None
+    penetration_m: float = 0.0
+    simulated_s: float = 0.0
+    lift: dict[str, Any] | None = None
+
+    @property
+    def held(self) -> bool | None:
+        return None if self.lift is None else bool(self.lift["held"])
 
     def to_dict(self) -> dict[str, Any]:
         return {
+            "physics": self.physics,
+            "object_displacement_m": self.object_displacement_m,
+            "object_rotation_rad": self.object_rotation_rad,
+            "object_mass_kg": self.object_mass_kg,
+            "penetration_m": self.penetration_m,
+            "simulated_s": self.simulated_s,
+            "lift": self.lift,
             "object": self.object_name,
             "hand": self.hand,
             "params": dict(self.params),
@@ -163,6 +193,8 @@ class _Trial:
     gap_m: float
     joints: dict[str, float]
     finger_stops: dict[str, str]
+    rest: Rest | None = None
+    penetration_m: float = 0.0
 
     @classmethod
     def untouched(
@@ -172,6 +204,7 @@ class _Trial:
         gap_m: float,
         joints: dict[str, float],
         finger_stops: dict[str, str],
+        rest: Rest | None = None,
     ) -> _Trial:
         """A closing that touched nothing: scored by its gap, below every touching grasp."""
         return cls(
@@ -184,6 +217,7 @@ class _Trial:
             gap_m=gap_m,
             joints=joints,
             finger_stops=finger_stops,
+            rest=rest,
         )
 
 
@@ -207,6 +241,7 @@ class RobustQuality:
     force_closure_share: float
     executions: int
     seed: int
+    held_share: float | None = None  # with the lift-and-shake test
 
     def to_dict(self) -> dict[str, Any]:
         return dict(vars(self))
@@ -226,6 +261,9 @@ def _checked(
     procedure: str,
     touch_m: float,
     hand: str,
+    physics: str = DEFAULT_PHYSICS,
+    lift_test: bool = False,
+    mass_kg: float | None = None,
 ) -> tuple[dict[str, float], HandModel]:
     """The grasp parameters, validated against the object's space for the hand, the settings
     checked, and the hand's model."""
@@ -233,6 +271,9 @@ def _checked(
     check_closure(closure, hand)
     check_procedure(procedure)
     check_touch(touch_m)
+    check_physics(physics)
+    check_lift(lift_test, physics)
+    check_mass(mass_kg)
     return validate_grasp(obj, params, hand), model
 
 
@@ -248,6 +289,10 @@ class _Mode:
     procedure: str
     standoff_m: float
     touch_m: float
+    hand: str = DEFAULT_HAND
+    physics: str = DEFAULT_PHYSICS
+    lift_test: bool = False
+    mass_kg: float | None = None
 
 
 def _commanded(
@@ -271,10 +316,17 @@ def _link_geometry(model: HandModel) -> dict[str, dict[str, Any]]:
 class GraspSimulator:
     """A PyBullet (DIRECT) grasp simulator: one per process, many objects, many trials."""
 
-    def __init__(self, assets_dir: Path | None = None, mu: float = DEFAULT_MU) -> None:
+    def __init__(
+        self,
+        assets_dir: Path | None = None,
+        mu: float = DEFAULT_MU,
+        parts_cache: Path | None = None,
+    ) -> None:
+        self.parts_cache = parts_cache  # where a user mesh's convex parts are kept
         self.assets_dir = Path(assets_dir) if assets_dir is not None else default_assets_dir()
         self.mu = float(mu)
         self._world: World | None = World(self.assets_dir)
+        self._free: FreeClosing | None = None  # the dynamic world, made on first use
 
     # -- public API -------------------------------------------------------------------------
 
@@ -288,18 +340,26 @@ class GraspSimulator:
         procedure: str = DEFAULT_PROCEDURE,
         touch_m: float = DEFAULT_TOUCH_M,
         hand: str = DEFAULT_HAND,
+        physics: str = DEFAULT_PHYSICS,
+        lift_test: bool = False,
+        mass_kg: float | None = None,
     ) -> GraspOutcome:
         """Run one grasp trial with ``hand`` (:data:`graspbo_common.hands.HANDS`) on a
         catalogue object (its name) or a user's mesh; ``params`` is any subset of the hand's
-        grasp parameters (the rest default to 0)."""
+        grasp parameters (the rest default to 0). ``physics`` ``dynamic`` closes on a free
+        object (of ``mass_kg``, else its mesh's at 1000 kg/m³), ``kinematic`` on a welded
+        one (OpenRAVE's grasper); ``lift_test`` lifts and shakes the grasp (dynamic only)."""
         start = time.perf_counter()
-        values, model = _checked(obj, params, closure, procedure, touch_m, hand)
+        values, model = _checked(
+            obj, params, closure, procedure, touch_m, hand, physics, lift_test, mass_kg
+        )
         world = self._ensure_world()
         name = object_name(obj)
         with self._failures(name, values):
             body = world.hand(hand)
             target = world.object(obj)
             centre, rotation, mode = _commanded(target, values, model, closure, procedure, touch_m)
+            mode = replace(mode, hand=hand, physics=physics, lift_test=lift_test, mass_kg=mass_kg)
             if noise is not None and not noise.is_zero:
                 rng = np.random.default_rng(seed)
                 exec_centre, exec_rotation, output_noise = apply_noise(centre, rotation, noise, rng)
@@ -312,6 +372,7 @@ class GraspSimulator:
                 quality, quality_noise_free = trial.quality, None
             link_poses = self._link_poses(world, body)
         placement = trial.placement
+        rest = trial.rest
         return GraspOutcome(
             object_name=name,
             hand=hand,
@@ -335,6 +396,13 @@ class GraspSimulator:
             link_geometry=_link_geometry(model),
             quality_noise_free=quality_noise_free,
             seconds=time.perf_counter() - start,
+            physics=physics,
+            object_displacement_m=rest.displacement_m if rest else 0.0,
+            object_rotation_rad=rest.rotation_rad if rest else 0.0,
+            object_mass_kg=rest.mass_kg if rest else None,
+            penetration_m=trial.penetration_m,
+            simulated_s=rest.simulated_s if rest else 0.0,
+            lift=rest.lift.to_dict() if rest and rest.lift else None,
         )
 
     def robust_quality(
@@ -348,6 +416,9 @@ class GraspSimulator:
         procedure: str = DEFAULT_PROCEDURE,
         touch_m: float = DEFAULT_TOUCH_M,
         hand: str = DEFAULT_HAND,
+        physics: str = DEFAULT_PHYSICS,
+        lift_test: bool = False,
+        mass_kg: float | None = None,
     ) -> RobustQuality:
         """The quality of a commanded grasp over ``executions`` executions with the pose
         noise (its output noise is not applied: this is what the executed grasp is worth).
@@ -355,21 +426,25 @@ class GraspSimulator:
         one seed see the same N errors (common random numbers)."""
         if executions < 1:
             raise EvaluationError(f"robust quality needs at least 1 execution, got {executions}")
-        values, model = _checked(obj, params, closure, procedure, touch_m, hand)
+        values, model = _checked(
+            obj, params, closure, procedure, touch_m, hand, physics, lift_test, mass_kg
+        )
         world = self._ensure_world()
         pose_noise = PoseNoise(noise.position_sigma_m, noise.rotation_sigma_rad, 0.0)
         with self._failures(object_name(obj), values):
             body = world.hand(hand)
             target = world.object(obj)
             centre, rotation, mode = _commanded(target, values, model, closure, procedure, touch_m)
+            mode = replace(mode, hand=hand, physics=physics, lift_test=lift_test, mass_kg=mass_kg)
             clean = self._trial(world, body, target, centre, rotation, mode)
-            qualities, closures = [], 0
+            qualities, closures, held = [], 0, 0
             for j in range(executions):
                 rng = np.random.default_rng([seed, j])
                 c, r, _ = apply_noise(centre, rotation, pose_noise, rng)
                 trial = self._trial(world, body, target, c, r, mode)
                 qualities.append(trial.quality)
                 closures += bool(trial.force_closure)
+                held += bool(trial.rest and trial.rest.lift and trial.rest.lift.held)
         q = np.asarray(qualities)
         return RobustQuality(
             mean=float(q.mean()),
@@ -379,6 +454,7 @@ class GraspSimulator:
             force_closure_share=closures / executions,
             executions=executions,
             seed=seed,
+            held_share=held / executions if lift_test else None,
         )
 
     @contextlib.contextmanager
@@ -392,6 +468,10 @@ class GraspSimulator:
             raise EvaluationError(
                 f"grasp of {object_name} at {dict(values)} cannot be completed: {exc}"
             ) from None
+        except SimulationError as exc:
+            if self._free is not None:
+                self._free.close_world()  # a blown-up world is not reused
+            raise EvaluationError(f"grasp of {object_name} at {dict(values)}: {exc}") from None
         except pb.error as exc:
             self._recover()
             raise EvaluationError(
@@ -403,6 +483,14 @@ class GraspSimulator:
         if self._world is not None:
             self._world.close()
             self._world = None
+        if self._free is not None:
+            self._free.close_world()
+            self._free = None
+
+    def free_closing(self) -> FreeClosing:
+        if self._free is None:
+            self._free = FreeClosing(self.assets_dir, self.mu, self.parts_cache)
+        return self._free
 
     def __enter__(self) -> GraspSimulator:
         return self
@@ -458,14 +546,27 @@ class GraspSimulator:
         else:
             placement = grasper.back_off(centre, rotation, limit_m=_DISTANCE_LIMIT_M)
 
+        opened = dict(grasper.joints)
         joints, stops = hand.close(grasper, mode.closure)
+        rest = None
+        if mode.physics == "dynamic":
+            rest = self.free_closing().close(
+                model, mode.hand, hand, world.hand_urdf(mode.hand),
+                (placement.centre, placement.rotation), opened, joints, mode.closure,
+                mode.mass_kg, mode.lift_test,
+            )  # fmt: skip
+            grasper.set_pose(rest.centre, rest.rotation)
+            for name, value in rest.joints.items():
+                grasper.set_joint(name, value)
+            joints, stops = dict(rest.joints), dict(rest.stops)
+            placement = replace(placement, centre=rest.centre, rotation=rest.rotation)
 
-        contacts = self._contacts(world, body, model, mode.touch_m, hand)
+        contacts = self._contacts(world, body, model, mode.touch_m, hand, rest)
         if not contacts:
             gap = grasper.closing_gap(mode.params)
             for name, value in joints.items():
                 grasper.set_joint(name, value)
-            return _Trial.untouched(model.rho_m, placement, gap, joints, stops)
+            return _Trial.untouched(model.rho_m, placement, gap, joints, stops, rest)
         points = np.array([ct.point_m for ct in contacts])
         normals = np.array([ct.normal for ct in contacts])
         q = grasp_quality(points, normals, model.rho_m, mu=self.mu)
@@ -479,11 +580,18 @@ class GraspSimulator:
             gap_m=0.0,
             joints=joints,
             finger_stops=stops,
+            rest=rest,
+            penetration_m=grasper.overlap() if rest is not None else 0.0,
         )
 
     @staticmethod
     def _contacts(
-        world: World, body: HandBody, model: ObjectModel, touch_m: float, hand: HandModel
+        world: World,
+        body: HandBody,
+        model: ObjectModel,
+        touch_m: float,
+        hand: HandModel,
+        rest: Rest | None = None,
     ) -> tuple[Contact, ...]:
         """Every hand point within ``touch_m`` of the object, merged and subsampled, with the
         inward normal of the smooth surface there (of the contact itself on a crease).
@@ -506,6 +614,8 @@ class GraspSimulator:
             )
             for p in raw
         ]
+        if rest is not None:
+            found += _pressing(world, body, model, rest, found)
         for sampled, samples in hand.contact_samples.items():
             index = body.link_index[sampled]
             nearest = min((f.gap_m for f in found if f.link == index), default=None)
@@ -541,6 +651,8 @@ class GraspSimulator:
                     gap_m=gap,
                 )
             )
+        if rest is not None:
+            return _with_forces(contacts, rest)
         return tuple(contacts)
 
     @staticmethod
@@ -561,6 +673,54 @@ class GraspSimulator:
                 "quaternion_xyzw": list(state[LINK_FRAME_ORIENTATION]),
             }
         return out
+
+
+# A concave object moves as convex parts that bridge its concavities (decomposition.py): a
+# link pressing on a part may stand this far off the mesh itself and still be a contact.
+PARTS_SLACK_M = 0.003
+
+
+def _pressing(
+    world: World, body: HandBody, model: ObjectModel, rest: Rest, found: list[_Touch]
+) -> list[_Touch]:
+    """The nearest mesh points of the links that press on the free object at rest but lie
+    beyond the touch tolerance of the mesh (only where the parts stand proud of it)."""
+    import pybullet as pb
+
+    near = {f.link for f in found}
+    pressing = {body.link_index[link] for link, _, force in rest.forces if force > 0}
+    out = []
+    for link in sorted(pressing - near):
+        points = pb.getClosestPoints(
+            body.body, model.body, PARTS_SLACK_M, linkIndexA=link, physicsClientId=world.client
+        )
+        if points:
+            p = min(points, key=lambda q: q[DISTANCE])
+            out.append(
+                _Touch(
+                    link,
+                    np.asarray(p[POSITION_ON_B], dtype=float),
+                    np.asarray(p[NORMAL_ON_B], dtype=float),
+                    float(p[DISTANCE]),
+                )
+            )
+    return out
+
+
+def _distance(a: tuple[float, float, float], b: Vector) -> float:
+    return float(np.linalg.norm(np.subtract(a, b)))
+
+
+def _with_forces(contacts: list[Contact], rest: Rest) -> tuple[Contact, ...]:
+    """Each contact with the normal force of the engine's contacts on its link nearest it
+    (a link's force goes to its contacts; a link only within the tolerance presses with 0)."""
+    forces = [0.0] * len(contacts)
+    for link, point, force in rest.forces:
+        mine = [k for k, c in enumerate(contacts) if c.link == link]
+        if mine:
+            k = min(mine, key=lambda i: _distance(contacts[i].point_m, point))
+            forces[k] += force
+    return tuple(replace(c, normal_force_n=f) for c, f in zip(contacts, forces, strict=True))
 
 
 def _approach(

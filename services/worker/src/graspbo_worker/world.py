@@ -143,6 +143,12 @@ class ObjectModel:
     # ring, so there the probes look 4 mm at most (beyond, that lower bound is the safe step),
     # grow the radius by half, and start as close as 0.25 mm to the distance guessed.
     radii: closure.QueryRadii = closure.DEFAULT_RADII
+    # What the dynamic closing needs to make the object a free body (graspbo_worker.dynamics):
+    # its triangles (mass, inertia, convex parts), the hash its parts are kept by, and the
+    # radius of an exact sphere.
+    faces: NDArray[np.int64] | None = None
+    sha256: str = ""
+    sphere_radius_m: float | None = None
 
     @property
     def obstacle(self) -> int:
@@ -226,17 +232,7 @@ class World:
         import pybullet as pb
 
         model = hand_model(name)
-        relative = self.manifest.get("hands", {}).get(name)
-        if relative is None and name == DEFAULT_HAND:
-            relative = self.manifest["hand"]  # a manifest from before the hands map
-        if relative is None:
-            raise AssetError(
-                f"asset manifest {self.assets_dir / MANIFEST} lists no URDF for the {name} "
-                f"hand: {_REGENERATE}"
-            )
-        urdf = self.assets_dir / relative
-        if not urdf.is_file():
-            raise AssetError(f"hand URDF {urdf} does not exist: {_REGENERATE}")
+        urdf = self.hand_urdf(name)
         try:
             body = pb.loadURDF(str(urdf), useFixedBase=True, physicsClientId=self.client)
         except pb.error as exc:
@@ -257,6 +253,21 @@ class World:
         hand = HandBody(body, links, joints)
         self._hands[name] = hand
         return hand
+
+    def hand_urdf(self, name: str) -> Path:
+        """The hand's URDF file, as the manifest names it (AssetError when it is not there)."""
+        relative = self.manifest.get("hands", {}).get(name)
+        if relative is None and name == DEFAULT_HAND:
+            relative = self.manifest["hand"]  # a manifest from before the hands map
+        if relative is None:
+            raise AssetError(
+                f"asset manifest {self.assets_dir / MANIFEST} lists no URDF for the {name} "
+                f"hand: {_REGENERATE}"
+            )
+        urdf = self.assets_dir / relative
+        if not urdf.is_file():
+            raise AssetError(f"hand URDF {urdf} does not exist: {_REGENERATE}")
+        return urdf
 
     def object(self, obj: str | MeshObject) -> ObjectModel:
         """The object's body, created on first use: a catalogue name (UnknownObjectError for a
@@ -289,14 +300,17 @@ class World:
                 flags=pb.GEOM_FORCE_CONCAVE_TRIMESH,
                 physicsClientId=self.client,
             )
-            return self._mesh_model(name, shape, vertices, faces, str(path))
+            return self._mesh_model(name, shape, vertices, faces, str(path), digest)
         # The exact primitive: one closest point per query and true normals.
         shape = pb.createCollisionShape(
             pb.GEOM_SPHERE, radius=spec.radius_m, physicsClientId=self.client
         )
         body = self._static_body(shape, str(path))
         rho = float(np.linalg.norm(vertices, axis=1).max())
-        return ObjectModel(name, body, vertices, rho, None, _box(vertices))
+        return ObjectModel(
+            name, body, vertices, rho, None, _box(vertices),
+            faces=faces, sha256=digest, sphere_radius_m=spec.radius_m,
+        )  # fmt: skip
 
     def _mesh_object(self, mesh: MeshObject) -> ObjectModel:
         import pybullet as pb
@@ -308,7 +322,9 @@ class World:
             flags=pb.GEOM_FORCE_CONCAVE_TRIMESH,
             physicsClientId=self.client,
         )
-        model = self._mesh_model(mesh.name, shape, mesh.vertices, mesh.faces, f"mesh {mesh.name}")
+        model = self._mesh_model(
+            mesh.name, shape, mesh.vertices, mesh.faces, f"mesh {mesh.name}", mesh.sha256
+        )
         # A mesh made from vertices gets Bullet's default margin (1 mm), one read from a file
         # none: the reported contact points must lie on the surface, as the built-in objects'.
         pb.changeDynamics(model.body, -1, collisionMargin=0.0, physicsClientId=self.client)
@@ -321,6 +337,7 @@ class World:
         vertices: NDArray[np.float64],
         faces: NDArray[np.int64],
         source: str,
+        sha256: str,
     ) -> ObjectModel:
         from scipy.spatial import ConvexHull
 
@@ -341,6 +358,8 @@ class World:
             if dense
             else None,
             radii=FINE_RADII if fine else closure.DEFAULT_RADII,
+            faces=faces,
+            sha256=sha256,
         )
 
     def _static_body(self, shape: int, source: str) -> int:

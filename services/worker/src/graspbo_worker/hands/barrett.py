@@ -53,6 +53,7 @@ from graspbo_worker import closure
 from graspbo_worker._pybullet import DISTANCE, LINK_INDEX_B
 from graspbo_worker.hands import urdf as u
 from graspbo_worker.hands.base import Closing, LinkGeometry, Point, SurfaceSamples
+from graspbo_worker.hands.drives import Coupling, FingerDrive
 from graspbo_worker.probes import FAR_QUERY_RADIUS_M, Probe, Track, conservative_step
 
 # The hand's links are primitives: one point per pair, cheap at any radius.
@@ -333,6 +334,36 @@ class FingerSpeeds:
 
 _SPEEDS = FingerSpeeds.of_hand()
 
+# The BH8-280's drive (Barrett's data sheet): 1.0 s from open to closed (140° of the proximal
+# joint) and 15 N at the fingertip. The proximal motor's limit is 15 N at the tip of the
+# straight finger (0.125 m); the distal's after a breakaway, 15 N at its own tip (0.055 m).
+# After a breakaway the distal closes at the rate the rigid coupling gives it.
+PROXIMAL_SPEED_RAD_S = PROXIMAL_RANGE_RAD[1] / 1.0
+FINGERTIP_FORCE_N = 15.0
+PROXIMAL_TORQUE_NM = FINGERTIP_FORCE_N * (PROXIMAL_LENGTH_M + DISTAL_LENGTH_M)
+DISTAL_TORQUE_NM = FINGERTIP_FORCE_N * DISTAL_LENGTH_M
+
+
+def finger_drive(finger: str, breakaway: bool) -> FingerDrive:
+    distal = Coupling(
+        f"{finger}_distal",
+        ratio=DISTAL_COUPLING,
+        offset=DISTAL_BEND_RAD,
+        velocity=PROXIMAL_SPEED_RAD_S * DISTAL_COUPLING,
+        effort=DISTAL_TORQUE_NM,
+        limit=DISTAL_RANGE_RAD[1],
+    )
+    return FingerDrive(
+        finger,
+        f"{finger}_proximal",
+        direction=1.0,
+        velocity=PROXIMAL_SPEED_RAD_S,
+        effort=PROXIMAL_TORQUE_NM,
+        limit=PROXIMAL_RANGE_RAD[1],
+        coupled=distal,
+        breakaway=breakaway,
+    )
+
 
 @dataclass(frozen=True)
 class FingerClosure:
@@ -351,9 +382,13 @@ class BarrettHand:
     # Capsule fingers: the engine's closest point per triangle is the contact. The palm and
     # knuckle boxes stay as OpenRAVE reports them too.
     contact_samples: Mapping[str, SurfaceSamples] = {}
+    self_collision_exempt = ADJACENT_LINKS
 
     def urdf(self) -> str:
         return urdf()
+
+    def drives(self, closure_name: str) -> tuple[FingerDrive, ...]:
+        return tuple(finger_drive(f, closure_name == "breakaway") for f in FINGERS)
 
     def open(self, grasper: Grasper, params: Mapping[str, float]) -> dict[str, float]:
         """OpenRAVE's ReleaseFingers: every finger flat (JF = 0), spread as commanded."""

@@ -20,6 +20,9 @@ of a grasp that touches nothing. What a hand adds:
   its gap to the object (a fixed set, so the gap is a continuous function of the pose);
 - ``link_bounds(grasper)``: a free lower bound of each link's distance to the object (the
   order in which :meth:`Grasper.hand_gap` asks the engine);
+- ``drives(closure)``: how each finger's motor closes it on a free object
+  (:mod:`graspbo_worker.hands.drives`; ``physics=dynamic``), and ``self_collision_exempt``,
+  the link pairs that touch by construction and never collide with each other;
 - ``contact_samples``: for links with a flat gripping surface, capsules lying on it
   (:class:`SurfaceSamples`, link frame) whose nearest object points join the link's
   contacts when they are as near as the link's own nearest point: the engine answers one
@@ -39,6 +42,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 from graspbo_common.hands import HandSpec
+
+from graspbo_worker.hands.drives import FingerDrive
 
 if TYPE_CHECKING:
     from graspbo_worker.grasper import Grasper
@@ -118,7 +123,12 @@ class HandModel(Protocol):
     @property
     def contact_samples(self) -> Mapping[str, SurfaceSamples]: ...
 
+    @property
+    def self_collision_exempt(self) -> frozenset[frozenset[str]]: ...
+
     def urdf(self) -> str: ...
+
+    def drives(self, closure: str) -> tuple[FingerDrive, ...]: ...
 
     def open(self, grasper: Grasper, params: Mapping[str, float]) -> dict[str, float]: ...
 

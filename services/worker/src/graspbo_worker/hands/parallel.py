@@ -72,6 +72,7 @@ from graspbo_common.hands import HANDS, HandSpec
 from graspbo_worker import closure
 from graspbo_worker.hands import urdf as u
 from graspbo_worker.hands.base import Closing, LinkGeometry, Point, SurfaceSamples, box_corners
+from graspbo_worker.hands.drives import FingerDrive
 from graspbo_worker.probes import Probe, Track, conservative_step
 
 if TYPE_CHECKING:
@@ -106,6 +107,9 @@ REACH_M = PAD_BASE_Z_M + PAD_SIZE_M[2]
 HALF_WIDTH_M = max(PALM_SIZE_M[0], FINGER_SIZE_M[0], PAD_SIZE_M[0]) / 2
 
 JAWS = ("left", "right")
+# The Franka Hand's data sheet: 70 N continuous grasping force, 0.05 m/s per finger.
+JAW_FORCE_N = 70.0
+JAW_SPEED_M_S = 0.05
 _SIGN = {"left": 1.0, "right": -1.0}
 # Openings at which a grasp that touched nothing measures its gap: 10 mm apart, less than a
 # pad's or a finger's thickness, so together they cover every place a jaw passes through.
@@ -236,8 +240,20 @@ class ParallelJawHand:
         "right_pad": _mirrored(_pad_face_samples()),
     }
 
+    # The jaws slide on the palm's guides and the pads are fixed to the fingers.
+    self_collision_exempt = frozenset(
+        {frozenset({"palm", f"{side}_finger"}) for side in JAWS}
+        | {frozenset({f"{side}_finger", f"{side}_pad"}) for side in JAWS}
+    )
+
     def urdf(self) -> str:
         return urdf()
+
+    def drives(self, closure_name: str) -> tuple[FingerDrive, ...]:
+        return tuple(
+            FingerDrive(side, joint_name(side), -1.0, JAW_SPEED_M_S, JAW_FORCE_N, 0.0)
+            for side in JAWS
+        )
 
     def open(self, grasper: Grasper, params: Mapping[str, float]) -> dict[str, float]:
         """Both jaws at their full opening (80 mm between the pads)."""
