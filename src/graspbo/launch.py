@@ -36,6 +36,7 @@ from graspbo_common.errors import GraspboError
 from graspbo_common.grasping import (
     add_grasping_arguments,
     check_closure,
+    check_dynamic_options,
     check_procedure,
     check_touch,
 )
@@ -289,6 +290,7 @@ def _grasp_objective(args: argparse.Namespace) -> tuple[Any, Any, bytes | None]:
     for v in (args.noise_position_m, args.noise_rotation_rad, args.noise_output):
         if not v >= 0:
             raise GraspboError(f"noise sigmas must be >= 0, got {v}")
+    check_dynamic_options(args)
     objective = ObjectiveSpec(
         "grasp",
         object=args.object if loaded is None else loaded.mesh.name,
@@ -298,6 +300,10 @@ def _grasp_objective(args: argparse.Namespace) -> tuple[Any, Any, bytes | None]:
         closure=check_closure(args.closure, args.hand),
         procedure=check_procedure(args.procedure),
         touch_m=check_touch(args.touch_tolerance_m),
+        physics=args.physics,
+        lift_test=args.lift_test,
+        score=args.score,
+        object_mass_kg=args.object_mass_kg,
     )
     return space, objective, None if loaded is None else loaded.asset
 

@@ -15,7 +15,13 @@ from pathlib import Path
 from typing import Any
 
 from graspbo_common.errors import GraspboError
-from graspbo_common.grasping import DEFAULT_CLOSURE, DEFAULT_PROCEDURE, DEFAULT_TOUCH_M
+from graspbo_common.grasping import (
+    DEFAULT_CLOSURE,
+    DEFAULT_PHYSICS,
+    DEFAULT_PROCEDURE,
+    DEFAULT_SCORE,
+    DEFAULT_TOUCH_M,
+)
 from graspbo_common.hands import DEFAULT_HAND
 
 __all__ = ["DEFINING", "OPERATIONAL", "ResumePlan", "plan_resume", "with_defaults"]
@@ -34,6 +40,10 @@ DEFINING: dict[str, Any] = {
     "closure": DEFAULT_CLOSURE,
     "procedure": DEFAULT_PROCEDURE,
     "touch_tolerance_m": DEFAULT_TOUCH_M,
+    "physics": DEFAULT_PHYSICS,
+    "lift_test": False,
+    "score": DEFAULT_SCORE,
+    "object_mass_kg": None,
 }
 # dest -> (RunSettings field, default of a new run): how the run is carried out; a resume
 # that gives one applies it from then on.
@@ -93,6 +103,10 @@ def _conflicts(args: argparse.Namespace, run: Any) -> list[str]:
         "closure": o.closure,
         "procedure": o.procedure,
         "touch_tolerance_m": o.touch_m,
+        "physics": o.physics,
+        "lift_test": o.lift_test,
+        "score": o.score,
+        "object_mass_kg": o.object_mass_kg,
     }
     out = [
         f"{_flag(dest)} {getattr(args, dest)} (the run's: {had})"

@@ -48,6 +48,7 @@ __all__ = [
     "GraspModeError",
     "add_grasping_arguments",
     "check_closure",
+    "check_dynamic_options",
     "check_lift",
     "check_mass",
     "check_physics",
@@ -135,6 +136,17 @@ def check_mass(value: float | None) -> float | None:
             f"{MAX_OBJECT_MASS_KG:g} kg"
         )
     return float(value)
+
+
+def check_dynamic_options(args: Any, lift: bool = True) -> None:
+    """``--physics``, ``--lift-test``, ``--score`` and ``--object-mass-kg`` of a command that
+    took :func:`add_grasping_arguments` (``lift``: whether the command can lift at all)."""
+    check_physics(args.physics)
+    if args.lift_test and not lift:
+        raise GraspModeError("--lift-test does not apply to this command")
+    check_lift(args.lift_test, args.physics)
+    check_score(args.score, args.physics, args.lift_test)
+    check_mass(args.object_mass_kg)
 
 
 def check_touch(value: float) -> float:

@@ -68,6 +68,11 @@ class ObjectiveSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     closure: str = "rigid"
     procedure: str = "place"
     touch_m: float = 3e-4
+    # A message without these predates the dynamic closing: it meant the kinematic grasper.
+    physics: str = "kinematic"
+    lift_test: bool = False
+    score: str = "quality"
+    object_mass_kg: float | None = None
 
 
 class TrialRequest(msgspec.Struct, frozen=True, tag="trial_request", forbid_unknown_fields=True):

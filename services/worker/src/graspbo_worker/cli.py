@@ -164,7 +164,12 @@ def _parse_sets(items: list[str]) -> dict[str, float]:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from graspbo_common.grasping import check_closure, check_procedure, check_touch
+    from graspbo_common.grasping import (
+        check_closure,
+        check_dynamic_options,
+        check_procedure,
+        check_touch,
+    )
     from graspbo_common.objects import validate_grasp
 
     from graspbo_worker.pose import PoseNoise
@@ -174,6 +179,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     check_closure(args.closure, args.hand)
     check_procedure(args.procedure)
     check_touch(args.touch_tolerance_m)
+    check_dynamic_options(args)
     params = _parse_sets(args.set)
     validate_grasp(obj, params, args.hand)  # before the engine loads
     noise = PoseNoise(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
@@ -192,6 +198,9 @@ def _evaluate(args: argparse.Namespace) -> int:
             procedure=args.procedure,
             touch_m=args.touch_tolerance_m,
             hand=args.hand,
+            physics=args.physics,
+            lift_test=args.lift_test,
+            mass_kg=args.object_mass_kg,
         )
         robust = (
             None
@@ -206,6 +215,9 @@ def _evaluate(args: argparse.Namespace) -> int:
                 procedure=args.procedure,
                 touch_m=args.touch_tolerance_m,
                 hand=args.hand,
+                physics=args.physics,
+                lift_test=args.lift_test,
+                mass_kg=args.object_mass_kg,
             )
         )
     summary = _evaluation_summary(outcome.to_dict())
@@ -245,12 +257,29 @@ def _evaluation_summary(data: dict[str, Any]) -> dict[str, Any]:
         "epsilon": data["epsilon"],
         "distance": data["distance"],
         "gap_m": data["gap_m"],
+        "physics": data["physics"],
+        **({k: data[k] for k in DYNAMIC_FIELDS} if data["physics"] == "dynamic" else {}),
         "seconds": data["seconds"],
     }
 
 
+DYNAMIC_FIELDS = (
+    "object_displacement_m",
+    "object_rotation_rad",
+    "object_mass_kg",
+    "penetration_m",
+    "simulated_s",
+    "lift",
+)
+
+
 def _scan(args: argparse.Namespace) -> int:
-    from graspbo_common.grasping import check_closure, check_procedure, check_touch
+    from graspbo_common.grasping import (
+        check_closure,
+        check_dynamic_options,
+        check_procedure,
+        check_touch,
+    )
 
     from graspbo_worker.scan import RobustSettings, plot_scan, scan
 
@@ -258,6 +287,7 @@ def _scan(args: argparse.Namespace) -> int:
     check_closure(args.closure, args.hand)
     check_procedure(args.procedure)
     check_touch(args.touch_tolerance_m)
+    check_dynamic_options(args, lift=False)
     if args.grid < 2:
         raise ParameterError(f"--grid {args.grid}: expected at least 2 points per axis")
     # NumPy adds .npz to any other name: check and report the file that is written.
@@ -286,6 +316,7 @@ def _scan(args: argparse.Namespace) -> int:
         touch_m=args.touch_tolerance_m,
         robust=robust,
         hand=args.hand,
+        physics=args.physics,
     )
     result.save(out)
     if args.png is not None:

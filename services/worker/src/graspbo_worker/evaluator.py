@@ -28,6 +28,7 @@ from graspbo_common.objective import Objective, load_objective
 from graspbo_common.protocol import GraspData, ObjectiveSpec, TrialRequest
 
 from graspbo_worker.asset_cache import AssetError, MeshCache
+from graspbo_worker.score import scored
 
 __all__ = ["Evaluation", "RequestError", "TrialEvaluator"]
 
@@ -108,7 +109,11 @@ class TrialEvaluator:
         from graspbo_common.grasping import (
             GraspModeError,
             check_closure,
+            check_lift,
+            check_mass,
+            check_physics,
             check_procedure,
+            check_score,
             check_touch,
         )
 
@@ -122,6 +127,10 @@ class TrialEvaluator:
             check_closure(spec.closure, spec.hand)
             check_procedure(spec.procedure)
             check_touch(spec.touch_m)
+            check_physics(spec.physics)
+            check_lift(spec.lift_test, spec.physics)
+            check_score(spec.score, spec.physics, spec.lift_test)
+            check_mass(spec.object_mass_kg)
         except (GraspModeError, UnknownHandError) as exc:
             raise RequestError(str(exc)) from None
         noise = None
@@ -147,11 +156,17 @@ class TrialEvaluator:
             procedure=spec.procedure,
             touch_m=spec.touch_m,
             hand=spec.hand,
+            physics=spec.physics,
+            lift_test=spec.lift_test,
+            mass_kg=spec.object_mass_kg,
         )
+        noise_free = outcome.quality_noise_free
         return Evaluation(
-            value=outcome.quality,
+            value=scored(spec.score, outcome.quality, outcome.held),
             seconds=outcome.seconds,
-            value_noise_free=outcome.quality_noise_free,
+            value_noise_free=None
+            if noise_free is None
+            else scored(spec.score, noise_free, outcome.held),
             diagnostics=_diagnostics(outcome),
             grasp=_grasp_data(outcome, float(sim.mu)),
         )
@@ -188,4 +203,17 @@ def _diagnostics(outcome: Any) -> dict[str, Any]:
         "epsilon": outcome.epsilon,
         "distance": outcome.distance,
         "gap_m": outcome.gap_m,
+        **(
+            {
+                "physics": "dynamic",
+                "object_displacement_m": outcome.object_displacement_m,
+                "object_rotation_rad": outcome.object_rotation_rad,
+                "penetration_m": outcome.penetration_m,
+                "quality": outcome.quality,
+                "lift": outcome.lift,
+                "normal_forces_n": [c.normal_force_n for c in outcome.contacts],
+            }
+            if outcome.physics == "dynamic"
+            else {}
+        ),
     }

@@ -61,6 +61,7 @@ class ScanResult:
     seconds: float
     workers: int
     closure: str = "rigid"
+    physics: str = "kinematic"
     procedure: str = "place"
     touch_m: float = 3e-4
     robust: Robust | None = None
@@ -77,6 +78,7 @@ class ScanResult:
             "seconds": np.array(self.seconds),
             "workers": np.array(self.workers),
             "closure": np.array(self.closure),
+            "physics": np.array(self.physics),
             "procedure": np.array(self.procedure),
             "touch_m": np.array(self.touch_m),
             "hand": np.array(self.hand),
@@ -111,17 +113,25 @@ def _init_worker(assets_dir: str | None, obj: str | MeshObject) -> None:
 
 
 def _evaluate_chunk(
-    task: tuple[list[dict[str, float]], str, str, float, RobustSettings | None, str],
+    task: tuple[list[dict[str, float]], str, str, float, RobustSettings | None, str, str],
 ) -> list[tuple[float, bool, bool, int, float, float]]:
     from graspbo_worker.pose import PoseNoise
+    from graspbo_worker.simulator import EvaluationError
 
-    points, closure, procedure, touch_m, robust, hand = task
+    points, closure, procedure, touch_m, robust, hand, physics = task
     obj = _OBJECT
     out = []
     for params in points:
-        o = _SIMULATOR.evaluate(
-            obj, params, closure=closure, procedure=procedure, touch_m=touch_m, hand=hand
-        )
+        try:
+            o = _SIMULATOR.evaluate(
+                obj, params, closure=closure, procedure=procedure, touch_m=touch_m, hand=hand,
+                physics=physics,
+            )  # fmt: skip
+        except EvaluationError:
+            # A dynamic closing that did not come to rest: no value at that point (NaN).
+            nan = float("nan")
+            out.append((nan, False, False, 0, nan, nan))
+            continue
         mean = p10 = float("nan")
         if robust is not None:
             r = _SIMULATOR.robust_quality(
@@ -134,6 +144,7 @@ def _evaluate_chunk(
                 procedure=procedure,
                 touch_m=touch_m,
                 hand=hand,
+                physics=physics,
             )
             mean, p10 = r.mean, r.p10
         out.append((o.quality, o.force_closure, o.collision, o.n_contacts, mean, p10))
@@ -151,6 +162,7 @@ def scan(
     touch_m: float = 3e-4,
     robust: RobustSettings | None = None,
     hand: str = "barrett",
+    physics: str = "kinematic",
 ) -> ScanResult:
     """Evaluate ``grid`` (per axis) points spanning the bounds of ``grasp_space(obj, dims)``
     for ``hand``; with ``robust``, also each point's robust quality. ``obj``: a catalogue name
@@ -165,7 +177,7 @@ def scan(
     workers = max(1, workers or os.cpu_count() or 1)
     chunk = max(1, min(grid, len(flat) // (8 * workers) or 1))
     tasks = [
-        (flat[i : i + chunk], closure, procedure, touch_m, robust, hand)
+        (flat[i : i + chunk], closure, procedure, touch_m, robust, hand, physics)
         for i in range(0, len(flat), chunk)
     ]
     start = time.perf_counter()
@@ -192,6 +204,7 @@ def scan(
         seconds=seconds,
         workers=workers,
         closure=closure,
+        physics=physics,
         procedure=procedure,
         touch_m=touch_m,
         robust=maps,
