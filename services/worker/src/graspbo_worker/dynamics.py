@@ -75,6 +75,9 @@ HAND_FRICTION = 1.0  # Bullet multiplies the two bodies' coefficients: the objec
 # about the contact normal for ever; a patch of radius a resists with (2/3) mu a N (a = 3 mm,
 # mu = 0.5: 1 mm times the normal force).
 SPINNING_FRICTION_M = 1e-3
+# And it rolls against the patch's deformation: a point contact lets a squeezed sphere creep
+# round in the hand for ever (solver drift, a few mm/s).
+ROLLING_FRICTION_M = 1e-4
 # PyBullet's default velocity damping of a body (the air, the engine's own losses).
 OBJECT_DAMPING = 0.04
 
@@ -152,6 +155,18 @@ class DynamicWorld:
     def __init__(self) -> None:
         pb = load_pybullet()
         self.client = pb.connect(pb.DIRECT)
+        self._hands: dict[str, DynamicHand] = {}
+        self._objects: dict[str, FreeObject] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        """An empty world. Bullet keeps contact points and their impulses between steps for
+        every pair of touching bodies (the hand's own links too), which would make a closing
+        depend on the ones before it: every closing starts from an empty world, so that the
+        same request gives the same outcome bit for bit whatever came before."""
+        import pybullet as pb
+
+        pb.resetSimulation(physicsClientId=self.client)
         pb.setGravity(0, 0, 0, physicsClientId=self.client)
         pb.setPhysicsEngineParameter(
             fixedTimeStep=STEP_S,
@@ -159,8 +174,8 @@ class DynamicWorld:
             deterministicOverlappingPairs=1,
             physicsClientId=self.client,
         )
-        self._hands: dict[str, DynamicHand] = {}
-        self._objects: dict[str, FreeObject] = {}
+        self._hands.clear()
+        self._objects.clear()
 
     def hand(self, name: str, urdf: str, model: HandModel) -> DynamicHand:
         cached = self._hands.get(name)
@@ -265,7 +280,7 @@ class DynamicWorld:
         )
         pb.changeDynamics(
             obj.body, -1, lateralFriction=obj.mu, spinningFriction=SPINNING_FRICTION_M,
-            rollingFriction=0.0, restitution=0.0, linearDamping=OBJECT_DAMPING,
+            rollingFriction=ROLLING_FRICTION_M, restitution=0.0, linearDamping=OBJECT_DAMPING,
             angularDamping=OBJECT_DAMPING, collisionMargin=0.0,
             localInertiaDiagonal=[m * scale for m in obj.inertia_diagonal],
             physicsClientId=c,

@@ -81,6 +81,7 @@ class FreeClosing:
         lift_test: bool,
     ) -> Rest:
         world = self.world()
+        world.reset()
         hand = world.hand(hand_name, str(urdf), model)
         parts = None
         if obj.sphere_radius_m is None and not obj.convex:

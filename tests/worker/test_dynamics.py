@@ -1,0 +1,150 @@
+"""The dynamic closing (physics=dynamic): a free object, torque-limited fingers, PyBullet's
+dynamics; the lift-and-shake test; what a trial scores. Real PyBullet throughout."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+from collections.abc import Iterator
+
+import pytest
+from graspbo_worker import dynamics
+from graspbo_worker.hands.barrett import DISTAL_BEND_RAD, DISTAL_COUPLING, FINGERS
+from graspbo_worker.score import NOT_HELD_SHIFT, scored
+from graspbo_worker.simulator import EvaluationError, GraspSimulator
+from support import GRASPBO
+
+
+@pytest.fixture(scope="module")
+def sim() -> Iterator[GraspSimulator]:
+    with GraspSimulator() as s:
+        yield s
+
+
+def _links(outcome: object) -> set[str]:
+    return {c.link for c in outcome.contacts}  # type: ignore[attr-defined]
+
+
+def test_a_free_sphere_closed_from_10_mm_ends_against_the_palm(sim: GraspSimulator) -> None:
+    dynamic = sim.evaluate("sphere", {"distance_m": 0.01}, physics="dynamic")
+    assert "palm" in _links(dynamic)
+    assert dynamic.object_displacement_m > 0.005
+    assert dynamic.force_closure
+    assert all(c.normal_force_n is not None for c in dynamic.contacts)
+    assert sum(c.normal_force_n or 0.0 for c in dynamic.contacts) > 1.0
+
+
+def test_the_same_grasp_kinematic_does_not_move_the_sphere(sim: GraspSimulator) -> None:
+    kinematic = sim.evaluate("sphere", {"distance_m": 0.01}, physics="kinematic")
+    assert kinematic.object_displacement_m == 0.0
+    assert "palm" not in _links(kinematic)
+    assert all(c.normal_force_n is None for c in kinematic.contacts)
+
+
+def test_the_rigid_coupling_holds_at_rest(sim: GraspSimulator) -> None:
+    outcome = sim.evaluate("cylinder", {"distance_m": 0.01}, physics="dynamic")
+    for f in FINGERS:
+        proximal = outcome.joint_angles_rad[f"{f}_proximal"]
+        distal = outcome.joint_angles_rad[f"{f}_distal"]
+        assert abs(distal - (DISTAL_COUPLING * proximal + DISTAL_BEND_RAD)) < 0.03
+
+
+def test_no_link_sinks_more_than_a_millimetre_into_the_object_at_rest(
+    sim: GraspSimulator,
+) -> None:
+    # Poses whose closing comes to rest (not every pose does yet: docs/physics.md).
+    for obj, distance in (("sphere", 0.0), ("sphere", 0.01), ("cylinder", 0.0),
+                          ("cylinder", 0.03), ("mug", 0.03), ("star_prism", 0.03)):  # fmt: skip
+        outcome = sim.evaluate(obj, {"distance_m": distance}, physics="dynamic")
+        assert outcome.penetration_m <= 1e-3, (obj, distance, outcome.penetration_m)
+
+
+def test_a_held_power_grasp_survives_the_lift_and_the_shake(sim: GraspSimulator) -> None:
+    outcome = sim.evaluate("sphere", {"distance_m": 0.01}, physics="dynamic", lift_test=True)
+    assert outcome.lift is not None
+    assert outcome.held is True
+    assert outcome.lift["survived"] == ["lift", *dynamics.SHAKE_AXES]
+    assert outcome.lift["slip_m"] < 0.005
+
+
+def test_a_far_grasp_that_loses_a_heavy_sphere_is_not_held(sim: GraspSimulator) -> None:
+    outcome = sim.evaluate(
+        "sphere", {"distance_m": 0.075}, physics="dynamic", lift_test=True, mass_kg=1.0
+    )
+    assert outcome.held is False
+    assert outcome.lift is not None and outcome.lift["survived"] == []
+
+
+def test_the_same_request_gives_the_same_outcome_in_one_process(sim: GraspSimulator) -> None:
+    request = {"distance_m": 0.03, "offset_m": 0.01}
+    first = sim.evaluate("mug", request, physics="dynamic").to_dict()
+    sim.evaluate("mug", {"distance_m": 0.0}, physics="dynamic")  # another closing between
+    second = sim.evaluate("mug", request, physics="dynamic").to_dict()
+    first.pop("seconds")
+    second.pop("seconds")
+    assert first == second
+
+
+def test_the_same_request_gives_the_same_outcome_across_processes() -> None:
+    command = [
+        GRASPBO, "evaluate", "--object", "mug", "--set", "distance_m=0.03",
+        "--set", "offset_m=0.01", "--physics", "dynamic", "--json", "--full",
+    ]  # fmt: skip
+    outputs = []
+    for _ in range(2):
+        done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        data = json.loads(done.stdout)
+        data.pop("seconds")
+        data["outcome"].pop("seconds")
+        outputs.append(data)
+    assert outputs[0] == outputs[1]
+
+
+def test_a_closing_that_does_not_come_to_rest_is_a_failed_evaluation_and_the_next_one_runs(
+    sim: GraspSimulator, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(dynamics, "MAX_CLOSING_S", 0.01)
+    with pytest.raises(EvaluationError, match="did not come to rest"):
+        sim.evaluate("cylinder", {"distance_m": 0.02}, physics="dynamic")
+    monkeypatch.undo()
+    assert sim.evaluate("cylinder", {"distance_m": 0.02}, physics="dynamic").force_closure
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--physics", "wobbly"], "unknown physics 'wobbly': expected one of dynamic, kinematic"),
+        (["--physics", "dynamic", "--object-mass-kg", "-1"], "object mass -1.0 kg"),
+        (["--physics", "dynamic", "--object-mass-kg", "nan"], "object mass nan kg"),
+        (["--physics", "dynamic", "--score", "held"], "needs the lift-and-shake test"),
+        (["--physics", "kinematic", "--lift-test"], "needs physics 'dynamic'"),
+        (["--score", "best"], "unknown score 'best'"),
+    ],
+)
+def test_bad_dynamic_options_are_one_line_errors(extra: list[str], message: str) -> None:
+    done = subprocess.run(
+        [GRASPBO, "evaluate", "--object", "sphere", "--set", "distance_m=0.01", *extra],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 2
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and message in lines[0], done.stderr
+
+
+def test_a_dropped_grasp_scores_below_every_held_one() -> None:
+    from graspbo_worker.quality import TOUCH_BOUND
+
+    worst_held = scored("quality_if_held", -TOUCH_BOUND, True)
+    best_dropped = scored("quality_if_held", 0.3, False)
+    assert best_dropped < worst_held
+    assert scored("quality_if_held", -0.5, False) == pytest.approx(-0.5 - NOT_HELD_SHIFT)
+    assert scored("quality_if_held", -0.2, False) > scored("quality_if_held", -0.5, False)
+    assert scored("held", 0.1, True) == 1.0 and scored("held", 0.1, False) == 0.0
+    assert scored("quality", 0.1, None) == 0.1
+    with pytest.raises(ValueError, match="lift-and-shake"):
+        scored("held", 0.1, None)
+    assert math.isfinite(best_dropped)
