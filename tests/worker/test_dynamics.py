@@ -93,7 +93,7 @@ def test_the_same_request_gives_the_same_outcome_across_processes() -> None:
     ]  # fmt: skip
     outputs = []
     for _ in range(2):
-        done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+        done = subprocess.run(command, check=False, capture_output=True, text=True, timeout=120)
         assert done.returncode == 0, done.stderr
         data = json.loads(done.stdout)
         data.pop("seconds")
@@ -126,6 +126,7 @@ def test_a_closing_that_does_not_come_to_rest_is_a_failed_evaluation_and_the_nex
 def test_bad_dynamic_options_are_one_line_errors(extra: list[str], message: str) -> None:
     done = subprocess.run(
         [GRASPBO, "evaluate", "--object", "sphere", "--set", "distance_m=0.01", *extra],
+        check=False,
         capture_output=True,
         text=True,
         timeout=60,
