@@ -269,6 +269,7 @@ DYNAMIC_FIELDS = (
     "object_mass_kg",
     "penetration_m",
     "simulated_s",
+    "at_rest",
     "lift",
 )
 

@@ -55,13 +55,18 @@ Vector = NDArray[np.float64]
 STEP_S = 1.0 / 240.0  # PyBullet's default step
 # Fewer iterations let the squeezed object sink millimetres into the palm (10: ~7 mm).
 SOLVER_ITERATIONS = 50
+SOLVER_RESIDUAL = 1e-7  # PyBullet's default
 LEAD_S = 0.02
 DENSITY_KG_M3 = 1000.0  # water: a filled container, a solid plastic part
-MAX_CLOSING_S = 3.0  # a closing not at rest by then is a failed evaluation
+# A closing not at rest this long after its first touch ends there: taken as it is if the
+# fingers have stalled and the object only creeps (below CREEP_SPEED_M_S) in the hand, else
+# a failed evaluation.
+MAX_CLOSING_S = 1.5
+CREEP_SPEED_M_S = 0.01
 CHECK_EVERY = 4  # steps between rest checks
-REST_CHECKS = 3  # consecutive quiet checks that make "at rest"
-REST_SPEED_M_S = 2e-3
-REST_SPIN_RAD_S = 5e-2
+REST_WINDOW = 7  # checks: 6 x 4 steps = 0.1 s
+REST_MOVE_M = 2e-4
+REST_TURN_RAD = 5e-3
 STALL_FRACTION = 0.02  # a motor below this share of its speed has stalled
 LIMIT_TOLERANCE = 1e-3
 BLOW_UP_SPEED_M_S = 20.0
@@ -123,6 +128,7 @@ class Settled:
     simulated_s: float
     steps: int
     ejected: bool  # pushed out of the hand's reach before coming to rest
+    at_rest: bool = True  # False: taken at MAX_CLOSING_S while it still crept
 
 
 @dataclass(frozen=True)
@@ -172,6 +178,7 @@ class DynamicWorld:
             fixedTimeStep=STEP_S,
             numSolverIterations=SOLVER_ITERATIONS,
             deterministicOverlappingPairs=1,
+            solverResidualThreshold=SOLVER_RESIDUAL,
             physicsClientId=self.client,
         )
         self._hands.clear()
@@ -518,29 +525,52 @@ def settle(
     pb.setGravity(0, 0, 0, physicsClientId=c)
     # Past the fingertips' reach from the palm the hand can no longer touch the object.
     reach = model.spec.reach_m + obj.rho_m + EJECTED_MARGIN_M
-    quiet, steps, ejected = 0, 0, False
+    steps, ejected = 0, False
     limit = int(MAX_CLOSING_S / STEP_S)
+    window: list[tuple[Vector, NDArray[np.float64]] | None] = []
     while True:
         for _ in range(CHECK_EVERY):
             pb.stepSimulation(physicsClientId=c)
         steps += CHECK_EVERY
-        position, speed, spin = _object_motion(world, obj)
+        position, speed, _ = _object_motion(world, obj)
         if float(np.linalg.norm(position - centre)) > reach:
             ejected = True
             break
-        states = motors.joint_states()
-        if motors.stalled(states) and speed < REST_SPEED_M_S and spin < REST_SPIN_RAD_S:
-            quiet += 1
-            if quiet >= REST_CHECKS:
+        # At rest: every finger stalled, and the object has stayed within REST_MOVE_M and
+        # REST_TURN_RAD of where it was REST_WINDOW checks ago (a window, not a speed: a
+        # contact that chatters on a hull's edge never has a speed of zero).
+        stalled = motors.stalled(motors.joint_states())
+        window.append(object_pose(world, obj) if stalled else None)
+        window = window[-REST_WINDOW:]
+        if len(window) == REST_WINDOW and all(w is not None for w in window):
+            first, last = window[0], window[-1]
+            assert first is not None and last is not None
+            moved = float(np.linalg.norm(last[0] - first[0]))
+            turned = _angle_between(first[1], last[1])
+            if moved < REST_MOVE_M and turned < REST_TURN_RAD:
                 break
-        else:
-            quiet = 0
         if steps >= limit:
+            # Like a real hand's close command, which ends when its motors have stalled: a
+            # held object that still creeps round in the hand is taken where it is then.
+            if speed < CREEP_SPEED_M_S and _touching(world, hand, obj):
+                break
             raise SimulationError(
                 f"the closing did not come to rest within {MAX_CLOSING_S:g} s of simulated "
                 f"time (object speed {speed * 1e3:.1f} mm/s)"
             )
-    return _settled(world, hand, obj, motors, t0 + steps * STEP_S, steps, ejected)
+    at_rest = steps < limit or ejected
+    return _settled(world, hand, obj, motors, t0 + steps * STEP_S, steps, ejected, at_rest)
+
+
+def _touching(world: DynamicWorld, hand: DynamicHand, obj: FreeObject) -> bool:
+    import pybullet as pb
+
+    return bool(pb.getContactPoints(hand.body, obj.body, physicsClientId=world.client))
+
+
+def _angle_between(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
+    cosine = (float(np.trace(a.T @ b)) - 1.0) / 2.0
+    return math.acos(max(-1.0, min(1.0, cosine)))
 
 
 def _object_motion(world: DynamicWorld, obj: FreeObject) -> tuple[Vector, float, float]:
@@ -579,6 +609,7 @@ def _settled(
     simulated_s: float,
     steps: int,
     ejected: bool,
+    at_rest: bool = True,
 ) -> Settled:
     import pybullet as pb
 
@@ -608,7 +639,7 @@ def _settled(
             stops[d.finger] = "hand"
         else:
             stops[d.finger] = "limit" if abs(q - d.limit) <= 10 * LIMIT_TOLERANCE else "object"
-    return Settled(position, rotation, joints, stops, forces, simulated_s, steps, ejected)
+    return Settled(position, rotation, joints, stops, forces, simulated_s, steps, ejected, at_rest)
 
 
 def _finger_links(hand: DynamicHand, drive: FingerDrive) -> set[int]:

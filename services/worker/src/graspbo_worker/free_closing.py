@@ -49,6 +49,7 @@ class Rest:
     simulated_s: float
     mass_kg: float
     ejected: bool
+    at_rest: bool  # False: taken at the closing's time limit while the object still crept
     lift: LiftShake | None
 
 
@@ -115,6 +116,7 @@ class FreeClosing:
             simulated_s=settled.simulated_s,
             mass_kg=free.mass_kg if mass_kg is None else mass_kg,
             ejected=settled.ejected,
+            at_rest=settled.at_rest,
             lift=lift,
         )
 

@@ -140,6 +140,7 @@ class GraspOutcome:
     object_mass_kg: float | None = None
     penetration_m: float = 0.0
     simulated_s: float = 0.0
+    at_rest: bool | None = None  # dynamic: False when taken at the time limit, still creeping
     lift: dict[str, Any] | None = None
 
     @property
@@ -154,6 +155,7 @@ class GraspOutcome:
             "object_mass_kg": self.object_mass_kg,
             "penetration_m": self.penetration_m,
             "simulated_s": self.simulated_s,
+            "at_rest": self.at_rest,
             "lift": self.lift,
             "object": self.object_name,
             "hand": self.hand,
@@ -402,6 +404,7 @@ class GraspSimulator:
             object_mass_kg=rest.mass_kg if rest else None,
             penetration_m=trial.penetration_m,
             simulated_s=rest.simulated_s if rest else 0.0,
+            at_rest=rest.at_rest if rest else None,
             lift=rest.lift.to_dict() if rest and rest.lift else None,
         )
 
