@@ -19,6 +19,7 @@ import contextlib
 import dataclasses
 import json
 import logging
+import math
 import os
 import re
 import signal
@@ -31,7 +32,13 @@ import uuid
 from pathlib import Path
 from typing import Any
 
-from graspbo_common.cli_types import int_at_least, non_negative_float, port, positive_float
+from graspbo_common.cli_types import (
+    int_at_least,
+    int_in,
+    non_negative_float,
+    port,
+    positive_float,
+)
 from graspbo_common.errors import GraspboError
 from graspbo_common.grasping import (
     add_grasping_arguments,
@@ -42,6 +49,7 @@ from graspbo_common.grasping import (
 )
 from graspbo_common.keys import valid_id
 from graspbo_common.mesh_cli import add_object_file_arguments, load_object_file
+from graspbo_common.protocol import MAX_EXECUTIONS
 from graspbo_common.writable import check_writable_dir
 
 from graspbo.resuming import DEFINING, OPERATIONAL, ResumePlan, plan_resume, with_defaults
@@ -96,6 +104,15 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
         "--max-attempts", type=int_at_least(1), default=3, help="attempts before a trial fails"
     )
     g.add_argument("--wait-for-workers", type=positive_float, default=120.0, metavar="S")
+    g.add_argument(
+        "--report-executions",
+        type=int_in(0, MAX_EXECUTIONS),
+        default=None,
+        metavar="N",
+        help="when the run stops, execute the chosen grasp N times under the run's pose noise "
+        f"(else 2 mm / 0.02 rad) and report its robustness (default 32; 0 skips; at most "
+        f"{MAX_EXECUTIONS})",
+    )
     g.add_argument(
         "--no-journal-fsync",
         action="store_true",
@@ -264,6 +281,7 @@ def settings_from(args: argparse.Namespace) -> Any:
         max_attempts=args.max_attempts,
         wait_for_workers_s=args.wait_for_workers,
         journal_fsync=not args.no_journal_fsync,
+        report_executions=args.report_executions,
         object_asset=asset,
     )
 
@@ -376,17 +394,92 @@ def _print_summary(summary: dict[str, Any], run_dir: Path, as_json: bool) -> Non
         f"in {summary['seconds']:.1f} s"
     )
     if best is not None:
-        params = ", ".join(f"{k}={v:.5g}" for k, v in best["params"].items())
-        print(f"best quality {best['value']:.5g} at trial {best['trial']}: {params}")
+        params = _readable(best["params"])
+        known = known_best(summary)
+        beside = "" if known is None else f" (the known best {known[0]:.5g}, {known[1]})"
+        print(f"best quality {best['value']:.5g}{beside} at trial {best['trial']}: {params}")
     chosen = summary.get("incumbent")
     if chosen is not None and best is not None and chosen["trial"] != best["trial"]:
-        params = ", ".join(f"{k}={v:.5g}" for k, v in chosen["params"].items())
+        params = _readable(chosen["params"])
         print(
             f"reported grasp (best {chosen['rule'].replace('_', ' ')}) quality "
             f"{chosen['value']:.5g} at trial "
             f"{chosen['trial']}: {params}"
         )
+    robust = summary.get("robust")
+    if robust:
+        print(_robust_line(robust))
     print(f"journal {run_dir / 'trials.jsonl'}, summary {run_dir / 'summary.json'}")
+
+
+def _readable(params: dict[str, float]) -> str:
+    """Grasp parameters as a person reads them: lengths in mm, angles in degrees."""
+    out = []
+    for name, value in params.items():
+        if name.endswith("_m"):
+            out.append(f"{name[:-2]} {value * 1e3:.3g} mm")
+        elif name.endswith("_rad"):
+            out.append(f"{name[:-4]} {math.degrees(value):.3g}°")
+        else:
+            out.append(f"{name}={value:.5g}")
+    return ", ".join(out)
+
+
+def known_best(summary: dict[str, Any]) -> tuple[float, str] | None:
+    """The highest quality of the object's ground-truth map (results/truth, ``graspbo
+    experiment truth``) when the run asks the question that map answers (its object, hand,
+    parameters and closing, noise-free), with where it comes from; else None."""
+    import numpy as np
+
+    objective = summary.get("objective") or {}
+    best = summary.get("best")
+    if objective.get("name") != "grasp" or objective.get("object_sha256") or best is None:
+        return None
+    path = Path(__file__).resolve().parents[2] / "results" / "truth" / f"{objective['object']}.npz"
+    if not path.is_file():
+        return None
+    with np.load(path) as truth:
+        if not _truth_matches(truth, objective, best):
+            return None
+        return float(np.nanmax(truth["quality"])), f"results/truth/{path.name}"
+
+
+def _truth_matches(truth: Any, objective: dict[str, Any], best: dict[str, Any]) -> bool:
+    def recorded(key: str, default: str) -> str:
+        return str(truth[key]) if key in truth else default
+
+    return (
+        [str(n) for n in truth["names"]] == list(best["params"])
+        and recorded("closure", "rigid") == objective.get("closure")
+        and recorded("procedure", "place") == objective.get("procedure")
+        and float(truth["touch_m"]) == objective.get("touch_m")
+        and recorded("hand", "barrett") == objective.get("hand")
+        and recorded("physics", "kinematic") == objective.get("physics", "kinematic")
+    )
+
+
+def _robust_line(robust: dict[str, Any]) -> str:
+    """How the chosen grasp fared when executed under pose noise (graspbo_optimizer.robustness)."""
+    if "error" in robust:
+        return f"robustness of the reported grasp not measured: {robust['error']}"
+    noise = (
+        f"{robust['executions']} executions with {robust['position_sigma_m'] * 1e3:g} mm / "
+        f"{math.degrees(robust['rotation_sigma_rad']):.2g}° pose noise"
+    )
+    line = (
+        f"under {noise}: mean quality {robust['mean']:.4g} (noise-free {robust['noise_free']:.4g}),"
+        f" 10th percentile {robust['p10']:.4g}, force closure in "
+        f"{100 * robust['force_closure_share']:.0f} %"
+    )
+    if robust.get("held_share") is not None:
+        line += f", held in {100 * robust['held_share']:.0f} %"
+    if robust["fragile"]:
+        line += (
+            "\nWARNING: the reported grasp is fragile: executed with that pose error it "
+            "often fails (mean below half its noise-free quality, or force closure in under "
+            "80 % of executions); search with --strategy ubo for a grasp that survives it"
+        )
+    return line
 
 
 def _journal_failure(service: Any, run_dir: Path, command: str) -> str:

@@ -50,6 +50,7 @@ DEFINING: dict[str, Any] = {
 OPERATIONAL: dict[str, tuple[str, Any]] = {
     "trial_timeout": ("trial_timeout_s", 60.0),
     "max_attempts": ("max_attempts", 3),
+    "report_executions": ("report_executions", 32),
     "wait_for_workers": ("wait_for_workers_s", 120.0),
 }
 

@@ -12,6 +12,7 @@ __all__ = [
     "OneLineParser",
     "finite_float",
     "int_at_least",
+    "int_in",
     "non_negative_float",
     "port",
     "positive_float",
@@ -31,6 +32,22 @@ def int_at_least(low: int) -> Callable[[str], int]:
         return value
 
     convert.__name__ = f"integer >= {low}"
+    return convert
+
+
+def int_in(low: int, high: int) -> Callable[[str], int]:
+    def convert(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or not low <= value <= high:
+            raise argparse.ArgumentTypeError(
+                f"expected an integer from {low} to {high}, got {text!r}"
+            )
+        return value
+
+    convert.__name__ = f"integer in [{low}, {high}]"
     return convert
 
 

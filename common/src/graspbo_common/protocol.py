@@ -75,6 +75,9 @@ class ObjectiveSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     object_mass_kg: float | None = None
 
 
+MAX_EXECUTIONS = 1024
+
+
 class TrialRequest(msgspec.Struct, frozen=True, tag="trial_request", forbid_unknown_fields=True):
     run_id: str
     trial: int
@@ -83,6 +86,10 @@ class TrialRequest(msgspec.Struct, frozen=True, tag="trial_request", forbid_unkn
     params: dict[str, float]
     noise_seed: int | None = None
     version: int = PROTOCOL_VERSION
+    # > 0: not a trial but the run's report of its chosen grasp: execute it this many times
+    # (at most MAX_EXECUTIONS) under the objective's pose noise (the grasp objective only)
+    # and reply its robustness.
+    executions: int = 0
 
 
 class GraspData(msgspec.Struct, frozen=True):

@@ -64,6 +64,7 @@ from graspbo_optimizer.journal import Journal, JournalError, JournalWriteError, 
 from graspbo_optimizer.marginal_likelihood import HyperparameterBounds
 from graspbo_optimizer.observer import RunObserver
 from graspbo_optimizer.optimizer import BOConfig, Optimizer, Strategy
+from graspbo_optimizer.robustness import DEFAULT_EXECUTIONS, report_robustness
 
 __all__ = ["OptimizerService", "RunSettings", "ServiceError"]
 
@@ -93,6 +94,9 @@ class RunSettings:
     max_attempts: int = 3
     wait_for_workers_s: float = 120.0
     journal_fsync: bool = True
+    # A grasp run's chosen grasp is executed this many times under pose noise when it stops
+    # (robustness.py); 0 skips that.
+    report_executions: int = DEFAULT_EXECUTIONS
     # A user's mesh (the objective names its hash): kept as a file in the run folder, not in
     # the journal; None on resume, where the file is read back.
     object_asset: bytes | None = field(default=None, repr=False, compare=False)
@@ -111,6 +115,7 @@ class RunSettings:
             "max_attempts": self.max_attempts,
             "wait_for_workers_s": self.wait_for_workers_s,
             "journal_fsync": self.journal_fsync,
+            "report_executions": self.report_executions,
         }
 
     @classmethod
@@ -131,6 +136,7 @@ class RunSettings:
             max_attempts=data["max_attempts"],
             wait_for_workers_s=data.get("wait_for_workers_s", 120.0),
             journal_fsync=data.get("journal_fsync", True),
+            report_executions=data.get("report_executions", DEFAULT_EXECUTIONS),
         )
 
 
@@ -268,6 +274,7 @@ class OptimizerService:
         # Set when the journal could not be written (the run then stops) or summary.json.
         self.journal_failure: JournalWriteError | None = None
         self.summary_failure: str | None = None
+        self.robust: dict[str, Any] | None = None  # the chosen grasp under pose noise
         # SimpleQueue (C) wakes the loop ~0.1 ms sooner than queue.Queue (Python condition).
         self._events: queue.SimpleQueue[_LoopEvent] = queue.SimpleQueue()
         self._replies = _ReplyThreads(self._events)
@@ -639,6 +646,7 @@ class OptimizerService:
                 ),
             ):
                 reason = self._loop()
+                self._report(reason)
         except JournalWriteError as exc:
             # Nothing more can count as done: stop, and say so once the rest is closed.
             self.journal_failure = exc
@@ -646,6 +654,24 @@ class OptimizerService:
         finally:
             summary = self._finish(reason)
         return summary
+
+    def _report(self, reason: str) -> None:
+        """Execute the chosen grasp under pose noise (robustness.py) once a grasp run has
+        stopped by itself."""
+        chosen = self.optimizer.reported()
+        if (
+            reason in ("interrupted", JOURNAL_FAILED)
+            or self.settings.objective.name != "grasp"
+            or self.settings.report_executions < 1
+            or chosen is None
+            or self.stop_requested.is_set()
+        ):
+            return
+        workers = sorted(self._workers)
+        self.robust = report_robustness(
+            self.session, workers, self.settings, dict(chosen["params"]),
+            len(self.optimizer.trials),
+        )  # fmt: skip
 
     def _object_asset(self) -> bytes | None:
         """The run's user mesh as its trial requests name it (None: a catalogue object)."""
@@ -695,7 +721,10 @@ class OptimizerService:
         assert self._journal is not None
         if reason not in ("interrupted", JOURNAL_FAILED):
             try:
-                self._journal.append("stopped", reason=reason, incumbent=self.optimizer.reported())
+                extra: dict[str, Any] = {} if self.robust is None else {"robust": self.robust}
+                self._journal.append(
+                    "stopped", reason=reason, incumbent=self.optimizer.reported(), **extra
+                )
             except JournalWriteError as exc:
                 self.journal_failure = exc  # the run's trials are all on disk all the same
         summary = self.summary(reason)
@@ -722,6 +751,7 @@ class OptimizerService:
             "degenerate_fits": self.optimizer.degenerate_fits,
             "best": None if best is None else best.as_best(),
             "incumbent": self.optimizer.reported(),
+            "robust": self.robust,
             "counts": {
                 "trials": len(self.optimizer.trials),
                 "complete": self.counts["complete"],

@@ -25,7 +25,7 @@ from typing import Any
 from graspbo_common.errors import GraspboError
 from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objective import Objective, load_objective
-from graspbo_common.protocol import GraspData, ObjectiveSpec, TrialRequest
+from graspbo_common.protocol import MAX_EXECUTIONS, GraspData, ObjectiveSpec, TrialRequest
 
 from graspbo_worker.asset_cache import AssetError, MeshCache
 from graspbo_worker.score import scored
@@ -69,6 +69,9 @@ class TrialEvaluator:
 
     def evaluate(self, request: TrialRequest) -> Evaluation:
         spec = request.objective
+        if request.executions:
+            return self.evaluate_robustness(spec, request.params, request.executions,
+                                            request.noise_seed)  # fmt: skip
         if spec.name == "grasp":
             return self.evaluate_grasp(spec, request.params, request.noise_seed)
         return self.evaluate_function(spec, request.params)
@@ -170,6 +173,47 @@ class TrialEvaluator:
             diagnostics=_diagnostics(outcome),
             grasp=_grasp_data(outcome, float(sim.mu)),
         )
+
+    def evaluate_robustness(
+        self, spec: ObjectiveSpec, params: dict[str, float], executions: int, seed: int | None
+    ) -> Evaluation:
+        """A grasp's quality over ``executions`` executions under the objective's pose noise
+        (the run's report of its chosen grasp; diagnostics ``robust``)."""
+        if spec.name != "grasp":
+            raise RequestError("executions apply to the grasp objective only")
+        if not 1 <= executions <= MAX_EXECUTIONS or spec.noise is None:
+            raise RequestError(
+                f"executions {executions}: expected 1 to {MAX_EXECUTIONS}, with pose noise"
+            )
+        if seed is not None and seed < 0:
+            raise RequestError(f"noise_seed {seed}: expected a number >= 0")
+        from graspbo_worker.pose import PoseNoise
+
+        started = time.perf_counter()
+        obj, sim = self._grasp_target(spec)
+        robust = sim.robust_quality(
+            obj, params, PoseNoise(spec.noise.position_sigma_m, spec.noise.rotation_sigma_rad),
+            executions, seed=seed or 0, closure=spec.closure, procedure=spec.procedure,
+            touch_m=spec.touch_m, hand=spec.hand, physics=spec.physics,
+            lift_test=spec.lift_test, mass_kg=spec.object_mass_kg,
+        )  # fmt: skip
+        return Evaluation(
+            value=robust.mean,
+            seconds=time.perf_counter() - started,
+            value_noise_free=robust.noise_free,
+            diagnostics={"robust": robust.to_dict()},
+        )
+
+    def _grasp_target(self, spec: ObjectiveSpec) -> tuple[str | MeshObject, Any]:
+        if spec.object is None:
+            raise RequestError("the grasp objective needs an object: set objective.object")
+        obj: str | MeshObject = spec.object
+        if spec.object_sha256 is not None:
+            try:
+                obj = self.meshes.mesh(spec.object_sha256, spec.object)
+            except AssetError as exc:
+                raise RequestError(str(exc)) from None
+        return obj, self.simulator()
 
     def close(self) -> None:
         if self._simulator is not None:
