@@ -6,6 +6,12 @@
     uv run python bench/bench_worker.py --scan none --user-meshes 20000   # + user meshes
     uv run python bench/bench_worker.py --hand parallel # the parallel-jaw gripper
     uv run python bench/bench_worker.py --scan none --user-meshes 20000 --queries
+    uv run python bench/bench_worker.py --physics dynamic [--lift-test] --scan none
+
+``--physics dynamic`` closes on a free object (docs/physics.md); the table then also gives the
+evaluations that failed (the closing did not come to rest), those taken still creeping, and
+the deepest hand-object overlap at rest. Goal there: <= 20 ms median per evaluation (<= 60 ms
+with ``--lift-test``), <= 5 min per 101 x 101 scan.
 
 Evaluations: ``--n`` grasps drawn uniformly (seeded) from each object's 2-D space
 (``distance_m``, ``offset_m``) for ``--hand`` (default barrett) in one process, after one
@@ -57,9 +63,17 @@ def user_meshes(faces: int, folder: Path) -> dict[str, Any]:
     return meshes
 
 
-def bench_evaluations(n: int, seed: int, repeats: int, objects: dict[str, Any], hand: str) -> None:
+def bench_evaluations(
+    n: int,
+    seed: int,
+    repeats: int,
+    objects: dict[str, Any],
+    hand: str,
+    physics: str = "kinematic",
+    lift_test: bool = False,
+) -> None:
     from graspbo_common.objects import grasp_space
-    from graspbo_worker.simulator import GraspSimulator
+    from graspbo_worker.simulator import EvaluationError, GraspSimulator
 
     rng = np.random.default_rng(seed)
     sim = GraspSimulator()
@@ -68,27 +82,41 @@ def bench_evaluations(n: int, seed: int, repeats: int, objects: dict[str, Any], 
         space = grasp_space(obj, 2, hand=hand)
         points[name] = [space.from_unit(u) for u in rng.random((n, space.dim))]
         sim.evaluate(obj, points[name][0], hand=hand)  # warm-up: mesh and hand load
+    options: dict[str, Any] = {"hand": hand, "physics": physics, "lift_test": lift_test}
     # Round k times the same grasps on every object in turn: a burst of load on this shared
     # machine then hits every object alike, and the median over rounds discards it.
     times: dict[str, list[float]] = {name: [] for name in objects}
     kinds: dict[str, list[int]] = {name: [0, 0, 0] for name in objects}
+    dynamic: dict[str, list[float]] = {name: [0, 0, 0.0, 0] for name in objects}
     digest = hashlib.sha256()
     for round_ in range(repeats):
         for name, obj in objects.items():
             for params in points[name]:
                 start = time.perf_counter()
-                outcome = sim.evaluate(obj, params, hand=hand)
+                try:
+                    outcome = sim.evaluate(obj, params, **options)
+                except EvaluationError:
+                    times[name].append(time.perf_counter() - start)
+                    if round_ == 0:
+                        dynamic[name][0] += 1
+                        digest.update(struct.pack("<d", float("nan")))
+                    continue
                 times[name].append(time.perf_counter() - start)
                 if round_ == 0:
                     kinds[name][2 if outcome.collision else (0 if outcome.n_contacts else 1)] += 1
                     digest.update(struct.pack("<d", outcome.quality))
+                    if physics == "dynamic":
+                        dynamic[name][1] += outcome.at_rest is False
+                        dynamic[name][2] = max(dynamic[name][2], outcome.penetration_m)
+                        dynamic[name][3] += bool(outcome.held)
     print(
-        f"one evaluation, {hand} hand, {n} uniform 2-D grasps per object (seed {seed}), "
-        f"{repeats} rounds, CPU: {_cpu()}"
+        f"one evaluation, {hand} hand, {physics} physics{' + lift test' if lift_test else ''}, "
+        f"{n} uniform 2-D grasps per object (seed {seed}), {repeats} rounds, CPU: {_cpu()}"
     )
+    extra = "  failed/creeping/max overlap mm/held" if physics == "dynamic" else ""
     print(
         f"{'object':22s} {'median ms':>9s} {'rounds':>17s} {'p90 ms':>8s} {'max ms':>8s}"
-        "  touch/none/backed off"
+        "  touch/none/backed off" + extra
     )
     medians = []
     for name in objects:
@@ -96,9 +124,15 @@ def bench_evaluations(n: int, seed: int, repeats: int, objects: dict[str, Any], 
         per_round = [float(np.median(r)) for r in t.reshape(repeats, n)]
         medians.append(np.median(t))
         spread = f"{min(per_round):.2f}..{max(per_round):.2f}"
+        failed, creeping, overlap, held = dynamic[name]
+        tail = (
+            f"  {failed:.0f}/{creeping:.0f}/{overlap * 1e3:.2f}/{held:.0f}"
+            if physics == "dynamic"
+            else ""
+        )
         print(
             f"{name:22s} {np.median(t):9.2f} {spread:>17s} {np.percentile(t, 90):8.2f} "
-            f"{t.max():8.2f}  {kinds[name][0]}/{kinds[name][1]}/{kinds[name][2]}"
+            f"{t.max():8.2f}  {kinds[name][0]}/{kinds[name][1]}/{kinds[name][2]}" + tail
         )
     print(f"{'all objects':22s} {np.median(medians):9.2f} (median of the medians)")
     # Two trees that give the same digest evaluated every grasp to the same bits: a speed-up
@@ -169,7 +203,9 @@ def _cpu() -> str:
     return "unknown"
 
 
-def bench_scan(objects: list[str], workers: int, grid: int, hand: str) -> None:
+def bench_scan(
+    objects: list[str], workers: int, grid: int, hand: str, physics: str = "kinematic"
+) -> None:
     for name in objects:
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "scan.npz"
@@ -190,12 +226,17 @@ def bench_scan(objects: list[str], workers: int, grid: int, hand: str) -> None:
                     str(out),
                     "--hand",
                     hand,
+                    "--physics",
+                    physics,
                 ],
                 check=True,
                 stderr=subprocess.DEVNULL,
             )
             wall = time.perf_counter() - start
-        print(f"scan {name:15s} {grid}x{grid} ({hand}) on {workers} processes: {wall:6.1f} s wall")
+        print(
+            f"scan {name:15s} {grid}x{grid} ({hand}, {physics}) on {workers} processes: "
+            f"{wall:6.1f} s wall"
+        )
 
 
 def main() -> int:
@@ -219,17 +260,21 @@ def main() -> int:
     parser.add_argument(
         "--queries", action="store_true", help="then count the engine's queries per object"
     )
+    parser.add_argument("--physics", default="kinematic", help="kinematic | dynamic")
+    parser.add_argument("--lift-test", action="store_true", help="dynamic: lift and shake")
     args = parser.parse_args()
     objects: dict[str, Any] = {name: name for name in OBJECT_NAMES}
     with tempfile.TemporaryDirectory() as tmp:
         if args.user_meshes:
             objects.update(user_meshes(args.user_meshes, Path(tmp)))
-        bench_evaluations(args.n, args.seed, args.repeats, objects, args.hand)
+        bench_evaluations(
+            args.n, args.seed, args.repeats, objects, args.hand, args.physics, args.lift_test
+        )
         if args.queries:
             bench_queries(args.n, args.seed, objects, args.hand)
     if args.scan != "none":
         objects = list(OBJECT_NAMES) if args.scan == "all" else [args.scan]
-        bench_scan(objects, args.workers, args.grid, args.hand)
+        bench_scan(objects, args.workers, args.grid, args.hand, args.physics)
     return 0
 
 

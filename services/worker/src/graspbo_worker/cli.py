@@ -188,36 +188,14 @@ def _evaluate(args: argparse.Namespace) -> int:
             "--robust needs pose noise to execute the grasp with: --noise-position-m S "
             "and/or --noise-rotation-rad S"
         )
+    grasping = _grasping(args)
     with GraspSimulator(args.assets) as sim:
-        outcome = sim.evaluate(
-            obj,
-            params,
-            noise=noise,
-            seed=args.seed,
-            closure=args.closure,
-            procedure=args.procedure,
-            touch_m=args.touch_tolerance_m,
-            hand=args.hand,
-            physics=args.physics,
-            lift_test=args.lift_test,
-            mass_kg=args.object_mass_kg,
-        )
+        outcome = sim.evaluate(obj, params, noise=noise, seed=args.seed, **grasping)
         robust = (
             None
             if args.robust is None
             else sim.robust_quality(
-                obj,
-                params,
-                noise,
-                args.robust,
-                seed=args.seed or 0,
-                closure=args.closure,
-                procedure=args.procedure,
-                touch_m=args.touch_tolerance_m,
-                hand=args.hand,
-                physics=args.physics,
-                lift_test=args.lift_test,
-                mass_kg=args.object_mass_kg,
+                obj, params, noise, args.robust, seed=args.seed or 0, **grasping
             )
         )
     summary = _evaluation_summary(outcome.to_dict())
@@ -231,6 +209,19 @@ def _evaluate(args: argparse.Namespace) -> int:
         for key, value in summary.items():
             print(f"{key}: {value}")
     return 0
+
+
+def _grasping(args: argparse.Namespace) -> dict[str, Any]:
+    """How the command's grasps are closed: the simulator's keyword arguments."""
+    return {
+        "closure": args.closure,
+        "procedure": args.procedure,
+        "touch_m": args.touch_tolerance_m,
+        "hand": args.hand,
+        "physics": args.physics,
+        "lift_test": args.lift_test,
+        "mass_kg": args.object_mass_kg,
+    }
 
 
 SUMMARY_FIELDS = (

@@ -525,6 +525,23 @@ def settle(
     pb.setGravity(0, 0, 0, physicsClientId=c)
     # Past the fingertips' reach from the palm the hand can no longer touch the object.
     reach = model.spec.reach_m + obj.rho_m + EJECTED_MARGIN_M
+    steps, ejected, at_rest = _close_until_rest(world, hand, obj, motors, centre, reach)
+    return _settled(world, hand, obj, motors, t0 + steps * STEP_S, steps, ejected, at_rest)
+
+
+def _close_until_rest(
+    world: DynamicWorld,
+    hand: DynamicHand,
+    obj: FreeObject,
+    motors: _Motors,
+    centre: Vector,
+    reach: float,
+) -> tuple[int, bool, bool]:
+    """Step until the closing is at rest: the steps, whether the object was pushed out of
+    reach, and whether it came to rest (else it is taken creeping at the time limit)."""
+    import pybullet as pb
+
+    c = world.client
     steps, ejected = 0, False
     limit = int(MAX_CLOSING_S / STEP_S)
     window: list[tuple[Vector, NDArray[np.float64]] | None] = []
@@ -558,8 +575,7 @@ def settle(
                 f"the closing did not come to rest within {MAX_CLOSING_S:g} s of simulated "
                 f"time (object speed {speed * 1e3:.1f} mm/s)"
             )
-    at_rest = steps < limit or ejected
-    return _settled(world, hand, obj, motors, t0 + steps * STEP_S, steps, ejected, at_rest)
+    return steps, ejected, steps < limit or ejected
 
 
 def _touching(world: DynamicWorld, hand: DynamicHand, obj: FreeObject) -> bool:

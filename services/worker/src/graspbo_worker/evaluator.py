@@ -109,33 +109,9 @@ class TrialEvaluator:
     def evaluate_grasp(
         self, spec: ObjectiveSpec, params: dict[str, float], noise_seed: int | None
     ) -> Evaluation:
-        from graspbo_common.grasping import (
-            GraspModeError,
-            check_closure,
-            check_lift,
-            check_mass,
-            check_physics,
-            check_procedure,
-            check_score,
-            check_touch,
-        )
-
         from graspbo_worker.pose import PoseNoise
 
-        if spec.object is None:
-            raise RequestError("the grasp objective needs an object: set objective.object")
-        from graspbo_common.hands import UnknownHandError
-
-        try:
-            check_closure(spec.closure, spec.hand)
-            check_procedure(spec.procedure)
-            check_touch(spec.touch_m)
-            check_physics(spec.physics)
-            check_lift(spec.lift_test, spec.physics)
-            check_score(spec.score, spec.physics, spec.lift_test)
-            check_mass(spec.object_mass_kg)
-        except (GraspModeError, UnknownHandError) as exc:
-            raise RequestError(str(exc)) from None
+        _check_grasping(spec)
         noise = None
         if spec.noise is not None:
             noise = PoseNoise(
@@ -143,26 +119,8 @@ class TrialEvaluator:
                 rotation_sigma_rad=spec.noise.rotation_sigma_rad,
                 output_sigma=spec.noise.output_sigma,
             )
-        obj: str | MeshObject = spec.object
-        if spec.object_sha256 is not None:
-            try:
-                obj = self.meshes.mesh(spec.object_sha256, spec.object)
-            except AssetError as exc:
-                raise RequestError(str(exc)) from None
-        sim = self.simulator()
-        outcome = sim.evaluate(
-            obj,
-            params,
-            noise=noise,
-            seed=noise_seed,
-            closure=spec.closure,
-            procedure=spec.procedure,
-            touch_m=spec.touch_m,
-            hand=spec.hand,
-            physics=spec.physics,
-            lift_test=spec.lift_test,
-            mass_kg=spec.object_mass_kg,
-        )
+        obj, sim = self._grasp_target(spec)
+        outcome = sim.evaluate(obj, params, noise=noise, seed=noise_seed, **_grasping(spec))
         noise_free = outcome.quality_noise_free
         return Evaluation(
             value=scored(spec.score, outcome.quality, outcome.held),
@@ -189,14 +147,13 @@ class TrialEvaluator:
             raise RequestError(f"noise_seed {seed}: expected a number >= 0")
         from graspbo_worker.pose import PoseNoise
 
+        _check_grasping(spec)
         started = time.perf_counter()
         obj, sim = self._grasp_target(spec)
+        noise = PoseNoise(spec.noise.position_sigma_m, spec.noise.rotation_sigma_rad)
         robust = sim.robust_quality(
-            obj, params, PoseNoise(spec.noise.position_sigma_m, spec.noise.rotation_sigma_rad),
-            executions, seed=seed or 0, closure=spec.closure, procedure=spec.procedure,
-            touch_m=spec.touch_m, hand=spec.hand, physics=spec.physics,
-            lift_test=spec.lift_test, mass_kg=spec.object_mass_kg,
-        )  # fmt: skip
+            obj, params, noise, executions, seed=seed or 0, **_grasping(spec)
+        )
         return Evaluation(
             value=robust.mean,
             seconds=time.perf_counter() - started,
@@ -219,6 +176,45 @@ class TrialEvaluator:
         if self._simulator is not None:
             self._simulator.close()
             self._simulator = None
+
+
+def _check_grasping(spec: ObjectiveSpec) -> None:
+    """The grasp objective's settings, each a choice the worker has (else RequestError)."""
+    from graspbo_common.grasping import (
+        GraspModeError,
+        check_closure,
+        check_lift,
+        check_mass,
+        check_physics,
+        check_procedure,
+        check_score,
+        check_touch,
+    )
+    from graspbo_common.hands import UnknownHandError
+
+    try:
+        check_closure(spec.closure, spec.hand)
+        check_procedure(spec.procedure)
+        check_touch(spec.touch_m)
+        check_physics(spec.physics)
+        check_lift(spec.lift_test, spec.physics)
+        check_score(spec.score, spec.physics, spec.lift_test)
+        check_mass(spec.object_mass_kg)
+    except (GraspModeError, UnknownHandError) as exc:
+        raise RequestError(str(exc)) from None
+
+
+def _grasping(spec: ObjectiveSpec) -> dict[str, Any]:
+    """How the objective's grasps are closed: the simulator's keyword arguments."""
+    return {
+        "closure": spec.closure,
+        "procedure": spec.procedure,
+        "touch_m": spec.touch_m,
+        "hand": spec.hand,
+        "physics": spec.physics,
+        "lift_test": spec.lift_test,
+        "mass_kg": spec.object_mass_kg,
+    }
 
 
 def _grasp_data(outcome: Any, mu: float) -> GraspData:

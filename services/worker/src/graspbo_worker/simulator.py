@@ -311,6 +311,51 @@ def _commanded(
     return centre, rotation, _Mode(model, values, closure, procedure, standoff, touch_m)
 
 
+def _grasper(world: World, body: HandBody, model: ObjectModel, hand: HandModel) -> Grasper:
+    return Grasper(
+        hand,
+        world.client,
+        body.body,
+        body.link_index,
+        body.joint_index,
+        model.obstacle,
+        model.box,
+        model.bound,
+        radii=model.radii,
+    )
+
+
+def _contact(touch: _Touch, model: ObjectModel, names: Mapping[int, str]) -> Contact:
+    """A contact at an engine's point, with the inward normal of the smooth surface there."""
+    link, point, outward, gap = touch
+    outward = outward / float(np.linalg.norm(outward))
+    if model.normals is not None:
+        outward = model.normals.normal_at(point, outward)
+    normal = -outward / float(np.linalg.norm(outward))
+    return Contact(
+        link=names.get(link, str(link)),
+        point_m=(float(point[0]), float(point[1]), float(point[2])),
+        normal=(float(normal[0]), float(normal[1]), float(normal[2])),
+        gap_m=gap,
+    )
+
+
+def _dynamic_fields(trial: _Trial) -> dict[str, Any]:
+    """What a dynamic closing adds to the outcome (kinematic: the defaults)."""
+    rest = trial.rest
+    if rest is None:
+        return {}
+    return {
+        "object_displacement_m": rest.displacement_m,
+        "object_rotation_rad": rest.rotation_rad,
+        "object_mass_kg": rest.mass_kg,
+        "penetration_m": trial.penetration_m,
+        "simulated_s": rest.simulated_s,
+        "at_rest": rest.at_rest,
+        "lift": rest.lift.to_dict() if rest.lift else None,
+    }
+
+
 def _link_geometry(model: HandModel) -> dict[str, dict[str, Any]]:
     return {name: geom.to_dict() for name, geom in model.links.items()}
 
@@ -348,9 +393,8 @@ class GraspSimulator:
     ) -> GraspOutcome:
         """Run one grasp trial with ``hand`` (:data:`graspbo_common.hands.HANDS`) on a
         catalogue object (its name) or a user's mesh; ``params`` is any subset of the hand's
-        grasp parameters (the rest default to 0). ``physics`` ``dynamic`` closes on a free
-        object (of ``mass_kg``, else its mesh's at 1000 kg/m³), ``kinematic`` on a welded
-        one (OpenRAVE's grasper); ``lift_test`` lifts and shakes the grasp (dynamic only)."""
+        grasp parameters (the rest default to 0). ``physics``: :mod:`graspbo_common.grasping`;
+        ``mass_kg``: the free object's; ``lift_test``: lift and shake it (dynamic only)."""
         start = time.perf_counter()
         values, model = _checked(
             obj, params, closure, procedure, touch_m, hand, physics, lift_test, mass_kg
@@ -362,19 +406,11 @@ class GraspSimulator:
             target = world.object(obj)
             centre, rotation, mode = _commanded(target, values, model, closure, procedure, touch_m)
             mode = replace(mode, hand=hand, physics=physics, lift_test=lift_test, mass_kg=mass_kg)
-            if noise is not None and not noise.is_zero:
-                rng = np.random.default_rng(seed)
-                exec_centre, exec_rotation, output_noise = apply_noise(centre, rotation, noise, rng)
-                clean = self._trial(world, body, target, centre, rotation, mode)
-                trial = self._trial(world, body, target, exec_centre, exec_rotation, mode)
-                quality = trial.quality + output_noise
-                quality_noise_free: float | None = clean.quality
-            else:
-                trial = self._trial(world, body, target, centre, rotation, mode)
-                quality, quality_noise_free = trial.quality, None
+            trial, quality, quality_noise_free = self._executed(
+                world, body, target, (centre, rotation), mode, noise, seed
+            )
             link_poses = self._link_poses(world, body)
         placement = trial.placement
-        rest = trial.rest
         return GraspOutcome(
             object_name=name,
             hand=hand,
@@ -399,14 +435,30 @@ class GraspSimulator:
             quality_noise_free=quality_noise_free,
             seconds=time.perf_counter() - start,
             physics=physics,
-            object_displacement_m=rest.displacement_m if rest else 0.0,
-            object_rotation_rad=rest.rotation_rad if rest else 0.0,
-            object_mass_kg=rest.mass_kg if rest else None,
-            penetration_m=trial.penetration_m,
-            simulated_s=rest.simulated_s if rest else 0.0,
-            at_rest=rest.at_rest if rest else None,
-            lift=rest.lift.to_dict() if rest and rest.lift else None,
+            **_dynamic_fields(trial),
         )
+
+    def _executed(
+        self,
+        world: World,
+        body: HandBody,
+        target: ObjectModel,
+        commanded: tuple[Vector, NDArray[np.float64]],
+        mode: _Mode,
+        noise: PoseNoise | None,
+        seed: int | None,
+    ) -> tuple[_Trial, float, float | None]:
+        """The grasp executed once (with the pose noise, and then also commanded, when there
+        is noise): the trial, its measured quality and the noise-free one (or None)."""
+        centre, rotation = commanded
+        if noise is None or noise.is_zero:
+            trial = self._trial(world, body, target, centre, rotation, mode)
+            return trial, trial.quality, None
+        rng = np.random.default_rng(seed)
+        exec_centre, exec_rotation, output_noise = apply_noise(centre, rotation, noise, rng)
+        clean = self._trial(world, body, target, centre, rotation, mode)
+        trial = self._trial(world, body, target, exec_centre, exec_rotation, mode)
+        return trial, trial.quality + output_noise, clean.quality
 
     def robust_quality(
         self,
@@ -528,17 +580,7 @@ class GraspSimulator:
         mode: _Mode,
     ) -> _Trial:
         hand = mode.model
-        grasper = Grasper(
-            hand,
-            world.client,
-            body.body,
-            body.link_index,
-            body.joint_index,
-            model.obstacle,
-            model.box,
-            model.bound,
-            radii=model.radii,
-        )
+        grasper = _grasper(world, body, model, hand)
         joints = hand.open(grasper, mode.params)
         if mode.procedure == "approach":
             placement, missed_by = _approach(grasper, model, centre, rotation, mode.standoff_m)
@@ -553,14 +595,7 @@ class GraspSimulator:
         joints, stops = hand.close(grasper, mode.closure)
         rest = None
         if mode.physics == "dynamic":
-            rest = self.free_closing().close(
-                model, mode.hand, hand, world.hand_urdf(mode.hand),
-                (placement.centre, placement.rotation), opened, joints, mode.closure,
-                mode.mass_kg, mode.lift_test,
-            )  # fmt: skip
-            grasper.set_pose(rest.centre, rest.rotation)
-            for name, value in rest.joints.items():
-                grasper.set_joint(name, value)
+            rest = self._settle(world, model, grasper, placement, opened, joints, mode)
             joints, stops = dict(rest.joints), dict(rest.stops)
             placement = replace(placement, centre=rest.centre, rotation=rest.rotation)
 
@@ -586,6 +621,27 @@ class GraspSimulator:
             rest=rest,
             penetration_m=grasper.overlap() if rest is not None else 0.0,
         )
+
+    def _settle(
+        self,
+        world: World,
+        model: ObjectModel,
+        grasper: Grasper,
+        placement: HandPlacement,
+        opened: dict[str, float],
+        first_touch: dict[str, float],
+        mode: _Mode,
+    ) -> Rest:
+        """The closing on the free object, and the grasper's hand where it came to rest."""
+        rest = self.free_closing().close(
+            model, mode.hand, mode.model, world.hand_urdf(mode.hand),
+            (placement.centre, placement.rotation), opened, first_touch, mode.closure,
+            mode.mass_kg, mode.lift_test,
+        )  # fmt: skip
+        grasper.set_pose(rest.centre, rest.rotation)
+        for name, value in rest.joints.items():
+            grasper.set_joint(name, value)
+        return rest
 
     @staticmethod
     def _contacts(
@@ -639,21 +695,7 @@ class GraspSimulator:
             np.array([f.point for f in found]), np.array([f.gap_m for f in found])
         )
         names = {i: n for n, i in body.link_index.items()}
-        contacts = []
-        for k in keep:
-            link, point, outward, gap = found[int(k)]
-            outward = outward / float(np.linalg.norm(outward))
-            if model.normals is not None:
-                outward = model.normals.normal_at(point, outward)
-            normal = -outward / float(np.linalg.norm(outward))
-            contacts.append(
-                Contact(
-                    link=names.get(link, str(link)),
-                    point_m=(float(point[0]), float(point[1]), float(point[2])),
-                    normal=(float(normal[0]), float(normal[1]), float(normal[2])),
-                    gap_m=gap,
-                )
-            )
+        contacts = [_contact(found[int(k)], model, names) for k in keep]
         if rest is not None:
             return _with_forces(contacts, rest)
         return tuple(contacts)
