@@ -30,6 +30,8 @@ from typing import Any
 from graspbo_common.mesh_cli import add_object_file_arguments, load_object_file
 
 EXPERIMENTS = ("truth", "scan1d", "table1", "random", "peers", "robust", "highdim")
+# Run on their own, not by `all`: the dynamic physics' experiments (docs/physics.md).
+SEPARATE = ("holding",)
 # What --hand and --objects apply to.
 SCOPED = ("truth", "random")
 DEFAULT_OUT = Path("results")
@@ -42,7 +44,7 @@ def register(sub: Any) -> None:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("which", choices=[*EXPERIMENTS, "all", "report"])
+    p.add_argument("which", choices=[*EXPERIMENTS, *SEPARATE, "all", "report"])
     p.add_argument("--quick", action="store_true", help="tiny sizes: a smoke test (< 3 min)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="results folder (results/)")
     p.add_argument("--seeds", type=int, default=None, metavar="N", help="seeds of every experiment")
@@ -106,6 +108,10 @@ def _runner(name: str) -> Callable[[Path, Any, str], Any]:
         from graspbo.experiments.highdim import run_highdim
 
         return run_highdim
+    if name == "holding":
+        from graspbo.experiments.holding import run_holding
+
+        return run_holding
     from graspbo.experiments.robust import run_robust
 
     return run_robust

@@ -58,6 +58,8 @@ class Plan:
     robust_executions: int = 64  # executions that score a reported grasp's robust quality
     robust_map_grid: int = 41  # per axis of the robust scan (each point costs N + 1 closings)
     robust_map_executions: int = 32
+    holding_grid: int = 41  # per axis of the holding maps (experiment holding)
+    holding_executions: int = 8  # of the kinematic robust quality there
     robust_3d_objects: tuple[str, ...] = ("sphere", "mug", "star_prism")  # of the 3-D space
     highdim_seeds: int = 20  # seeds of BO and of random search in the 4-D and 6-D spaces
     highdim_trials: int = 100
@@ -108,6 +110,8 @@ QUICK = replace(
     robust_executions=8,
     robust_map_grid=9,
     robust_map_executions=4,
+    holding_grid=5,
+    holding_executions=2,
     robust_3d_objects=("sphere",),
     highdim_seeds=2,
     highdim_trials=12,

@@ -279,7 +279,7 @@ def _scan(args: argparse.Namespace) -> int:
     check_closure(args.closure, args.hand)
     check_procedure(args.procedure)
     check_touch(args.touch_tolerance_m)
-    check_dynamic_options(args, lift=False)
+    check_dynamic_options(args)
     if args.grid < 2:
         raise ParameterError(f"--grid {args.grid}: expected at least 2 points per axis")
     # NumPy adds .npz to any other name: check and report the file that is written.
@@ -309,6 +309,7 @@ def _scan(args: argparse.Namespace) -> int:
         robust=robust,
         hand=args.hand,
         physics=args.physics,
+        lift_test=args.lift_test,
     )
     result.save(out)
     if args.png is not None:

@@ -28,7 +28,6 @@ from graspbo_common.objective import Objective, load_objective
 from graspbo_common.protocol import MAX_EXECUTIONS, GraspData, ObjectiveSpec, TrialRequest
 
 from graspbo_worker.asset_cache import AssetError, MeshCache
-from graspbo_worker.score import scored
 
 __all__ = ["Evaluation", "RequestError", "TrialEvaluator"]
 
@@ -110,6 +109,7 @@ class TrialEvaluator:
         self, spec: ObjectiveSpec, params: dict[str, float], noise_seed: int | None
     ) -> Evaluation:
         from graspbo_worker.pose import PoseNoise
+        from graspbo_worker.score import scored  # imports SciPy: not at the router's start
 
         _check_grasping(spec)
         noise = None

@@ -66,6 +66,9 @@ class ScanResult:
     touch_m: float = 3e-4
     robust: Robust | None = None
     hand: str = "barrett"
+    # With the lift-and-shake test (dynamic physics): 1 where it held the object, 0 where it
+    # did not, NaN where the closing failed.
+    held: NDArray[np.float64] | None = None
 
     def save(self, path: Path) -> None:
         arrays: dict[str, Any] = {
@@ -83,6 +86,8 @@ class ScanResult:
             "touch_m": np.array(self.touch_m),
             "hand": np.array(self.hand),
         }
+        if self.held is not None:
+            arrays["held"] = self.held
         for name, axis in zip(self.names, self.axes, strict=True):
             arrays[f"axis_{name}"] = axis
         if self.robust is not None:
@@ -113,41 +118,38 @@ def _init_worker(assets_dir: str | None, obj: str | MeshObject) -> None:
 
 
 def _evaluate_chunk(
-    task: tuple[list[dict[str, float]], str, str, float, RobustSettings | None, str, str],
-) -> list[tuple[float, bool, bool, int, float, float]]:
+    task: tuple[list[dict[str, float]], str, str, float, RobustSettings | None, str, str, bool],
+) -> list[tuple[float, bool, bool, int, float, float, float]]:
     from graspbo_worker.pose import PoseNoise
     from graspbo_worker.simulator import EvaluationError
 
-    points, closure, procedure, touch_m, robust, hand, physics = task
+    points, closure, procedure, touch_m, robust, hand, physics, lift_test = task
     obj = _OBJECT
     out = []
     for params in points:
         try:
             o = _SIMULATOR.evaluate(
                 obj, params, closure=closure, procedure=procedure, touch_m=touch_m, hand=hand,
-                physics=physics,
+                physics=physics, lift_test=lift_test,
             )  # fmt: skip
         except EvaluationError:
             # A dynamic closing that did not come to rest: no value at that point (NaN).
             nan = float("nan")
-            out.append((nan, False, False, 0, nan, nan))
+            out.append((nan, False, False, 0, nan, nan, nan))
             continue
         mean = p10 = float("nan")
         if robust is not None:
-            r = _SIMULATOR.robust_quality(
-                obj,
-                params,
-                PoseNoise(robust.position_m, robust.rotation_rad, 0.0),
-                robust.executions,
-                seed=robust.seed,
-                closure=closure,
-                procedure=procedure,
-                touch_m=touch_m,
-                hand=hand,
-                physics=physics,
-            )
-            mean, p10 = r.mean, r.p10
-        out.append((o.quality, o.force_closure, o.collision, o.n_contacts, mean, p10))
+            try:
+                r = _SIMULATOR.robust_quality(
+                    obj, params, PoseNoise(robust.position_m, robust.rotation_rad, 0.0),
+                    robust.executions, seed=robust.seed, closure=closure, procedure=procedure,
+                    touch_m=touch_m, hand=hand, physics=physics,
+                )  # fmt: skip
+                mean, p10 = r.mean, r.p10
+            except EvaluationError:
+                pass  # one of its executions failed: no robust value here
+        held = float("nan") if o.held is None else float(o.held)
+        out.append((o.quality, o.force_closure, o.collision, o.n_contacts, mean, p10, held))
     return out
 
 
@@ -163,6 +165,7 @@ def scan(
     robust: RobustSettings | None = None,
     hand: str = "barrett",
     physics: str = "kinematic",
+    lift_test: bool = False,
 ) -> ScanResult:
     """Evaluate ``grid`` (per axis) points spanning the bounds of ``grasp_space(obj, dims)``
     for ``hand``; with ``robust``, also each point's robust quality. ``obj``: a catalogue name
@@ -177,7 +180,7 @@ def scan(
     workers = max(1, workers or os.cpu_count() or 1)
     chunk = max(1, min(grid, len(flat) // (8 * workers) or 1))
     tasks = [
-        (flat[i : i + chunk], closure, procedure, touch_m, robust, hand, physics)
+        (flat[i : i + chunk], closure, procedure, touch_m, robust, hand, physics, lift_test)
         for i in range(0, len(flat), chunk)
     ]
     start = time.perf_counter()
@@ -209,6 +212,7 @@ def scan(
         touch_m=touch_m,
         robust=maps,
         hand=hand,
+        held=np.array([r[6] for r in rows]).reshape(shape) if lift_test else None,
     )
 
 
