@@ -1,6 +1,14 @@
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
-from graspbo_common.space import Parameter, ParameterError, ParameterSpace
+from graspbo_common.space import (
+    MAX_SPACE_FILE_BYTES,
+    Parameter,
+    ParameterError,
+    ParameterSpace,
+)
 
 
 def grasp_space() -> ParameterSpace:
@@ -50,3 +58,33 @@ def test_space_from_toml(tmp_path) -> None:
     path.write_text("not toml = = =")
     with pytest.raises(ParameterError, match="not valid TOML"):
         ParameterSpace.from_toml(path)
+
+
+@pytest.mark.timeout(20)
+def test_a_space_file_that_is_not_a_regular_file_is_refused_unread(tmp_path: Path) -> None:
+    # A FIFO blocks whoever opens it to read, /dev/zero never ends: neither may be read.
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    for path in (fifo, Path("/dev/zero")):
+        with pytest.raises(ParameterError) as refused:
+            ParameterSpace.from_toml(path)
+        assert (
+            str(refused.value) == f"space file {path} is not a regular file: expected a TOML file"
+        )
+
+
+def test_a_space_file_larger_than_the_cap_is_refused_unread(tmp_path: Path) -> None:
+    path = tmp_path / "big.toml"
+    with path.open("wb") as f:
+        f.truncate(MAX_SPACE_FILE_BYTES + 1)
+    with pytest.raises(ParameterError) as refused:
+        ParameterSpace.from_toml(path)
+    assert str(refused.value) == (
+        f"space file {path} is {MAX_SPACE_FILE_BYTES + 1} bytes: expected a TOML file of "
+        "at most 1 MiB"
+    )
+    # Just under the cap it is read.
+    path.write_text(
+        "# padding\n" * (MAX_SPACE_FILE_BYTES // 11) + "[parameters.x]\nlow = 0\nhigh = 1\n"
+    )
+    assert ParameterSpace.from_toml(path).names == ("x",)

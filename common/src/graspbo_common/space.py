@@ -11,6 +11,8 @@ mapping ``name -> value`` in physical units.
 from __future__ import annotations
 
 import math
+import os
+import stat
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -22,7 +24,11 @@ from numpy.typing import NDArray
 
 from graspbo_common.errors import GraspboError
 
-__all__ = ["Parameter", "ParameterError", "ParameterSpace"]
+__all__ = ["MAX_SPACE_FILE_BYTES", "Parameter", "ParameterError", "ParameterSpace"]
+
+# A space of a few dozen parameters is a few kilobytes of TOML: a file much larger than this
+# is not a space, and reading it whole could take the optimiser's memory.
+MAX_SPACE_FILE_BYTES = 1 << 20
 
 
 class ParameterError(GraspboError, ValueError):
@@ -198,14 +204,65 @@ class ParameterSpace:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> ParameterSpace:
+        """The space in a TOML file of at most :data:`MAX_SPACE_FILE_BYTES` bytes; anything
+        but a regular file (a FIFO, ``/dev/zero``) is refused before a byte is read."""
         path = Path(path)
         try:
-            data = tomllib.loads(path.read_text())
+            # O_NONBLOCK: opening a FIFO to read would wait for a writer. The checks are on the
+            # open file, so a path swapped after them cannot slip something else in.
+            fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
         except FileNotFoundError:
             raise ParameterError(f"space file {path} does not exist") from None
+        except OSError as exc:
+            raise ParameterError(
+                f"space file {path} cannot be read ({exc.strerror or exc}): expected a TOML file"
+            ) from None
+        try:
+            st = os.fstat(fd)
+            if stat.S_ISDIR(st.st_mode):
+                raise ParameterError(f"space file {path} is a directory: expected a TOML file")
+            if not stat.S_ISREG(st.st_mode):
+                raise ParameterError(
+                    f"space file {path} is not a regular file: expected a TOML file"
+                )
+            if st.st_size > MAX_SPACE_FILE_BYTES:
+                raise ParameterError(
+                    f"space file {path} is {st.st_size} bytes: expected a TOML file of at most "
+                    f"{MAX_SPACE_FILE_BYTES >> 20} MiB"
+                )
+            raw = _read_at_most(fd, MAX_SPACE_FILE_BYTES + 1)  # a file that grew since fstat
+        except OSError as exc:
+            raise ParameterError(
+                f"space file {path} cannot be read ({exc.strerror or exc}): expected a TOML file"
+            ) from None
+        finally:
+            os.close(fd)
+        if len(raw) > MAX_SPACE_FILE_BYTES:
+            raise ParameterError(
+                f"space file {path} is over {MAX_SPACE_FILE_BYTES >> 20} MiB: expected a TOML "
+                f"file of at most {MAX_SPACE_FILE_BYTES >> 20} MiB"
+            )
+        try:
+            data = tomllib.loads(raw.decode())
+        except UnicodeDecodeError:
+            raise ParameterError(
+                f"space file {path} is not UTF-8 text: expected a TOML file"
+            ) from None
         except tomllib.TOMLDecodeError as exc:
             raise ParameterError(f"space file {path} is not valid TOML: {exc}") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            why = "is a directory" if path.is_dir() else f"cannot be read ({exc})"
-            raise ParameterError(f"space file {path} {why}: expected a TOML file") from None
-        return cls.from_dict(data)
+        try:
+            return cls.from_dict(data)
+        except ParameterError as exc:
+            raise ParameterError(f"space file {path}: {exc}") from None
+
+
+def _read_at_most(fd: int, limit: int) -> bytes:
+    chunks: list[bytes] = []
+    size = 0
+    while size < limit:
+        chunk = os.read(fd, limit - size)
+        if not chunk:
+            break
+        chunks.append(chunk)
+        size += len(chunk)
+    return b"".join(chunks)
