@@ -78,7 +78,13 @@ def _objective_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--dims", default="2", help="grasp parameters: 1, 2 or a comma list of names (default 2)"
     )
-    g.add_argument("--space", default=None, help="TOML space of a user objective")
+    g.add_argument(
+        "--space",
+        default=None,
+        metavar="FILE.toml",
+        help="parameter space of a synthetic or user objective: read here (a regular file of "
+        "at most 1 MiB) and sent to the workers in every request",
+    )
     g.add_argument("--noise-position-m", type=non_negative_float, default=0.0, metavar="S")
     g.add_argument("--noise-rotation-rad", type=non_negative_float, default=0.0, metavar="S")
     g.add_argument("--noise-output", type=non_negative_float, default=0.0, metavar="S")
@@ -249,6 +255,7 @@ def register(sub: Any) -> None:
 def settings_from(args: argparse.Namespace) -> Any:
     from graspbo_common.objective import load_objective
     from graspbo_common.protocol import ObjectiveSpec
+    from graspbo_common.space import ParameterError, ParameterSpace
     from graspbo_optimizer.cli import bo_config_from
     from graspbo_optimizer.service import RunSettings
 
@@ -263,9 +270,15 @@ def settings_from(args: argparse.Namespace) -> Any:
         space, objective, asset = _grasp_objective(args)
         label = objective.object
     else:
-        loaded = load_objective(args.objective, args.space)
-        space = loaded.space
-        objective = ObjectiveSpec(args.objective, space_file=args.space)
+        # Read here, on the operator's host; the workers get the space itself in each request.
+        given = None if args.space is None else ParameterSpace.from_toml(args.space)
+        space = load_objective(args.objective, given).space
+        try:
+            objective = ObjectiveSpec(
+                args.objective, space=None if given is None else ObjectiveSpec.inline(given)
+            )
+        except ParameterError as exc:
+            raise GraspboError(f"--space {args.space}: {exc}") from None
         label = re.sub(r"[^A-Za-z0-9_-]+", "-", args.objective)
     run_id = args.run_id or default_run_id(label, args.seed)
     bo_config = _with_pose_noise_as_input_noise(args, bo_config_from(args), space)

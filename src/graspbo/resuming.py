@@ -95,7 +95,6 @@ def _conflicts(args: argparse.Namespace, run: Any) -> list[str]:
         "objective": o.name,
         "object": o.object,
         "hand": o.hand,
-        "space": o.space_file,
         "strategy": run.strategy,
         "seed": run.seed,
         "noise_position_m": noise.position_sigma_m if noise else 0.0,
@@ -114,6 +113,15 @@ def _conflicts(args: argparse.Namespace, run: Any) -> list[str]:
         for dest, had in has.items()
         if getattr(args, dest) is not None and not _same(getattr(args, dest), had)
     ]
+    if args.space is not None:
+        from graspbo_common.protocol import ObjectiveSpec
+        from graspbo_common.space import ParameterSpace
+
+        # The run's record holds the space, not the file's name: the file must say the same.
+        given = ParameterSpace.from_toml(args.space)
+        if ObjectiveSpec.inline(given) != ObjectiveSpec.inline(run.space):
+            had = ", ".join(f"{p.name} [{p.low:g}, {p.high:g}]" for p in run.space.parameters)
+            out.append(f"--space {args.space} (a different space; the run's: {had})")
     if args.dims is not None:
         names = ",".join(run.space.names)
         if o.name != "grasp":

@@ -2,8 +2,11 @@ import numpy as np
 import pytest
 from graspbo_common import keys
 from graspbo_common.protocol import (
+    MAX_SPACE_PARAMETERS,
+    PROTOCOL_VERSION,
     GraspData,
     ObjectiveSpec,
+    ParameterSpec,
     PoseNoiseSpec,
     ProtocolError,
     TrialError,
@@ -13,6 +16,9 @@ from graspbo_common.protocol import (
     decode_request,
     encode,
 )
+from graspbo_common.space import Parameter, ParameterError, ParameterSpace
+
+CURRENT = b'"version":%d' % PROTOCOL_VERSION
 
 
 def request() -> TrialRequest:
@@ -67,7 +73,10 @@ def test_numpy_values_encode_as_plain_numbers() -> None:
         (b"\xff\x00garbage", "not a trial request"),
         (b'{"type":"trial_result"}', "not a trial request"),
         (encode(request()).replace(b'"trial":3', b'"trial":"3"'), "Expected `int`"),
-        (encode(request()).replace(b'"version":1', b'"version":2'), "version 2 is not supported"),
+        (
+            encode(request()).replace(CURRENT, b'"version":%d' % (PROTOCOL_VERSION + 1)),
+            f"version {PROTOCOL_VERSION + 1} is not supported",
+        ),
         (encode(request()).replace(b'"noise_seed"', b'"evil":1,"noise_seed"'), "unknown field"),
     ],
 )
@@ -93,3 +102,28 @@ def test_an_asset_key_is_its_sha256() -> None:
         keys.asset("AB" * 32)
     with pytest.raises(ValueError, match="is not a SHA-256"):
         keys.asset("*")
+
+
+def test_a_space_travels_inline_and_round_trips() -> None:
+    space = ParameterSpace.of([Parameter("a", -1.0, 1.0, "m"), Parameter("b", 0.0, 2.0)])
+    spec = ObjectiveSpec("my_robot:quality", space=ObjectiveSpec.inline(space))
+    payload = encode(TrialRequest(run_id="r", trial=0, attempt=0, objective=spec, params={}))
+    assert b'"space":[{"name":"a","low":-1.0,"high":1.0},{"name":"b"' in payload
+    decoded = decode_request(payload).objective
+    assert decoded == spec
+    assert decoded.parameter_space() is not None
+    assert decoded.parameter_space().names == ("a", "b")
+    assert ObjectiveSpec("branin").parameter_space() is None
+
+
+def test_the_optimiser_cannot_build_a_space_that_workers_would_refuse() -> None:
+    # msgspec checks its length constraints only when decoding: construction checks them too.
+    many = tuple(ParameterSpec(f"p{i}", 0.0, 1.0) for i in range(MAX_SPACE_PARAMETERS + 1))
+    with pytest.raises(ParameterError, match="space has 65 parameters: expected at most 64"):
+        ObjectiveSpec("branin", space=many)
+    with pytest.raises(ParameterError, match="has 65 characters: expected at most 64"):
+        ParameterSpec("x" * 65, 0.0, 1.0)
+    with pytest.raises(ParameterError, match="bounds must be finite"):
+        ParameterSpec("x", 0.0, float("inf"))
+    with pytest.raises(ParameterError, match="the grasp objective's space comes from"):
+        ObjectiveSpec("grasp", space=(ParameterSpec("x", 0.0, 1.0),))

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from graspbo_common import keys
-from graspbo_common.protocol import ObjectiveSpec, TrialRequest, encode
+from graspbo_common.protocol import PROTOCOL_VERSION, ObjectiveSpec, TrialRequest, encode
 from graspbo_common.zenoh_config import session_config
 from launching import Launch, completed
 
@@ -22,7 +22,7 @@ def garbage(rng: random.Random, valid: bytes) -> bytes:
     if choice == 2:
         return json.dumps({"type": "trial_request", "trial": "x", "params": [1, 2]}).encode()
     if choice == 3:
-        return valid.replace(b'"version":1', b'"version":99')
+        return valid.replace(b'"version":%d' % PROTOCOL_VERSION, b'"version":99')
     if choice == 4:
         return valid.replace(b'"a":0.5', b'"a":1e308').replace(b'"b":0.5', b'"b":"nan"')
     if choice == 5:

@@ -101,6 +101,35 @@ def test_out_that_is_a_file_and_a_space_that_is_a_directory(tmp_path: Path) -> N
     )
 
 
+@pytest.mark.parametrize("command", ["optimize", "optimizer", "run"])
+def test_a_space_that_is_not_a_regular_file_is_refused_before_it_is_read(
+    tmp_path: Path, command: str
+) -> None:
+    # /dev/zero never ends: read whole, it took every byte of memory (issue 30, S10).
+    started = time.monotonic()
+    out_folder = [] if command == "optimize" else ["--out", "o"]
+    out = run_graspbo(
+        command, "--objective", "branin", "--space", "/dev/zero", *out_folder, cwd=tmp_path,
+        timeout=60,
+    )  # fmt: skip
+    assert one_error_line(out, command).endswith(
+        "space file /dev/zero is not a regular file: expected a TOML file"
+    )
+    assert time.monotonic() - started < 30
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_space_too_large_for_a_request_is_refused_naming_the_option(tmp_path: Path) -> None:
+    (tmp_path / "wide.toml").write_text(
+        "".join(f"[parameters.p{i}]\nlow = 0\nhigh = 1\n" for i in range(65))
+    )
+    out = run_graspbo("run", "--objective", "branin", "--space", "wide.toml", cwd=tmp_path)
+    assert one_error_line(out, "run").endswith(
+        "--space wide.toml: space has 65 parameters: expected at most 64"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["wide.toml"]
+
+
 @pytest.fixture
 def read_only_dir(tmp_path: Path) -> Iterator[Path]:
     """A read-only tmpfs: as root, chmod would not stop a write."""

@@ -3,18 +3,22 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import signal
 import subprocess
 import sys
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
 from graspbo_common import keys
 from graspbo_common.protocol import (
+    PROTOCOL_VERSION,
     ObjectiveSpec,
+    ParameterSpec,
     TrialError,
     TrialResult,
 )
@@ -33,7 +37,8 @@ from graspbo.launch import free_port
 
 
 @pytest.fixture(scope="module")
-def worker_session() -> Iterator[Any]:
+def worker() -> Iterator[tuple[Any, subprocess.Popen[bytes]]]:
+    """A real worker process and the router session it serves on."""
     import zenoh
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
@@ -45,11 +50,16 @@ def worker_session() -> Iterator[Any]:
     )
     try:
         wait_for_worker(router, "w-test")
-        yield router
+        yield router, proc
     finally:
         proc.terminate()
         proc.wait(timeout=10)
         router.close()
+
+
+@pytest.fixture(scope="module")
+def worker_session(worker: tuple[Any, subprocess.Popen[bytes]]) -> Any:
+    return worker[0]
 
 
 def ask(session: Any, payload: bytes) -> list[tuple[bool, bytes]]:
@@ -190,3 +200,120 @@ def test_a_worker_whose_parent_dies_mid_trial_does_not_outlive_it(tmp_path) -> N
             parent.kill()
             parent.wait()
         router.close()
+
+
+# The probe's payload of issue 30 (X1), byte for byte: before the space travelled inline, the
+# worker read whatever path a request named, and /dev/zero ran it out of memory.
+DEV_ZERO_AS_FILED = (
+    b'{"type":"trial_request","run_id":"p","trial":0,"attempt":0,'
+    b'"objective":{"name":"branin","space_file":"/dev/zero"},'
+    b'"params":{"x1":0.1,"x2":0.2},"version":1}'
+)
+
+
+def _naming_a_file(path: str) -> bytes:
+    return (
+        b'{"type":"trial_request","run_id":"p","trial":0,"attempt":0,'
+        b'"objective":{"name":"branin","space_file":' + json.dumps(path).encode() + b"},"
+        b'"params":{"x1":0.1,"x2":0.2},"version":' + str(PROTOCOL_VERSION).encode() + b"}"
+    )
+
+
+@pytest.mark.parametrize("target", ["dev-zero-as-filed", "dev-zero", "a-file-of-the-worker"])
+def test_a_request_naming_a_file_of_the_worker_host_is_refused_and_the_worker_serves_on(
+    worker: tuple[Any, subprocess.Popen[bytes]], tmp_path: Path, target: str
+) -> None:
+    session, proc = worker
+    # X2: a file on the worker's host (the worker runs on this host), whose content or
+    # existence must not come back in a reply.
+    secret = tmp_path / "secret.toml"
+    secret.write_text("password = 'hunter2' = broken toml\n")
+    payload = {
+        "dev-zero-as-filed": DEV_ZERO_AS_FILED,
+        "dev-zero": _naming_a_file("/dev/zero"),
+        "a-file-of-the-worker": _naming_a_file(str(secret)),
+    }[target]
+    replies = ask(session, payload)
+    assert len(replies) == 1 and not replies[0][0], replies
+    error = replies[0][1].decode()
+    assert error.startswith("malformed trial request:"), error
+    assert "unknown field `space_file`" in error and "\n" not in error
+    assert "hunter2" not in error and str(secret) not in error
+    assert proc.poll() is None
+    t = time.perf_counter()
+    reply = one(session, trial_request(ObjectiveSpec("branin"), {"x1": 0.0, "x2": 0.0}))
+    assert isinstance(reply, TrialResult) and time.perf_counter() - t < 5
+
+
+def test_the_worker_evaluates_in_the_space_the_request_carries(worker_session) -> None:
+    narrow = ObjectiveSpec(
+        "branin", space=(ParameterSpec("x1", 0.0, 1.0), ParameterSpec("x2", 0.0, 1.0))
+    )
+    inside = one(worker_session, trial_request(narrow, {"x1": 0.5, "x2": 0.5}))
+    assert isinstance(inside, TrialResult), inside
+    # Inside branin's own space, outside the request's: the request's space is the one used.
+    outside = one(worker_session, trial_request(narrow, {"x1": 3.0, "x2": 0.5}))
+    assert isinstance(outside, TrialError) and outside.kind == "bad_request"
+    assert "'x1'=3.0 is outside its bounds [0.0, 1.0]" in outside.error
+
+
+def _with_space(space: Any, name: str = "branin") -> bytes:
+    request = {
+        "type": "trial_request",
+        "run_id": "p",
+        "trial": 0,
+        "attempt": 0,
+        "objective": {"name": name, "space": space},
+        "params": {"x1": 0.1, "x2": 0.2},
+        "version": PROTOCOL_VERSION,
+    }
+    return json.dumps(request).encode().replace(b'"HUGE"', b"1e999")
+
+
+def _parameter(name: str, low: Any = 0.0, high: Any = 1.0) -> dict[str, Any]:
+    return {"name": name, "low": low, "high": high}
+
+
+@pytest.mark.parametrize(
+    ("space", "name", "message"),
+    [
+        ([_parameter("x1", 1.0, 0.0)], "branin", "parameter 'x1': low must be < high"),
+        (
+            [_parameter("x1", 0.0, "HUGE")],
+            "branin",
+            "Number out of range - at `$.objective.space[0].high`",
+        ),
+        (
+            [_parameter("x1", 0.0, "1")],
+            "branin",
+            "Expected `float`, got `str` - at `$.objective.space[0].high`",
+        ),
+        ([_parameter("/dev/zero")], "branin", "parameter name '/dev/zero' is not an identifier"),
+        (
+            [_parameter("x" * 65)],
+            "branin",
+            "Expected `str` of length <= 64 - at `$.objective.space[0].name`",
+        ),
+        (
+            [_parameter(f"p{i}") for i in range(65)],
+            "branin",
+            "Expected `array` of length <= 64 - at `$.objective.space`",
+        ),
+        ([], "branin", "Expected `array` of length >= 1 - at `$.objective.space`"),
+        ([_parameter("x1"), _parameter("x1")], "branin", "duplicate parameter names: x1"),
+        ([{**_parameter("x1"), "file": "/etc/passwd"}], "branin", "unknown field `file`"),
+        ([_parameter("distance_m")], "grasp", "the grasp objective's space comes from"),
+    ],
+)
+def test_a_bad_inline_space_is_refused_naming_the_field_and_the_worker_serves_on(
+    worker: tuple[Any, subprocess.Popen[bytes]], space: Any, name: str, message: str
+) -> None:
+    session, proc = worker
+    replies = ask(session, _with_space(space, name))
+    assert len(replies) == 1 and not replies[0][0], replies
+    error = replies[0][1].decode()
+    assert error.startswith("malformed trial request:") and message in error, error
+    assert "\n" not in error
+    assert proc.poll() is None
+    reply = one(session, trial_request(ObjectiveSpec("branin"), {"x1": 0.0, "x2": 0.0}))
+    assert isinstance(reply, TrialResult)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import importlib
 import sys
 from collections.abc import Mapping
-from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -54,17 +53,19 @@ def _space_next_to(module: Any, function: Any, attr: str) -> ParameterSpace | No
     return None
 
 
-def load_objective(spec: str, space_file: str | Path | None = None) -> Objective:
+def load_objective(spec: str, space: ParameterSpace | None = None) -> Objective:
     """Resolve ``spec``: a built-in synthetic name or ``package.module:function``.
 
-    The space of a user function comes from ``space_file`` (TOML), else from an attribute
-    ``function.space``, ``<function>_space`` or ``SPACE`` in its module.
+    The space of a user function is ``space`` (read from ``--space FILE.toml`` by the
+    optimiser, or carried by a trial request), else an attribute ``function.space``,
+    ``<function>_space`` or ``SPACE`` in its module. Nothing here reads a file: a worker
+    resolves objectives for requests from the network.
     """
     if ":" not in spec:
         if spec in SYNTHETIC:
             objective = SYNTHETIC[spec]
-            if space_file is not None:
-                return Objective(spec, objective.function, ParameterSpace.from_toml(space_file))
+            if space is not None:
+                return Objective(spec, objective.function, space)
             return objective
         raise ObjectiveError(
             f"unknown objective {spec!r}: expected one of {', '.join(sorted(SYNTHETIC))} "
@@ -77,14 +78,11 @@ def load_objective(spec: str, space_file: str | Path | None = None) -> Objective
     function = getattr(module, attr, None)
     if not callable(function):
         raise ObjectiveError(f"{module_name} has no function {attr!r}")
-    try:
-        space = (
-            ParameterSpace.from_toml(space_file)
-            if space_file is not None
-            else _space_next_to(module, function, attr)
-        )
-    except ParameterError as exc:
-        raise ObjectiveError(f"objective {spec}: {exc}") from None
+    if space is None:
+        try:
+            space = _space_next_to(module, function, attr)
+        except ParameterError as exc:
+            raise ObjectiveError(f"objective {spec}: {exc}") from None
     if space is None:
         raise ObjectiveError(
             f"objective {spec} has no parameter space: pass --space FILE.toml or define "

@@ -7,20 +7,31 @@ services log it with its key and drop it.
 
 A trial request names an objective, not code: ``grasp`` (the PyBullet simulator, or a real
 robot behind the same worker interface), a synthetic benchmark, or ``package.module:function``.
+A request is data, never a reference to the worker's files: a user's parameter space travels
+inline (:class:`ParameterSpec`, at most :data:`MAX_SPACE_PARAMETERS` parameters with names of
+at most :data:`MAX_PARAMETER_NAME` characters), read from its TOML file by the optimiser on
+its own host.
+
+Version 2 carries the space inline; version 1 named a file on the worker's host
+(``objective.space_file``), which any client could point at ``/dev/zero`` or a secret.
 """
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import msgspec
 
 from graspbo_common.errors import GraspboError
+from graspbo_common.space import Parameter, ParameterError, ParameterSpace
 
 __all__ = [
+    "MAX_PARAMETER_NAME",
+    "MAX_SPACE_PARAMETERS",
     "PROTOCOL_VERSION",
     "GraspData",
     "ObjectiveSpec",
+    "ParameterSpec",
     "PoseNoiseSpec",
     "ProtocolError",
     "TrialError",
@@ -33,7 +44,11 @@ __all__ = [
     "encode",
 ]
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
+# Ten times the largest space graspbo runs (6 grasp parameters, Hartmann-6), and small enough
+# that a request stays a few kilobytes however it is filled.
+MAX_SPACE_PARAMETERS = 64
+MAX_PARAMETER_NAME = 64
 
 
 class ProtocolError(GraspboError, ValueError):
@@ -48,15 +63,42 @@ class PoseNoiseSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     output_sigma: float = 0.0
 
 
+class ParameterSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """One parameter of a space a request carries: ``low <= value <= high``, ``name`` an
+    identifier, both bounds finite (checked as :class:`~graspbo_common.space.Parameter`
+    checks them, also when a payload is decoded)."""
+
+    name: Annotated[str, msgspec.Meta(min_length=1, max_length=MAX_PARAMETER_NAME)]
+    low: float
+    high: float
+
+    def __post_init__(self) -> None:
+        # Raised while decoding, a ValueError is the payload's validation error, with its path.
+        # The length is checked here too: msgspec checks its constraints only when decoding,
+        # and the optimiser must not build a request that every worker would refuse.
+        if len(self.name) > MAX_PARAMETER_NAME:
+            raise ParameterError(
+                f"parameter name {self.name[:16]!r}... has {len(self.name)} characters: "
+                f"expected at most {MAX_PARAMETER_NAME}"
+            )
+        Parameter(self.name, self.low, self.high)
+
+
+_InlineSpace = Annotated[
+    tuple[ParameterSpec, ...], msgspec.Meta(min_length=1, max_length=MAX_SPACE_PARAMETERS)
+]
+
+
 class ObjectiveSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     """What to evaluate: ``name`` is ``grasp``, a synthetic name or ``package.module:function``.
 
     ``object``, ``object_sha256``, ``hand``, ``noise``, ``closure`` and ``procedure`` apply
     to the grasp objective (the choices are in :mod:`graspbo_common.grasping` and
-    :mod:`graspbo_common.hands`); ``space_file`` to a user function. With ``object_sha256``
-    the object is a user's mesh, not a catalogue name: the worker fetches its bytes from
-    :func:`graspbo_common.keys.asset` and checks them against the hash (``object`` is then
-    only its display name).
+    :mod:`graspbo_common.hands`); ``space`` to a synthetic or user function, in place of the
+    space it comes with (``--space FILE.toml``, read by the optimiser). With
+    ``object_sha256`` the object is a user's mesh, not a catalogue name: the worker fetches
+    its bytes from :func:`graspbo_common.keys.asset` and checks them against the hash
+    (``object`` is then only its display name).
     """
 
     name: str
@@ -64,7 +106,7 @@ class ObjectiveSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     object_sha256: str | None = None
     hand: str = "barrett"
     noise: PoseNoiseSpec | None = None
-    space_file: str | None = None
+    space: _InlineSpace | None = None
     closure: str = "rigid"
     procedure: str = "place"
     touch_m: float = 3e-4
@@ -73,6 +115,31 @@ class ObjectiveSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     lift_test: bool = False
     score: str = "quality"
     object_mass_kg: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.space is None:
+            return
+        if self.name == "grasp":
+            raise ParameterError(
+                "space: the grasp objective's space comes from its object and hand: "
+                "expected no space"
+            )
+        if len(self.space) > MAX_SPACE_PARAMETERS:
+            raise ParameterError(
+                f"space has {len(self.space)} parameters: expected at most {MAX_SPACE_PARAMETERS}"
+            )
+        self.parameter_space()  # duplicate names
+
+    def parameter_space(self) -> ParameterSpace | None:
+        """The space the request carries, or None for the objective's own."""
+        if self.space is None:
+            return None
+        return ParameterSpace(tuple(Parameter(p.name, p.low, p.high) for p in self.space))
+
+    @staticmethod
+    def inline(space: ParameterSpace) -> tuple[ParameterSpec, ...]:
+        """``space`` as a request carries it (names and bounds; units stay with the run)."""
+        return tuple(ParameterSpec(p.name, p.low, p.high) for p in space.parameters)
 
 
 MAX_EXECUTIONS = 1024

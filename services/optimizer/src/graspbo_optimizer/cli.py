@@ -220,13 +220,15 @@ def register(sub: Any) -> None:
 
 def _optimize(args: argparse.Namespace) -> int:
     from graspbo_common.objective import load_objective
+    from graspbo_common.space import ParameterSpace
 
     from graspbo_optimizer.loop import run_sequential
     from graspbo_optimizer.optimizer import Optimizer, TrialRecord
 
     if args.trials < 1:
         raise GraspboError(f"--trials must be >= 1, got {args.trials}")
-    objective = load_objective(args.objective, args.space)
+    space = None if args.space is None else ParameterSpace.from_toml(args.space)
+    objective = load_objective(args.objective, space)
     optimizer = Optimizer(objective.space, args.strategy, args.seed, bo_config_from(args))
 
     def show(record: TrialRecord) -> None:

@@ -124,10 +124,11 @@ class RunSettings:
         config["bounds"] = HyperparameterBounds(
             **{k: tuple(v) for k, v in config.get("bounds", {}).items()}
         )
+        space = ParameterSpace.from_dict(data["space"])
         return cls(
             run_id=data["run_id"],
-            objective=msgspec.convert(data["objective"], ObjectiveSpec),
-            space=ParameterSpace.from_dict(data["space"]),
+            objective=msgspec.convert(_inline_space_file(data["objective"], space), ObjectiveSpec),
+            space=space,
             strategy=data["strategy"],
             seed=data["seed"],
             bo_config=BOConfig(**config),
@@ -138,6 +139,20 @@ class RunSettings:
             journal_fsync=data.get("journal_fsync", True),
             report_executions=data.get("report_executions", DEFAULT_EXECUTIONS),
         )
+
+
+def _inline_space_file(objective: dict[str, Any], space: ParameterSpace) -> dict[str, Any]:
+    """A run record's objective as protocol 2 has it. Runs journaled under protocol 1 named
+    their ``--space`` file (``space_file``) for the workers to read; their run record holds
+    the space the optimiser read from it, which is what the run's trials were asked in. That
+    space travels inline now: the file is not read again (it may have changed, or have been
+    named relative to another working directory)."""
+    if "space_file" not in objective:
+        return objective
+    legacy = dict(objective)
+    if legacy.pop("space_file") is not None:
+        legacy["space"] = msgspec.to_builtins(ObjectiveSpec.inline(space))
+    return legacy
 
 
 def settings_of_header(header: dict[str, Any], path: Path) -> RunSettings:

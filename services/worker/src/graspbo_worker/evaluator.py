@@ -6,7 +6,8 @@ A worker evaluates whatever objective a request names:
   process on first use and reused for every trial of every run and object; a user's mesh
   comes by its hash from :class:`~graspbo_worker.asset_cache.MeshCache`;
 * a synthetic benchmark (``branin``, ...) or ``package.module:function`` — resolved once by
-  :func:`graspbo_common.objective.load_objective` and cached.
+  :func:`graspbo_common.objective.load_objective` and cached, in the space the request
+  carries (``objective.space``) if it carries one: a request never names a file to read.
 
 A worker imports and calls a user function only when it was started with ``--allow
 package.module:function``: a request is data from the network and must never name arbitrary
@@ -25,7 +26,13 @@ from typing import Any
 from graspbo_common.errors import GraspboError
 from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objective import Objective, load_objective
-from graspbo_common.protocol import MAX_EXECUTIONS, GraspData, ObjectiveSpec, TrialRequest
+from graspbo_common.protocol import (
+    MAX_EXECUTIONS,
+    GraspData,
+    ObjectiveSpec,
+    ParameterSpec,
+    TrialRequest,
+)
 
 from graspbo_worker.asset_cache import AssetError, MeshCache
 from graspbo_worker.score import scored
@@ -65,7 +72,7 @@ class TrialEvaluator:
         self.assets_dir = assets_dir
         self.mu = mu
         self._simulator: Any = None
-        self._objectives: dict[tuple[str, str | None], Objective] = {}
+        self._objectives: dict[tuple[str, tuple[ParameterSpec, ...] | None], Objective] = {}
 
     def evaluate(self, request: TrialRequest) -> Evaluation:
         spec = request.objective
@@ -86,10 +93,11 @@ class TrialEvaluator:
                 + (f", {', '.join(sorted(self.allowed))}" if self.allowed else "")
                 + f"; start it with --allow {spec.name} to serve it"
             )
-        key = (spec.name, spec.space_file)
+        # Keyed by the space too: runs of one objective in different spaces share a worker.
+        key = (spec.name, spec.space)
         objective = self._objectives.get(key)
         if objective is None:
-            objective = load_objective(spec.name, spec.space_file)
+            objective = load_objective(spec.name, spec.parameter_space())
             self._objectives[key] = objective
         values = objective.space.validate(params)
         started = time.perf_counter()
