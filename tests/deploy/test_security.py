@@ -17,6 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import trimesh
 from deploy.deployment import DEPLOY, Services, assert_each_trial_completed_once, read_journal
 from graspbo_common import keys
 from graspbo_common.protocol import ObjectiveSpec, TrialRequest, decode_reply, encode
@@ -86,9 +87,12 @@ def variant(secrets: Path, role: str, tmp: Path, name: str, edit: str) -> Path:
     return path
 
 
-def start_worker(services: Services, name: str, config: Path, endpoint: str) -> None:
-    services.start(
-        name,
+def start_worker(
+    services: Services, name: str, config: Path, endpoint: str, *extra: str, log: str = ""
+) -> subprocess.Popen[bytes]:
+    """Worker ``name`` (its id), logging to ``log`` (default: its name) + ``.log``."""
+    return services.start(
+        log or name,
         "worker",
         "--zenoh-config",
         str(config),
@@ -97,10 +101,17 @@ def start_worker(services: Services, name: str, config: Path, endpoint: str) -> 
         "--id",
         name,
         "--no-warmup",
+        *extra,
     )
 
 
-def run_optimizer(services: Services, secrets: Path, endpoint: str, trials: int) -> dict:
+def run_optimizer(
+    services: Services,
+    secrets: Path,
+    endpoint: str,
+    trials: int,
+    objective: tuple[str, ...] = ("--objective", "branin"),
+) -> dict:
     proc = subprocess.run(
         [
             GRASPBO,
@@ -109,8 +120,7 @@ def run_optimizer(services: Services, secrets: Path, endpoint: str, trials: int)
             str(secrets / "optimizer.json5"),
             "--connect",
             endpoint,
-            "--objective",
-            "branin",
+            *objective,
             "--strategy",
             "random",
             "--max-trials",
@@ -241,3 +251,29 @@ def test_the_secure_router_refuses_to_listen_on_plain_tcp(secrets: Path) -> None
     assert result.returncode == 2
     assert f"cannot start the Zenoh router on {endpoint}" in result.stderr
     assert "Unsupported protocol: tcp" in result.stderr
+
+
+def test_two_workers_grasp_a_users_mesh_fetched_from_the_optimiser(
+    secrets: Path, router: str, services: Services, tmp_path: Path
+) -> None:
+    # F1 of issue 30: the ACL had no rule for graspbo/v1/asset/*, so no worker could fetch
+    # the run's mesh and every --object-file trial failed.
+    mesh = tmp_path / "box.obj"
+    trimesh.creation.box((0.05, 0.04, 0.06)).export(mesh)
+    # A cache each: both workers must fetch the mesh through the router.
+    caches = {name: tmp_path / f"cache-{name}" for name in ("mesh-a", "mesh-b")}
+    for name, cache in caches.items():
+        start_worker(services, name, secrets / "worker.json5", router, "--asset-cache", str(cache))
+    for name in caches:
+        services.wait_for_log(name, "serving on")
+
+    summary = run_optimizer(
+        services, secrets, router, trials=8, objective=("--object-file", str(mesh), "--dims", "2")
+    )
+    assert sorted(summary["workers_seen"]) == ["mesh-a", "mesh-b"]
+    records = read_journal(Path(summary["run_dir"]) / "trials.jsonl")
+    assert_each_trial_completed_once(records, 8)  # none failed: "cannot fetch mesh" is gone
+    assert {r["worker"] for r in records if r.get("event") == "completed"} == set(caches)
+    sha256 = summary["objective"]["object_sha256"]
+    for cache in caches.values():
+        assert [p.name for p in cache.iterdir()] == [f"{sha256}.obj"]
