@@ -277,3 +277,28 @@ def test_two_workers_grasp_a_users_mesh_fetched_from_the_optimiser(
     sha256 = summary["objective"]["object_sha256"]
     for cache in caches.values():
         assert [p.name for p in cache.iterdir()] == [f"{sha256}.obj"]
+
+
+def test_a_second_worker_with_an_id_in_use_is_refused_and_the_first_serves_on(
+    secrets: Path, router: str, services: Services
+) -> None:
+    # F2 of issue 30: the liveliness query that finds a live worker with the same id was
+    # denied, so the second worker joined and every trial on that key was computed twice.
+    first = start_worker(services, "taken", secrets / "worker.json5", router)
+    services.wait_for_log("taken", "serving on")
+    second = start_worker(services, "taken", secrets / "worker.json5", router, log="second")
+    assert second.wait(timeout=30) == 2, services.logs()
+    log = services.log("second")
+    errors = [line for line in log.splitlines() if "error" in line.lower()]
+    assert errors == [
+        "graspbo worker: error: worker id 'taken' is already serving on this router: give this "
+        "worker another --id (or stop the other one)"
+    ], log
+    assert "serving on graspbo/" not in log
+
+    assert first.poll() is None
+    answered = replies_to(
+        secrets / "optimizer.json5", router, keys.worker_trial("taken"), request_for("taken")
+    )
+    assert len(answered) == 1  # one worker on the key: asked once, answered once
+    assert decode_reply(answered[0]).worker_id == "taken"
