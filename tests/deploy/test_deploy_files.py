@@ -127,6 +127,57 @@ def test_secure_configs_name_certificates_only_by_placeholder_paths() -> None:
         assert all(n.startswith("/etc/graspbo/tls/") for n in named), named
 
 
+Grant = tuple[str, str, str, str]  # (user, flow, message, key expression)
+
+
+def _grants_of_the_router_acl() -> set[Grant]:
+    """What deploy/secure/router.json5 allows, as Zenoh itself reads the file."""
+    import json
+
+    import zenoh
+
+    config = zenoh.Config.from_file(str(DEPLOY / "secure" / "router.json5"))
+    acl = json.loads(config.get_json("access_control"))
+    assert acl["enabled"] is True and acl["default_permission"] == "deny"
+    rules = {r["id"]: r for r in acl["rules"]}
+    users = {s["id"]: s["usernames"] for s in acl["subjects"]}
+    grants: set[Grant] = set()
+    for policy in acl["policies"]:
+        for rule in (rules[r] for r in policy["rules"]):
+            assert rule["permission"] == "allow", rule["id"]
+            grants.update(
+                (user, flow, message, key)
+                for subject in policy["subjects"]
+                for user in users[subject]
+                for flow in rule["flows"]
+                for message in rule["messages"]
+                for key in rule["key_exprs"]
+            )
+    return grants
+
+
+def _grants_of_the_guides_table() -> set[Grant]:
+    """What the table in deploy/README.md ("What is enforced") says each role may do."""
+    text = (DEPLOY / "README.md").read_text()
+    section = text[text.index("### What is enforced") : text.index("### Limits")]
+    rows = [line.strip() for line in section.splitlines() if line.strip().startswith("| `")]
+    assert rows, "no access-control table in deploy/README.md"
+    grants: set[Grant] = set()
+    for row in rows:
+        cells = [cell.strip() for cell in row.strip("|").split("|")]
+        role, sends, receives, key = (re.findall(r"`([^`]+)`", cell) for cell in cells[:4])
+        assert len(role) == 1 and len(key) == 1, row
+        grants.update((role[0], "ingress", m, key[0]) for m in sends)
+        grants.update((role[0], "egress", m, key[0]) for m in receives)
+    return grants
+
+
+def test_the_guides_access_control_table_is_the_routers_acl() -> None:
+    acl, guide = _grants_of_the_router_acl(), _grants_of_the_guides_table()
+    assert not acl - guide, f"the ACL allows what deploy/README.md does not say: {acl - guide}"
+    assert not guide - acl, f"deploy/README.md says what the ACL does not allow: {guide - acl}"
+
+
 def test_no_private_key_or_real_password_is_committed_under_deploy() -> None:
     for path in DEPLOY.rglob("*"):
         if path.is_file():
