@@ -26,6 +26,7 @@ from graspbo.experiments.markdown import (
     verdict_text,
 )
 from graspbo.experiments.report_highdim import highdim_values
+from graspbo.experiments.report_holding import holding_values
 from graspbo.experiments.report_json import load
 from graspbo.experiments.report_robust import robust_summary, robust_values
 from graspbo.experiments.searchers import LABELS, PEERS
@@ -574,6 +575,7 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
         "peers": _section("peers", peers, lambda p: _peers_values(p, link)),
         "robust": _section("robust", robust, lambda r: robust_values(r, link)),
         "highdim": _section("highdim", highdim, lambda h: highdim_values(h, link)),
+        "holding": _section("holding", load(out, "holding/holding.json"), holding_values),
     }
     return fill("report", values) + "\n"
 
