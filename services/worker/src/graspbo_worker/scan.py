@@ -167,9 +167,8 @@ def scan(
     physics: str = "kinematic",
     lift_test: bool = False,
 ) -> ScanResult:
-    """Evaluate ``grid`` (per axis) points spanning the bounds of ``grasp_space(obj, dims)``
-    for ``hand``; with ``robust``, also each point's robust quality. ``obj``: a catalogue name
-    or a user's mesh."""
+    """Evaluate ``grid`` (per axis) points spanning ``grasp_space(obj, dims)`` for ``hand``
+    (``obj``: a catalogue name or a user's mesh); ``robust``: each point's robust quality."""
     space = grasp_space(obj, dims, hand=hand)
     axes = tuple(np.linspace(p.low, p.high, grid) for p in space.parameters)
     mesh = np.meshgrid(*axes, indexing="ij")
