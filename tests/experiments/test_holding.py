@@ -1,16 +1,10 @@
-"""``graspbo experiment holding``: its statistics against hand-computed cases, and a quick run
-end to end (real PyBullet, both physics, the lift-and-shake test)."""
+"""``graspbo experiment holding``'s statistics against hand-computed cases (its quick run end
+to end is in test_quick.py, with the other experiments')."""
 
 from __future__ import annotations
 
-import json
-import subprocess
-from pathlib import Path
-
 import numpy as np
 import pytest
-from graspbo_common.objects import OBJECT_NAMES
-from support import GRASPBO
 
 from graspbo.experiments.holding import auc, peak_width
 
@@ -35,20 +29,3 @@ def test_peak_width_tells_a_plateau_from_a_spike() -> None:
     assert narrow["within_5_fraction"] == pytest.approx(1 / 25)
     assert narrow["neighbour_median_share"] == pytest.approx(0.25)
     assert narrow["max"] == 0.2
-
-
-def test_a_quick_holding_experiment_labels_every_object(tmp_path: Path) -> None:
-    done = subprocess.run(
-        [GRASPBO, "experiment", "holding", "--quick", "--out", str(tmp_path)],
-        check=False, capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stderr[-2000:]
-    record = json.loads((tmp_path / "holding" / "holding.json").read_text())
-    assert record["grid"] == 5 and set(record["objects"]) == set(OBJECT_NAMES)
-    for name, figures in record["objects"].items():
-        maps = np.load(tmp_path / "holding" / f"{name}.npz")
-        assert maps["held"].shape == maps["kinematic"].shape == (5, 5)
-        assert figures["grasps"] == 25
-        assert figures["failed"] == int(np.isnan(maps["held"]).sum())
-        for value in figures["auc"].values():
-            assert value is None or 0.0 <= value <= 1.0

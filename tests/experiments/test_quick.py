@@ -213,3 +213,17 @@ def test_report_is_generated_with_links_that_resolve(quick: Path):
         assert (doc.parent / link).exists(), link
     timing = json.loads((quick / "timing.json").read_text())
     assert timing["all"]["quick"] is True
+
+
+def test_holding_labels_every_grasp_of_every_object(quick: Path) -> None:
+    from graspbo_common.objects import OBJECT_NAMES
+
+    record = json.loads((quick / "holding" / "holding.json").read_text())
+    assert record["grid"] == 5 and set(record["objects"]) == set(OBJECT_NAMES)
+    for name, figures in record["objects"].items():
+        maps = np.load(quick / "holding" / f"{name}.npz")
+        assert maps["held"].shape == maps["kinematic"].shape == maps["dynamic"].shape == (5, 5)
+        assert figures["grasps"] == 25
+        assert figures["failed"] == int(np.isnan(maps["held"]).sum())
+        for value in figures["auc"].values():
+            assert value is None or 0.0 <= value <= 1.0

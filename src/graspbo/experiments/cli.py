@@ -1,4 +1,4 @@
-"""``graspbo experiment truth|scan1d|table1|random|peers|robust|highdim|all|report``.
+"""``graspbo experiment truth|scan1d|table1|random|peers|robust|highdim|holding|all|report``.
 
 Every experiment writes its data and figures under ``--out`` (default ``results/``) and
 its wall time to ``<out>/timing.json``; every run ends by regenerating the report
@@ -29,9 +29,7 @@ from typing import Any
 
 from graspbo_common.mesh_cli import add_object_file_arguments, load_object_file
 
-EXPERIMENTS = ("truth", "scan1d", "table1", "random", "peers", "robust", "highdim")
-# Run on their own, not by `all`: the dynamic physics' experiments (docs/physics.md).
-SEPARATE = ("holding",)
+EXPERIMENTS = ("truth", "scan1d", "table1", "random", "peers", "robust", "highdim", "holding")
 # What --hand and --objects apply to.
 SCOPED = ("truth", "random")
 DEFAULT_OUT = Path("results")
@@ -44,7 +42,7 @@ def register(sub: Any) -> None:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("which", choices=[*EXPERIMENTS, *SEPARATE, "all", "report"])
+    p.add_argument("which", choices=[*EXPERIMENTS, "all", "report"])
     p.add_argument("--quick", action="store_true", help="tiny sizes: a smoke test (< 3 min)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="results folder (results/)")
     p.add_argument("--seeds", type=int, default=None, metavar="N", help="seeds of every experiment")
