@@ -33,11 +33,12 @@ from pathlib import Path
 from typing import Any
 
 from graspbo_common.cli_types import (
+    TIMEOUT_S,
+    add_noise_arguments,
     int_at_least,
     int_in,
-    non_negative_float,
     port,
-    positive_float,
+    worker_count,
 )
 from graspbo_common.errors import GraspboError
 from graspbo_common.grasping import (
@@ -85,9 +86,7 @@ def _objective_arguments(p: argparse.ArgumentParser) -> None:
         help="parameter space of a synthetic or user objective: read here (a regular file of "
         "at most 1 MiB) and sent to the workers in every request",
     )
-    g.add_argument("--noise-position-m", type=non_negative_float, default=0.0, metavar="S")
-    g.add_argument("--noise-rotation-rad", type=non_negative_float, default=0.0, metavar="S")
-    g.add_argument("--noise-output", type=non_negative_float, default=0.0, metavar="S")
+    add_noise_arguments(g)
     add_grasping_arguments(g)
 
 
@@ -105,11 +104,23 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--out", type=Path, default=Path("runs"), help="runs folder (default runs/)")
     g.add_argument("--run-id", default=None, help="default: date-time-object-seed-random")
-    g.add_argument("--trial-timeout", type=positive_float, default=60.0, help="seconds per attempt")
+    g.add_argument(
+        "--trial-timeout",
+        type=TIMEOUT_S,
+        default=60.0,
+        metavar="S",
+        help=TIMEOUT_S.help("seconds per attempt (default 60)"),
+    )
     g.add_argument(
         "--max-attempts", type=int_at_least(1), default=3, help="attempts before a trial fails"
     )
-    g.add_argument("--wait-for-workers", type=positive_float, default=120.0, metavar="S")
+    g.add_argument(
+        "--wait-for-workers",
+        type=TIMEOUT_S,
+        default=120.0,
+        metavar="S",
+        help=TIMEOUT_S.help("how long to wait for the first worker (default 120)"),
+    )
     g.add_argument(
         "--report-executions",
         type=int_in(0, MAX_EXECUTIONS),
@@ -126,6 +137,12 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--quiet", action="store_true", help="no progress line")
     g.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _recording_arguments(p)
+    # "Not given" must be told from a default by --resume (graspbo.resuming).
+    p.set_defaults(**{dest: None for dest in [*DEFINING, *OPERATIONAL]})
+
+
+def _recording_arguments(p: argparse.ArgumentParser) -> None:
     r = p.add_argument_group("recording (runs/<run-id>/recording.rrd, see docs/recording.md)")
     r.add_argument("--no-record", action="store_true", help="write no Rerun recording")
     r.add_argument(
@@ -148,8 +165,6 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
         metavar="URL",
         help="also stream live to a Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy",
     )
-    # "Not given" must be told from a default by --resume (graspbo.resuming).
-    p.set_defaults(**{dest: None for dest in [*DEFINING, *OPERATIONAL]})
 
 
 class ProcessList:
@@ -216,7 +231,10 @@ def register(sub: Any) -> None:
     )
     _run_arguments(run)
     run.add_argument(
-        "--workers", type=int_at_least(1), default=2, help="worker processes (default 2)"
+        "--workers",
+        type=worker_count,
+        default=2,
+        help="worker processes (default 2; at most 4 per core)",
     )
     run.add_argument("--port", type=port, default=0, help="router port on 127.0.0.1 (0: any free)")
     run.add_argument(

@@ -8,7 +8,13 @@ import math
 import sys
 from typing import Any
 
-from graspbo_common.cli_types import int_at_least, non_negative_float, positive_float
+from graspbo_common.cli_types import (
+    FloatRange,
+    finite_float,
+    int_at_least,
+    non_negative_float,
+    positive_float,
+)
 from graspbo_common.errors import GraspboError
 
 
@@ -34,10 +40,33 @@ def _strategy_arguments(g: Any) -> None:
         help="ubo: the input noise, one standard deviation per parameter in its units "
         "(grasp runs default to their pose noise)",
     )
-    g.add_argument("--ubo-kappa", type=float, default=None, help="ubo: kappa (default 3 - d)")
     g.add_argument(
-        "--ubo-alpha", type=float, default=None, help="ubo: weight of EI's spread (default 0)"
+        "--ubo-kappa", type=finite_float, default=None, help="ubo: kappa (default 3 - d)"
     )
+    g.add_argument(
+        "--ubo-alpha",
+        type=UBO_ALPHA,
+        default=None,
+        help=UBO_ALPHA.help("ubo: weight of EI's spread (default 0)"),
+    )
+
+
+UBO_ALPHA = FloatRange(0.0, 1.0)
+# EI's margin is in the standardised units of the objective: a margin of 1e3 signal standard
+# deviations already asks for an improvement nothing can give.
+XI_FIXED = FloatRange(0.0, 1000.0)
+
+
+def xi_option(text: str) -> str | float:
+    """``paper``, ``per_point`` or a fixed margin in :data:`XI_FIXED`."""
+    if text in ("paper", "per_point"):
+        return text
+    try:
+        return XI_FIXED(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f"expected paper, per_point or {XI_FIXED.expected()}, got {text!r}"
+        ) from None
 
 
 def _design_arguments(g: Any) -> None:
@@ -47,9 +76,10 @@ def _design_arguments(g: Any) -> None:
     )
     g.add_argument(
         "--xi",
+        type=xi_option,
         default=None,
         help="EI margin: 'paper' (F^T K^-1 F / 100, eq. 19), 'per_point' (the same / n) "
-        "or a fixed number (default: the BOConfig default)",
+        f"or a fixed number in {XI_FIXED.describe()} (default: the BOConfig default)",
     )
     g.add_argument(
         "--n-initial", type=int_at_least(1), default=None, help="trials before the GP is used"
@@ -134,15 +164,10 @@ def bo_changes(args: argparse.Namespace) -> dict[str, Any]:
     """The BOConfig fields the command line sets (the rest keep their defaults)."""
     changes: dict[str, Any] = {}
     if args.xi is not None:
-        if args.xi in ("paper", "per_point"):
+        if isinstance(args.xi, str):
             changes["xi_mode"] = args.xi
         else:
-            try:
-                changes["xi_fixed"] = float(args.xi)
-            except ValueError:
-                raise GraspboError(
-                    f"--xi {args.xi!r}: expected paper, per_point or a number"
-                ) from None
+            changes["xi_fixed"] = float(args.xi)
             changes["xi_mode"] = "fixed"
     for arg, key in [
         ("n_initial", "n_initial"),

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from graspbo_common.cli_types import int_at_least, non_negative_float
+from graspbo_common.cli_types import add_noise_arguments, int_at_least, worker_count
 from graspbo_common.mesh_cli import add_object_file_arguments, load_object_file
 from graspbo_common.mesh_object import MeshObject
 from graspbo_common.space import ParameterError
@@ -41,9 +41,7 @@ def _register_evaluate(sub: Any) -> None:
         metavar="NAME=VALUE",
         help="a grasp parameter, e.g. distance_m=0.02 (repeatable; others default to 0)",
     )
-    evaluate.add_argument("--noise-position-m", type=non_negative_float, default=0.0, metavar="S")
-    evaluate.add_argument("--noise-rotation-rad", type=non_negative_float, default=0.0, metavar="S")
-    evaluate.add_argument("--noise-output", type=non_negative_float, default=0.0, metavar="S")
+    add_noise_arguments(evaluate)
     evaluate.add_argument("--seed", type=int_at_least(0), default=None)
     evaluate.add_argument(
         "--robust",
@@ -69,7 +67,10 @@ def _register_scan(sub: Any) -> None:
     scan.add_argument("--out", type=Path, required=True, help="output .npz")
     scan.add_argument("--png", type=Path, default=None, help="heat map (2-D) or curve (1-D)")
     scan.add_argument(
-        "--workers", type=int_at_least(1), default=None, help="processes (default: all cores)"
+        "--workers",
+        type=worker_count,
+        default=None,
+        help="processes (default: all cores; at most 4 per core)",
     )
     scan.add_argument("--assets", type=Path, default=None)
     scan.add_argument(
@@ -79,8 +80,7 @@ def _register_scan(sub: Any) -> None:
         metavar="N",
         help="also the robust quality at every point: N executions with the pose noise",
     )
-    scan.add_argument("--noise-position-m", type=non_negative_float, default=0.0, metavar="S")
-    scan.add_argument("--noise-rotation-rad", type=non_negative_float, default=0.0, metavar="S")
+    add_noise_arguments(scan, output=False)
     scan.add_argument("--seed", type=int_at_least(0), default=0, help="robust: pose-error seed")
     _grasping_arguments(scan)
     scan.set_defaults(handler=_scan)

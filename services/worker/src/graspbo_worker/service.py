@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from graspbo_common import keys
-from graspbo_common.cli_types import OneLineParser, int_at_least, positive_float
+from graspbo_common.cli_types import TIMEOUT_S, OneLineParser, int_at_least, log_level
 from graspbo_common.errors import GraspboError
 from graspbo_common.protocol import (
     ProtocolError,
@@ -271,10 +271,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--asset-timeout",
-        type=positive_float,
+        type=TIMEOUT_S,
         default=ASSET_TIMEOUT_S,
         metavar="S",
-        help=f"how long to wait for a user's mesh from the optimiser (default {ASSET_TIMEOUT_S:g})",
+        help=TIMEOUT_S.help(
+            f"how long to wait for a user's mesh from the optimiser (default {ASSET_TIMEOUT_S:g})"
+        ),
     )
     parser.add_argument(
         "--no-warmup",
@@ -290,7 +292,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_zenoh_config_argument(parser)
     parser.add_argument("--parent-pid", type=int, default=None, help=argparse.SUPPRESS)
-    parser.add_argument("--log-level", default="INFO")
+    parser.add_argument(
+        "--log-level",
+        type=log_level,
+        default="INFO",
+        metavar="LEVEL",
+        help="DEBUG, INFO (default), WARNING, ERROR or CRITICAL",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,0 +1,81 @@
+"""Issue 30's probe of the command line: values that used to fork thousands of processes,
+overflow a timer, allocate tens of GiB or slip through as NaN are one line naming the
+option, exit status 2, and nothing created. The real ``graspbo`` command."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from support import run_graspbo
+
+CAP = 4 * (os.cpu_count() or 1)  # worker processes: four per core
+MESH = ["--object", "mug"]
+
+
+def one_error_line(out: subprocess.CompletedProcess[str], command: str) -> str:
+    assert out.returncode == 2, out.stderr
+    assert "Traceback" not in out.stderr
+    lines = out.stderr.splitlines()
+    assert len(lines) == 1, out.stderr
+    assert lines[0].startswith(f"graspbo {command}: error: ")
+    return lines[0]
+
+
+SCAN = [*MESH, "--out", "x.npz"]
+
+# (command, the arguments before the bad one, the bad option, its value, what the line says)
+REFUSED = [
+    # H1: a fork bomb (scan) or a BlockingIOError traceback (run).
+    ("scan", SCAN, "--workers", "1000000", f"expected an integer from 1 to {CAP}"),
+    ("run", ["--objective", "branin"], "--workers", "1000000", "4 per core"),
+    # T1: a ValueError traceback after the run folder existed.
+    ("run", ["--objective", "branin"], "--trial-timeout", "1e300", "in (0, 86400] s"),
+    ("optimizer", ["--objective", "branin"], "--wait-for-workers", "1e300", "(0, 86400]"),
+    ("worker", [], "--asset-timeout", "1e300", "in (0, 86400] s"),
+    # H3: NaN link poses a few seconds later, and a healthy worker benched.
+    ("run", [], "--noise-position-m", "1e300", "in [0, 1] m"),
+    ("run", [], "--noise-rotation-rad", "7", f"in [0, {math.pi:g}] rad"),
+    ("run", [], "--noise-output", "1e300", "in [0, 10]"),
+    ("evaluate", MESH, "--noise-position-m", "1e300", "in [0, 1] m"),
+    ("scan", SCAN, "--noise-rotation-rad", "1e300", "rad"),
+    # S4: a NaN margin made every EI NaN.
+    ("run", ["--objective", "branin"], "--xi", "nan", "expected paper, per_point or a finite"),
+    ("optimize", ["--objective", "branin"], "--xi", "inf", "expected paper, per_point or a"),
+    ("optimize", ["--objective", "branin"], "--xi", "lots", "in [0, 1000], got 'lots'"),
+    # T7: a ValueError traceback from logging.
+    ("worker", [], "--log-level", "LOUD", "expected one of DEBUG, INFO, WARNING"),
+]
+
+
+@pytest.mark.parametrize(("command", "before", "flag", "value", "says"), REFUSED)
+def test_an_absurd_value_is_one_line_naming_the_option_with_its_range(
+    tmp_path: Path, command: str, before: list[str], flag: str, value: str, says: str
+) -> None:
+    started = time.monotonic()
+    out = run_graspbo(command, *before, flag, value, cwd=tmp_path, timeout=60)
+    line = one_error_line(out, command)
+    assert f"argument {flag}: " in line and says in line, line
+    assert time.monotonic() - started < 30
+    assert not list(tmp_path.iterdir())  # nothing created
+
+
+@pytest.mark.parametrize(
+    ("command", "flag", "says"),
+    [
+        ("run", "--workers", "(default 2; at most 4 per core)"),
+        ("run", "--trial-timeout", "(in (0, 86400] s)"),
+        ("run", "--noise-position-m", "(in [0, 1] m)"),
+        ("optimize", "--xi", "fixed number in [0, 1000]"),
+        ("scan", "--workers", "at most 4 per core"),
+    ],
+)
+def test_the_range_an_option_refuses_is_in_its_help(command: str, flag: str, says: str) -> None:
+    out = run_graspbo(command, "--help", timeout=60)
+    assert out.returncode == 0, out.stderr
+    text = " ".join(out.stdout.split())
+    assert flag in text and says in text
