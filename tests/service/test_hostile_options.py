@@ -79,3 +79,14 @@ def test_the_range_an_option_refuses_is_in_its_help(command: str, flag: str, say
     assert out.returncode == 0, out.stderr
     text = " ".join(out.stdout.split())
     assert flag in text and says in text
+
+
+def test_a_scan_grid_too_large_is_refused_with_its_size_before_any_array(tmp_path: Path) -> None:
+    # T5: NumPy was asked for 74.5 GiB of coordinates and failed with a traceback.
+    started = time.monotonic()
+    out = run_graspbo("scan", *SCAN, "--grid", "100000", cwd=tmp_path, timeout=60)
+    line = one_error_line(out, "scan")
+    assert "--grid 100000 in 2-D is 10,000,000,000 grasps (about 894.1 GiB" in line, line
+    assert "expected at most 4,194,304 (--grid 2048 in 2-D)" in line
+    assert time.monotonic() - started < 30
+    assert not list(tmp_path.iterdir())

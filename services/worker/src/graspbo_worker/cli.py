@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -265,6 +266,26 @@ DYNAMIC_FIELDS = (
 )
 
 
+# 2048 x 2048 grasps: hours of simulation on one machine, and arrays of a few hundred MB.
+MAX_SCAN_POINTS = 2048**2
+# The grid's coordinates and every per-point result (quality, flags, the robust columns)
+# are float64 arrays of its size: about this many per point.
+SCAN_BYTES_PER_POINT = 8 * 12
+
+
+def _check_scan_size(grid: int, dims: int) -> None:
+    """Refuse a grid before NumPy is asked for its arrays (``--grid 100000`` in 2-D would be
+    10^10 grasps and 74.5 GiB for the coordinates alone)."""
+    points = grid**dims
+    if points > MAX_SCAN_POINTS:
+        largest = math.isqrt(MAX_SCAN_POINTS) if dims == 2 else MAX_SCAN_POINTS
+        raise ParameterError(
+            f"--grid {grid} in {dims}-D is {points:,} grasps (about "
+            f"{points * SCAN_BYTES_PER_POINT / 2**30:,.1f} GiB of arrays): expected at most "
+            f"{MAX_SCAN_POINTS:,} (--grid {largest} in {dims}-D)"
+        )
+
+
 def _scan(args: argparse.Namespace) -> int:
     from graspbo_common.grasping import (
         check_closure,
@@ -282,6 +303,7 @@ def _scan(args: argparse.Namespace) -> int:
     check_dynamic_options(args)
     if args.grid < 2:
         raise ParameterError(f"--grid {args.grid}: expected at least 2 points per axis")
+    _check_scan_size(args.grid, args.dims)
     # NumPy adds .npz to any other name: check and report the file that is written.
     out = args.out if args.out.suffix == ".npz" else args.out.with_name(args.out.name + ".npz")
     check_writable_file(out, "--out")
