@@ -90,3 +90,13 @@ def test_a_scan_grid_too_large_is_refused_with_its_size_before_any_array(tmp_pat
     assert "expected at most 4,194,304 (--grid 2048 in 2-D)" in line
     assert time.monotonic() - started < 30
     assert not list(tmp_path.iterdir())
+
+
+def test_a_mesh_file_that_is_a_device_is_not_called_empty(tmp_path: Path) -> None:
+    # C9: /dev/zero's size is 0: "is empty" sent the user looking for a file with no bytes.
+    out = run_graspbo(
+        "evaluate", "--object-file", "/dev/zero", "--set", "distance_m=0", cwd=tmp_path
+    )
+    line = one_error_line(out, "evaluate")
+    assert "mesh file /dev/zero is not a regular file: expected a file (.obj" in line, line
+    assert not list(tmp_path.iterdir())

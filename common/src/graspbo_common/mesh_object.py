@@ -29,6 +29,7 @@ from __future__ import annotations
 import hashlib
 import io
 import math
+import stat
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -226,11 +227,18 @@ def _read_trimesh(path: Path, file_type: str) -> Any:
 
 def _check_size(path: Path) -> None:
     try:
-        size = path.stat().st_size
+        status = path.stat()
     except FileNotFoundError:
         raise MeshFileError(f"mesh file {path} does not exist") from None
     except OSError as exc:
         raise MeshFileError(f"mesh file {path} cannot be read ({exc.strerror or exc})") from None
+    if not stat.S_ISREG(status.st_mode):
+        # A device or a pipe has no size to check (/dev/zero says 0, and never ends).
+        what = "a directory" if stat.S_ISDIR(status.st_mode) else "not a regular file"
+        raise MeshFileError(
+            f"mesh file {path} is {what}: expected a file ({', '.join(MESH_SUFFIXES)} or .urdf)"
+        )
+    size = status.st_size
     if size > MAX_FILE_BYTES:
         raise MeshFileError(
             f"mesh file {path} is {size / 2**20:.0f} MiB: the limit is "
