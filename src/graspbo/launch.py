@@ -697,6 +697,11 @@ def _plan(args: argparse.Namespace) -> tuple[ResumePlan | None, Any]:
         return plan, None
     settings = settings_from(args)
     _check_record_slice(args, settings.space)
+    from graspbo_optimizer.optimizer import Optimizer
+
+    # The optimiser refuses what BOConfig alone cannot tell (UBO without input noise, or
+    # with the wrong number of values): refused here, before --out exists.
+    Optimizer(settings.space, settings.strategy, settings.seed, settings.bo_config)
     check_writable_dir(args.out, "--out")
     return None, settings
 

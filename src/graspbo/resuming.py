@@ -161,9 +161,14 @@ def plan_resume(args: argparse.Namespace) -> ResumePlan:
         )
     if not run_dir.is_dir():
         raise GraspboError(f"--resume {run_dir}: no such run directory (expected runs/<run-id>)")
+    path = run_dir / "trials.jsonl"
+    if not path.is_file():
+        # Before the lock: taking it would leave a lock file in a folder that is not a run.
+        raise GraspboError(
+            f"--resume {run_dir}: not a run (it has no trials.jsonl): expected runs/<run-id>"
+        )
     # Refused before a router or a worker is started; the service takes the lock for good.
     RunLock(run_dir).release()
-    path = run_dir / "trials.jsonl"
     header, trials, stopped = replay(read_journal(path))
     run = settings_of_header(header, path)
     conflicts = _conflicts(args, run)

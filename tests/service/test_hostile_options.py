@@ -100,3 +100,22 @@ def test_a_mesh_file_that_is_a_device_is_not_called_empty(tmp_path: Path) -> Non
     line = one_error_line(out, "evaluate")
     assert "mesh file /dev/zero is not a regular file: expected a file (.obj" in line, line
     assert not list(tmp_path.iterdir())
+
+
+def test_resume_of_a_folder_that_is_not_a_run_leaves_no_lock_in_it(tmp_path: Path) -> None:
+    # C2: the lock was taken (and its file created) before the journal was looked for.
+    (tmp_path / "photos").mkdir()
+    (tmp_path / "photos" / "cat.jpg").write_bytes(b"\xff\xd8")
+    out = run_graspbo("run", "--resume", "photos", cwd=tmp_path)
+    line = one_error_line(out, "run")
+    assert line.endswith("--resume photos: not a run (it has no trials.jsonl): expected "
+                         "runs/<run-id>")  # fmt: skip
+    assert sorted(p.name for p in (tmp_path / "photos").iterdir()) == ["cat.jpg"]
+
+
+def test_a_refused_ubo_run_does_not_create_its_out_folder(tmp_path: Path) -> None:
+    # C2: UBO's missing input noise was found by the optimiser, after --out was made.
+    out = run_graspbo("run", "--objective", "branin", "--strategy", "ubo", "--out", "o",
+                      cwd=tmp_path)  # fmt: skip
+    assert "--strategy ubo needs the input noise" in one_error_line(out, "run")
+    assert not list(tmp_path.iterdir())
