@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 from collections import Counter
 from pathlib import Path
 
@@ -170,7 +171,8 @@ def test_wrong_shaped_records_are_one_line_errors_naming_the_line(
 def test_a_broken_run_record_is_a_one_line_error(tmp_path: Path, header: str) -> None:
     path = write_run(tmp_path / "run")
     lines = path.read_text().splitlines(keepends=True)
-    path.write_text(header + "\n" + "".join(lines[1:]))
+    # With its checksum: a run record without one is an edit (checked before its settings).
+    path.write_bytes(encode_record(json.loads(header)) + "".join(lines[1:]).encode())
     with pytest.raises(JournalError, match=r"trials\.jsonl:1 ") as info:
         resume_and_close(tmp_path / "run")
     assert "\n" not in str(info.value)
@@ -187,6 +189,54 @@ def test_a_journal_written_before_checksums_still_resumes(tmp_path: Path) -> Non
     service = resume_and_close(tmp_path / "run")
     assert service.counts["complete"] == N_DONE - 1
     assert [k for k, *_ in service._reissue] == [N_DONE - 1]
+
+
+def _without_checksum(line: str) -> str:
+    record = json.loads(line)
+    record.pop("crc32")
+    return json.dumps(record, separators=(",", ":")) + "\n"
+
+
+@pytest.mark.parametrize("line", [4, 2, 9])  # a middle record, the first after the run's, the last
+def test_a_record_whose_checksum_was_deleted_is_an_edit_not_an_old_journal(
+    tmp_path: Path, line: int
+) -> None:
+    # S1: deleting the field skipped the check: an edited value of 99 became the run's best.
+    path = write_run(tmp_path / "run")
+    lines = path.read_text().splitlines(keepends=True)
+    edited = _without_checksum(lines[line - 1])
+    lines[line - 1] = re.sub(r'"value":-?[0-9.]+', '"value":99.0', edited)
+    path.write_text("".join(lines))
+    before = path.read_bytes()
+    with pytest.raises(JournalError, match=rf"trials\.jsonl:{line} has no checksum") as info:
+        resume_and_close(tmp_path / "run")
+    assert "\n" not in str(info.value)
+    with pytest.raises(JournalError):
+        read_journal(path)  # what `journal check` and a resume's plan read
+    assert path.read_bytes() == before  # nothing cut, nothing appended
+
+
+def test_deleting_every_checksum_but_the_last_records_is_an_edit_too(tmp_path: Path) -> None:
+    # The run record and the first records stripped, to pass as a journal from before
+    # checksums: such a journal goes on with checksums only from a resume's record.
+    path = write_run(tmp_path / "run")
+    lines = path.read_text().splitlines(keepends=True)
+    lines[:5] = [_without_checksum(x) for x in lines[:5]]
+    path.write_text("".join(lines))
+    with pytest.raises(JournalError, match=r"trials\.jsonl:6 has a checksum where the lines"):
+        read_journal(path)
+
+
+def test_an_old_journal_resumed_twice_reads_on_with_checksums_from_its_resume(
+    tmp_path: Path,
+) -> None:
+    path = write_run(tmp_path / "run")
+    path.write_text("".join(_without_checksum(x) for x in path.read_text().splitlines()))
+    resume_and_close(tmp_path / "run")  # appends a checksummed resumed record
+    service = resume_and_close(tmp_path / "run")
+    assert service.counts["complete"] == N_DONE
+    events = [r["event"] for r in read_journal(path)]
+    assert events[-2:] == ["resumed", "resumed"]
 
 
 def test_the_encoded_line_checks_itself() -> None:

@@ -8,8 +8,11 @@ loses nothing that was reported as done.
 
 Each line ends with a ``crc32`` field: the CRC-32 of the line's JSON without that field, so a
 line that is valid JSON but not what was written (a torn write that happens to parse, a bit
-flip, an edit) is caught, as etcd and Kafka check each record. Journals written before the
-field existed are read as they are. What a crash can leave is a torn last line; the owner of
+flip, an edit) is caught, as etcd and Kafka check each record. A journal whose run record
+carries a checksum must carry one on every line: deleting the field is an edit like any
+other. Journals written before the field existed are read as they are, up to the
+``resumed`` record with which a later version went on writing them: from there on every
+line carries its checksum too. What a crash can leave is a torn last line; the owner of
 a journal (:meth:`Journal.resume`, ``graspbo journal repair``) cuts it off before appending,
 into ``trials.jsonl.torn`` beside the journal, and says so; readers skip it. A bad line
 anywhere else is corruption that no crash explains: an error naming the line.
@@ -77,7 +80,8 @@ class _BadLineError(Exception):
     """A line that is not a record as written: not JSON, or its checksum does not match."""
 
 
-def _decode_line(line: bytes) -> Any:
+def _decode_line(line: bytes) -> tuple[Any, bool]:
+    """The line's value, and whether it carried a checksum (that matched)."""
     try:
         value = json.loads(line)
     except (json.JSONDecodeError, UnicodeDecodeError):
@@ -87,7 +91,20 @@ def _decode_line(line: bytes) -> Any:
         crc = value.pop(CRC_FIELD)
         if mark < 0 or not isinstance(crc, str) or f"{zlib.crc32(line[:mark] + b'}'):08x}" != crc:
             raise _BadLineError("fails its checksum")
-    return value
+        return value, True
+    return value, False
+
+
+def _checksum_error(record: dict[str, Any], has_crc: bool, checked: bool | None) -> str | None:
+    """What is wrong with where a line has (or lacks) its checksum, given whether the lines
+    before it carry theirs (None: this is the first line)."""
+    if checked and not has_crc:
+        return "has no checksum (every line after a checksummed one has one): it was edited"
+    if checked is False and has_crc and record.get("event") != "resumed":
+        # An old journal goes on with checksums only from the resume that appended to it;
+        # anything else is a checksummed journal whose earlier fields were deleted.
+        return "has a checksum where the lines before it have none: they were edited"
+    return None
 
 
 def _is_number(value: Any) -> TypeGuard[int | float]:
@@ -146,13 +163,14 @@ def scan_journal(path: Path) -> JournalScan:
         lines.pop()
     scan = JournalScan(path, [], 0)
     offset = 0
+    checked: bool | None = None  # whether the lines so far carry checksums
     for number, line in enumerate(lines, start=1):
         end = offset + len(line) + 1
         if not line.strip():
             offset = end
             continue
         try:
-            record = _decode_line(line)
+            record, has_crc = _decode_line(line)
         except _BadLineError as exc:
             if number == len(lines):  # the torn final write of a killed process
                 scan.tail, scan.tail_line = data[offset:], number
@@ -162,6 +180,9 @@ def scan_journal(path: Path) -> JournalScan:
                 "(a crash only tears the last one); `graspbo journal check` shows the state"
             ) from None
         problem = _shape_error(record)
+        if problem is None:
+            problem = _checksum_error(record, has_crc, checked)
+            checked = has_crc if checked is None else checked or has_crc
         if problem is not None:
             raise JournalError(f"{path}:{number} {problem}: the journal is corrupt")
         if number == 1 and record["event"] != "run":
