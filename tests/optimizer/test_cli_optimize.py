@@ -1,5 +1,6 @@
 import json
 import textwrap
+import time
 from pathlib import Path
 
 from support import run_graspbo
@@ -143,3 +144,114 @@ def test_bad_input_gives_one_line_errors(tmp_path: Path) -> None:
         assert out.returncode == 2, out.stderr
         assert message in out.stderr
         assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+HOSTILE = textwrap.dedent(
+    """
+    import time
+
+    SPACE = {"parameters": [{"name": "x", "low": 0.0, "high": 1.0}]}
+
+    def huge(params):
+        return 10**400 if params["x"] < 2 else 0.0
+
+    def text(params):
+        return "1.5"
+
+    def boolean(params):
+        return True
+
+    def moves(params):
+        params["x"] = 99.0
+        return -params["x"]
+
+    def hangs(params):
+        while True:
+            try:
+                time.sleep(3600)
+            except Exception:
+                pass  # an objective that swallows what it can
+
+    def slow_first(params):
+        if params["x"] == 0.5:  # the centre: the first trial of --initial-design center
+            time.sleep(3600)
+        return -abs(params["x"] - 0.3)
+    """
+)
+
+
+def _optimize(tmp_path: Path, function: str, *extra: str) -> tuple[int, dict | None, str]:
+    (tmp_path / "hostile.py").write_text(HOSTILE)
+    out = run_graspbo(
+        "optimize", "--objective", f"hostile:{function}", "--trials", "3", "--json", *extra,
+        cwd=tmp_path, timeout=120,
+    )  # fmt: skip
+    data = json.loads(out.stdout) if out.stdout.strip() else None
+    return out.returncode, data, out.stderr
+
+
+def test_an_objective_of_10_to_the_400_is_a_failed_trial_not_an_overflow(tmp_path: Path) -> None:
+    # T4: float(10**400) raised OverflowError in Optimizer.tell: a traceback.
+    code, data, stderr = _optimize(tmp_path, "huge")
+    assert code == 2 and "Traceback" not in stderr and data is not None
+    assert [t["error"] for t in data["trials"]] == [
+        "objective returned an integer of 1329 bits: too large for a float"
+    ] * 3
+
+
+def test_a_string_or_a_boolean_from_an_objective_is_not_taken_as_a_number(tmp_path: Path) -> None:
+    # S8: float("1.5") and float(True) made them observations of 1.5 and 1.0.
+    for function, error in [
+        ("text", "objective returned str '1.5': expected a number"),
+        ("boolean", "objective returned bool True: expected a number"),
+    ]:
+        code, data, stderr = _optimize(tmp_path, function)
+        assert code == 2 and data is not None and data["best"] is None, stderr
+        assert {t["error"] for t in data["trials"]} == {error}
+
+
+def test_every_trial_failing_is_exit_2_with_one_line_after_the_results(tmp_path: Path) -> None:
+    # S13: optimize exited 0 with nothing found (run exits 2).
+    code, data, stderr = _optimize(tmp_path, "text")
+    assert code == 2 and data is not None and data["n_failed"] == 3
+    assert stderr.splitlines() == [
+        "graspbo optimize: error: every trial failed (3 of them); the first: objective "
+        "returned str '1.5': expected a number"
+    ]
+
+
+def test_an_objective_that_changes_its_params_does_not_move_the_recorded_point(
+    tmp_path: Path,
+) -> None:
+    # S7: the optimiser's own dict was passed: x = 99 was recorded, outside the space.
+    code, data, stderr = _optimize(tmp_path, "moves")
+    assert code == 0, stderr
+    assert data is not None and all(0.0 <= t["params"]["x"] <= 1.0 for t in data["trials"])
+    assert all(t["value"] == -99.0 for t in data["trials"])
+
+
+def test_an_objective_that_never_returns_fails_its_trial_at_the_timeout(tmp_path: Path) -> None:
+    # H2: optimize waited for it for ever.
+    started = time.monotonic()
+    code, data, stderr = _optimize(
+        tmp_path, "slow_first", "--trial-timeout", "1", "--initial-design", "center"
+    )
+    assert time.monotonic() - started < 60
+    assert code == 0, stderr
+    assert data is not None
+    first, *rest = data["trials"]
+    assert first["params"] == {"x": 0.5}
+    assert first["error"] == "objective did not return within 1 s (--trial-timeout)"
+    assert rest and all(t["value"] is not None for t in rest)
+
+
+def test_an_objective_that_swallows_the_timeout_fails_every_trial_in_seconds(
+    tmp_path: Path,
+) -> None:
+    started = time.monotonic()
+    code, data, stderr = _optimize(tmp_path, "hangs", "--trial-timeout", "0.5")
+    assert time.monotonic() - started < 60
+    assert code == 2 and data is not None, stderr
+    assert {t["error"] for t in data["trials"]} == {
+        "objective did not return within 0.5 s (--trial-timeout)"
+    }

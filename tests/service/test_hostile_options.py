@@ -47,6 +47,7 @@ REFUSED = [
     ("run", ["--objective", "branin"], "--xi", "nan", "expected paper, per_point or a finite"),
     ("optimize", ["--objective", "branin"], "--xi", "inf", "expected paper, per_point or a"),
     ("optimize", ["--objective", "branin"], "--xi", "lots", "in [0, 1000], got 'lots'"),
+    ("optimize", ["--objective", "branin"], "--trial-timeout", "0", "in (0, 86400] s"),
     # T7: a ValueError traceback from logging.
     ("worker", [], "--log-level", "LOUD", "expected one of DEBUG, INFO, WARNING"),
 ]

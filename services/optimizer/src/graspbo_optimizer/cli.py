@@ -9,6 +9,7 @@ import sys
 from typing import Any
 
 from graspbo_common.cli_types import (
+    TIMEOUT_S,
     FloatRange,
     finite_float,
     int_at_least,
@@ -238,6 +239,15 @@ def register(sub: Any) -> None:
     p.add_argument("--objective", required=True, help="built-in name or package.module:function")
     p.add_argument("--space", default=None, help="TOML file with the parameter space")
     p.add_argument("--trials", type=int_at_least(1), default=40, help="trial budget (default 40)")
+    p.add_argument(
+        "--trial-timeout",
+        type=TIMEOUT_S,
+        default=60.0,
+        metavar="S",
+        help=TIMEOUT_S.help(
+            "seconds the objective has per trial; a trial past it fails (default 60)"
+        ),
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     add_bo_arguments(p)
     p.set_defaults(handler=_optimize)
@@ -263,9 +273,19 @@ def _optimize(args: argparse.Namespace) -> int:
         params = ", ".join(f"{k}={v:.4g}" for k, v in record.params.items())
         print(f"trial {record.trial:4d}  {value:>12}  {params}", file=sys.stderr)
 
-    result = run_sequential(objective, optimizer, args.trials, on_trial=show)
+    result = run_sequential(
+        objective, optimizer, args.trials, on_trial=show, trial_timeout_s=args.trial_timeout
+    )
     out = result.to_dict(optimizer, objective)
-    if args.json:
+    _print_result(out, args.json)
+    if out["n_failed"] == out["n_trials"]:
+        first = result.trials[0].error if result.trials else None
+        raise GraspboError(f"every trial failed ({out['n_failed']} of them); the first: {first}")
+    return 0
+
+
+def _print_result(out: dict[str, Any], as_json: bool) -> None:
+    if as_json:
         json.dump(out, sys.stdout)
         sys.stdout.write("\n")
     else:
@@ -282,4 +302,3 @@ def _optimize(args: argparse.Namespace) -> int:
                 f"at trial "
                 f"{chosen['trial']}: {params}"
             )
-    return 0

@@ -38,6 +38,7 @@ from typing import Any, Literal
 
 import numpy as np
 from graspbo_common.errors import GraspboError
+from graspbo_common.objective_types import ObjectiveError, objective_value
 from graspbo_common.space import ParameterSpace
 from numpy.typing import NDArray
 
@@ -393,11 +394,9 @@ class Optimizer:
         """Report the quality of a trial; NaN or inf marks the trial failed."""
         record = self._pending_record(trial)
         try:
-            value = float(value)
-        except (TypeError, ValueError):
-            return self.tell_failed(trial, f"objective returned {value!r}, expected a float")
-        if not math.isfinite(value):
-            return self.tell_failed(trial, f"objective returned {value}, expected a finite float")
+            value = objective_value(value)
+        except ObjectiveError as exc:
+            return self.tell_failed(trial, str(exc))
         record.state = "complete"
         record.value = value
         best = self._best

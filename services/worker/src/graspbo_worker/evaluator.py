@@ -26,6 +26,7 @@ from typing import Any
 from graspbo_common.errors import GraspboError
 from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objective import Objective, load_objective
+from graspbo_common.objective_types import objective_value
 from graspbo_common.protocol import (
     MAX_EXECUTIONS,
     GraspData,
@@ -100,7 +101,7 @@ class TrialEvaluator:
             self._objectives[key] = objective
         values = objective.space.validate(params)
         started = time.perf_counter()
-        value = float(objective.function(values))
+        value = objective_value(objective.function(values))
         return Evaluation(value=value, seconds=time.perf_counter() - started)
 
     def simulator(self) -> Any:
