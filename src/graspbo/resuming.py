@@ -171,6 +171,11 @@ def plan_resume(args: argparse.Namespace) -> ResumePlan:
     RunLock(run_dir).release()
     header, trials, stopped = replay(read_journal(path))
     run = settings_of_header(header, path)
+    if args.max_trials is not None and args.max_trials < len(trials):
+        raise GraspboError(
+            f"argument --max-trials: the run has {len(trials)} trials already: expected "
+            f"N >= {len(trials)} (a budget is the total, not the trials to add)"
+        )
     conflicts = _conflicts(args, run)
     if conflicts:
         raise GraspboError(

@@ -94,7 +94,7 @@ def test_resume_validates_max_trials_as_a_new_run_does(finished_run: Path, budge
     assert _files(finished_run) == before
 
 
-@pytest.mark.parametrize("budget", [[], ["--max-trials", "3"], ["--max-trials", "2"]])
+@pytest.mark.parametrize("budget", [[], ["--max-trials", "3"]])
 def test_a_finished_run_says_so_and_changes_nothing(finished_run: Path, budget: list[str]) -> None:
     before = _files(finished_run)
     out = run_graspbo("run", "--resume", str(finished_run), *FAST, *budget)
@@ -118,3 +118,17 @@ def test_more_trials_continue_a_finished_run_with_the_new_timeout(tmp_path: Path
     assert_each_trial_completed_once(records, 4)
     (resumed,) = [r for r in records if r["event"] == "resumed"]
     assert resumed["max_trials"] == 4 and resumed["trial_timeout_s"] == 30.0
+
+
+@pytest.mark.parametrize("budget", ["2", "1"])
+def test_a_budget_below_the_trials_done_is_refused_naming_it(
+    finished_run: Path, budget: str
+) -> None:
+    # S9: accepted as "finished", and the progress line of an interrupted run read "12/5".
+    before = _files(finished_run)
+    out = run_graspbo("run", "--resume", str(finished_run), *FAST, "--max-trials", budget)
+    assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
+    assert out.stderr.startswith(
+        "graspbo run: error: argument --max-trials: the run has 3 trials already: expected N >= 3"
+    )
+    assert _files(finished_run) == before
