@@ -647,8 +647,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     plan, settings = _plan(args)
     if plan is not None and plan.finished:
-        print(f"graspbo run: {plan.finished}", file=sys.stderr)
-        return 0
+        return _leave_finished(plan, args.resume, "run")
     port = args.port or free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     progress = ProgressLine(args.quiet or args.json)
@@ -686,6 +685,29 @@ def cmd_run(args: argparse.Namespace) -> int:
     finally:
         stop_processes(procs)
         session.close()
+
+
+def _leave_finished(plan: ResumePlan, run_dir: Path, command: str) -> int:
+    """A finished run is left as it is, but for a summary.json that is missing or torn:
+    that is rewritten from the journal, and said."""
+    if plan.summary_problem is None:
+        print(f"graspbo {command}: {plan.finished}", file=sys.stderr)
+        return 0
+    from graspbo_optimizer.service import OptimizerService
+
+    path = run_dir / "summary.json"
+    failure = OptimizerService.rewrite_summary(run_dir)
+    if failure is not None:
+        raise GraspboError(
+            f"{path} {plan.summary_problem} and could not be rewritten ({failure}); the "
+            f"journal {run_dir / 'trials.jsonl'} holds the run"
+        )
+    finished = (plan.finished or "").replace("nothing was changed", "nothing else was changed")
+    print(
+        f"graspbo {command}: {path} {plan.summary_problem}: rewritten from the journal; {finished}",
+        file=sys.stderr,
+    )
+    return 0
 
 
 def _plan(args: argparse.Namespace) -> tuple[ResumePlan | None, Any]:
@@ -756,8 +778,7 @@ def cmd_optimizer(args: argparse.Namespace) -> int:
     progress = ProgressLine(args.quiet or args.json)
     plan, settings = _plan(args)
     if plan is not None and plan.finished:
-        print(f"graspbo optimizer: {plan.finished}", file=sys.stderr)
-        return 0
+        return _leave_finished(plan, args.resume, "optimizer")
     connect = args.connect or (None if args.zenoh_config else [DEFAULT_ENDPOINT])
     config = session_config("client", connect, config_file=args.zenoh_config)
     with open_session(config, "client") as session:

@@ -75,6 +75,10 @@ class ResumePlan:
     finished: str | None = None
     overrides: dict[str, Any] = field(default_factory=dict)
     space: Any = None
+    # Of a finished run: what is wrong with its summary.json (None: it is whole), so that
+    # the resume rewrites it from the journal; a process killed between the journal's
+    # stopped record and the summary leaves none.
+    summary_problem: str | None = None
 
 
 def _flag(dest: str) -> str:
@@ -189,6 +193,7 @@ def plan_resume(args: argparse.Namespace) -> ResumePlan:
             finished=f"run {run.run_id} is finished (stopped by {stopped} after {done} trials); "
             f"nothing was changed: ask for more with --max-trials N (N > {done})",
             space=run.space,
+            summary_problem=_summary_problem(run_dir / "summary.json", run.run_id),
         )
     overrides = {
         setting: getattr(args, dest)
@@ -198,3 +203,18 @@ def plan_resume(args: argparse.Namespace) -> ResumePlan:
     if args.no_journal_fsync:
         overrides["journal_fsync"] = False
     return ResumePlan(overrides=overrides, space=run.space)
+
+
+def _summary_problem(path: Path, run_id: str) -> str | None:
+    """Why ``path`` is not the summary of run ``run_id``, or None if it is."""
+    try:
+        data = json.loads(path.read_bytes())
+    except FileNotFoundError:
+        return "was missing"
+    except OSError as exc:
+        return f"could not be read ({exc.strerror or exc})"
+    except ValueError:
+        return "was torn (not JSON)"
+    if not isinstance(data, dict) or data.get("run_id") != run_id:
+        return "was not this run's summary"
+    return None

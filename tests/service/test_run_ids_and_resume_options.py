@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 from launching import SLOW_OBJECTIVE, assert_each_trial_completed_once
@@ -132,3 +133,42 @@ def test_a_budget_below_the_trials_done_is_refused_naming_it(
         "graspbo run: error: argument --max-trials: the run has 3 trials already: expected N >= 3"
     )
     assert _files(finished_run) == before
+
+
+@pytest.mark.parametrize(
+    ("damage", "problem"),
+    [
+        (lambda p: p.unlink(), "was missing"),
+        (lambda p: p.write_bytes(p.read_bytes()[:40]), "was torn (not JSON)"),
+    ],
+    ids=["missing", "torn"],
+)
+def test_resume_rewrites_the_summary_of_a_finished_run_from_its_journal(
+    tmp_path: Path, damage: Any, problem: str
+) -> None:
+    # D1: a SIGKILL between the journal's stopped record and summary.json lost the summary
+    # for good: the resume said "finished ... nothing was changed".
+    (tmp_path / "slow.py").write_text(SLOW_OBJECTIVE)
+    out = run_graspbo(
+        "run", "--objective", "slow:quality", *FAST, "--max-trials", "3", cwd=tmp_path, check=True
+    )
+    written = json.loads(out.stdout)
+    run_dir = Path(written.pop("run_dir"))
+    journal = (run_dir / "trials.jsonl").read_bytes()
+    damage(run_dir / "summary.json")
+    out = run_graspbo("run", "--resume", str(run_dir), cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert out.stderr.splitlines() == [
+        f"graspbo run: {run_dir / 'summary.json'} {problem}: rewritten from the journal; run "
+        f"{written['run_id']} is finished (stopped by budget after 3 trials); nothing else was "
+        "changed: ask for more with --max-trials N (N > 3)"
+    ]
+    rewritten = json.loads((run_dir / "summary.json").read_text())
+    assert rewritten.pop("rewritten_from_journal") is True
+    for key in ("run_id", "objective", "stopped_by", "best", "incumbent", "counts", "robust"):
+        assert rewritten[key] == written[key], key
+    assert rewritten["workers_seen"] == written["workers_seen"]
+    assert abs(rewritten["seconds"] - written["seconds"]) < 1.0
+    assert (run_dir / "trials.jsonl").read_bytes() == journal  # the journal is untouched
+    again = run_graspbo("run", "--resume", str(run_dir), cwd=tmp_path)
+    assert "is finished" in again.stderr and "rewritten" not in again.stderr

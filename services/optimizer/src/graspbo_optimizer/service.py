@@ -385,6 +385,43 @@ class OptimizerService:
             service._attempts.setdefault(k, history.attempt)
         return service
 
+    @classmethod
+    def rewrite_summary(cls, run_dir: Path) -> str | None:
+        """Write ``summary.json`` of a finished run anew from its journal, holding the run's
+        lock (a process killed between the stopped record and the summary left none, or
+        half of one). Why it could not be written, or None.
+
+        The counts, the seconds and the workers are those of the part of the run that
+        stopped (since its last start or resume), as the lost summary had them; the
+        hyperparameters are fitted anew to the same observations."""
+        journal, records = Journal.resume(Path(run_dir) / "trials.jsonl")
+        try:
+            since = max(i for i, r in enumerate(records) if r["event"] in ("run", "resumed"))
+            stopped = records[-1] if records[-1]["event"] == "stopped" else None
+            if stopped is None:
+                raise JournalError(f"{journal.path}: the run did not stop: resume it instead")
+            service = cls._replayed(None, run_dir, records, {})  # type: ignore[arg-type]
+            part = records[since + 1 :]
+            service.robust = stopped.get("robust")
+            service.counts["reissued"] = sum(r["event"] == "reissued" for r in part)
+            service._workers_seen = {r["worker"] for r in part if r.get("worker")}
+            if service.optimizer.n_complete >= 2:
+                with contextlib.suppress(Exception):  # the summary, not the model, matters
+                    service.optimizer.model()
+            summary = service.summary(stopped["reason"])
+            seconds = float(stopped["t"]) - float(records[since]["t"])
+            summary["seconds"] = seconds
+            summary["trials_per_second"] = (
+                service.counts["complete"] / seconds if seconds > 0 else None
+            )
+            summary["incumbent"] = stopped.get("incumbent", summary["incumbent"])
+            summary["rewritten_from_journal"] = True
+            return write_atomically(
+                Path(run_dir) / "summary.json", (json.dumps(summary, indent=2) + "\n").encode()
+            )
+        finally:
+            journal.close()
+
     def close(self) -> None:
         """Close the journal and free the run's lock (:meth:`run` does this at its end)."""
         if self._journal is not None:
