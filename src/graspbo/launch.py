@@ -541,7 +541,8 @@ def _serve_until_done(
     def stop(signum: int, _frame: Any) -> None:
         service.stop_requested.set()
 
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    # A closed terminal (SIGHUP) ends a run as Ctrl-C does: journal closed, summary written.
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         previous[sig] = signal.signal(sig, stop)
     try:
         summary = service.run()

@@ -207,6 +207,24 @@ def test_ctrl_c_leaves_a_consistent_journal_and_no_process(
     assert not any(pid_alive(w["pid"]) for w in workers)
 
 
+def test_a_closed_terminal_ends_the_run_as_ctrl_c_does_with_its_summary(
+    slow_objective: Path, launches: list[Launch]
+) -> None:
+    # C5: SIGHUP's default action killed `run` at once: no message, no summary.json.
+    launch = Launch(slow_objective, *RUN, "--max-trials", "30", sleep_s=0.2)
+    launches.append(launch)
+    launch.wait_for(lambda r: len(completed(r)) >= 2, what="two trials")
+    workers = launch.workers()
+    os.kill(launch.proc.pid, signal.SIGHUP)
+    assert launch.wait(timeout=30) == 130
+    summary = json.loads((launch.run_dir() / "summary.json").read_text())
+    assert summary["stopped_by"] == "interrupted"
+    printed = (slow_objective / "launch.log").read_text().splitlines()
+    assert json.loads(printed[-1])["run_id"] == summary["run_id"]  # the summary, printed
+    time.sleep(0.5)
+    assert not any(pid_alive(w["pid"]) for w in workers)
+
+
 def test_a_reply_that_misses_its_deadline_is_reissued_then_the_trial_fails(
     slow_objective: Path,
 ) -> None:
