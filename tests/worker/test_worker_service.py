@@ -19,6 +19,7 @@ from graspbo_common.protocol import (
     PROTOCOL_VERSION,
     ObjectiveSpec,
     ParameterSpec,
+    PoseNoiseSpec,
     TrialError,
     TrialResult,
 )
@@ -159,6 +160,24 @@ def test_malformed_payload_gets_an_error_reply_and_the_worker_keeps_serving(
     t = time.perf_counter()
     reply = one(worker_session, trial_request(ObjectiveSpec("branin"), {"x1": 0.0, "x2": 0.0}))
     assert isinstance(reply, TrialResult) and time.perf_counter() - t < 5
+
+
+def test_a_grasp_that_comes_out_nan_is_a_failed_evaluation_not_a_malformed_reply(
+    worker_session,
+) -> None:
+    # H3: pose noise of 1e300 m (refused by the command line now, not by the protocol) gave
+    # NaN link poses, sent as JSON null: the optimiser called the reply malformed and
+    # benched a healthy worker for 30 s.
+    noise = PoseNoiseSpec(position_sigma_m=1e300)
+    request = trial_request(
+        ObjectiveSpec("grasp", object="sphere", noise=noise), {"distance_m": 0.01, "offset_m": 0.0}
+    )
+    reply = one(worker_session, request)
+    assert isinstance(reply, TrialError) and reply.kind == "non_finite", reply
+    assert reply.error.startswith("the evaluation produced a non-finite "), reply.error
+    assert "=nan" in reply.error or "=inf" in reply.error or "=-inf" in reply.error
+    good = one(worker_session, trial_request(ObjectiveSpec("branin"), {"x1": 0.0, "x2": 0.0}))
+    assert isinstance(good, TrialResult)
 
 
 def test_a_worker_whose_parent_dies_mid_trial_does_not_outlive_it(tmp_path) -> None:

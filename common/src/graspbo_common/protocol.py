@@ -18,6 +18,7 @@ Version 2 carries the space inline; version 1 named a file on the worker's host
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any, Literal
 
 import msgspec
@@ -42,6 +43,7 @@ __all__ = [
     "decode_reply",
     "decode_request",
     "encode",
+    "non_finite_field",
 ]
 
 PROTOCOL_VERSION = 2
@@ -225,6 +227,23 @@ _reply_decoder = msgspec.json.Decoder(TrialResult | TrialError)
 
 def encode(message: msgspec.Struct) -> bytes:
     return _encoder.encode(message)
+
+
+def non_finite_field(value: Any, path: str) -> str | None:
+    """The first field under ``value`` (named from ``path``) that holds NaN or an infinity,
+    as ``path.key[3]=nan``; None if every number in it is finite. JSON has no NaN: encoded,
+    such a field would be ``null``, and a reply with it malformed."""
+    builtins = msgspec.to_builtins(value, enc_hook=_enc_hook)
+    stack: list[tuple[str, Any]] = [(path, builtins)]
+    while stack:
+        where, item = stack.pop()
+        if isinstance(item, float) and not math.isfinite(item):
+            return f"{where}={item}"
+        if isinstance(item, dict):
+            stack.extend((f"{where}.{k}", v) for k, v in reversed(item.items()))
+        elif isinstance(item, list):
+            stack.extend((f"{where}[{i}]", v) for i, v in reversed(list(enumerate(item))))
+    return None
 
 
 def _check_version(message: Any) -> Any:

@@ -38,6 +38,7 @@ from graspbo_common.protocol import (
     TrialResult,
     decode_request,
     encode,
+    non_finite_field,
 )
 from graspbo_common.zenoh_config import (
     DEFAULT_ENDPOINT,
@@ -235,6 +236,13 @@ class WorkerService:
             return TrialError(
                 **base, error=f"objective returned {evaluation.value}", kind="non_finite"
             )
+        bad = _non_finite(evaluation)
+        if bad is not None:
+            # A failed evaluation, not a reply the optimiser would call malformed and count
+            # against this worker: the numbers are wrong, not the worker.
+            return TrialError(
+                **base, error=f"the evaluation produced a non-finite {bad}", kind="non_finite"
+            )
         return TrialResult(
             **base,
             value=evaluation.value,
@@ -243,6 +251,15 @@ class WorkerService:
             diagnostics=evaluation.diagnostics,
             grasp=evaluation.grasp,
         )
+
+
+def _non_finite(evaluation: Any) -> str | None:
+    """The first of an evaluation's reported numbers that is NaN or infinite, named."""
+    if evaluation.value_noise_free is not None and not math.isfinite(evaluation.value_noise_free):
+        return f"value_noise_free={evaluation.value_noise_free}"
+    return non_finite_field(evaluation.diagnostics, "diagnostics") or non_finite_field(
+        evaluation.grasp, "grasp"
+    )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
