@@ -225,6 +225,29 @@ def test_a_closed_terminal_ends_the_run_as_ctrl_c_does_with_its_summary(
     assert not any(pid_alive(w["pid"]) for w in workers)
 
 
+def test_a_recording_writer_killed_at_its_start_is_not_called_incomplete(
+    slow_objective: Path, launches: list[Launch]
+) -> None:
+    # C4: "recording.rrd is incomplete" named a file that was never created. The writer
+    # takes about half a second to import Rerun before it creates the file: killed as soon
+    # as it is listed, it has written nothing.
+    launch = Launch(slow_objective, *RUN, "--max-trials", "4", sleep_s=0.2)
+    launches.append(launch)
+    deadline = time.monotonic() + 60
+    while not (writers := [p for p in launch.processes() if p["role"] == "recording-writer"]):
+        assert time.monotonic() < deadline, "no recording writer was listed"
+        time.sleep(0.01)
+    os.kill(writers[0]["pid"], signal.SIGKILL)
+    assert launch.wait(timeout=60) == 0
+    log = (slow_objective / "launch.log").read_text()
+    path = launch.run_dir() / "recording.rrd"
+    if path.exists():  # the writer was quicker than the kill: its file is cut short
+        assert f"the recording {path.relative_to(slow_objective)} is incomplete" in log, log
+    else:
+        assert "incomplete" not in log, log
+        assert "no recording was written: its writer failed before creating " in log, log
+
+
 def test_a_reply_that_misses_its_deadline_is_reissued_then_the_trial_fails(
     slow_objective: Path,
 ) -> None:

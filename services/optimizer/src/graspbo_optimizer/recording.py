@@ -429,7 +429,12 @@ class RerunRecorder(RunObserver):
                 "the Rerun writer exited %s; see its messages above", self._writer.returncode
             )
         if self._writer.returncode != 0 or self._failed.is_set():
-            self.failure = f"the recording {self.path} is incomplete (its writer failed)"
+            written = self.path is not None and self.path.exists()
+            self.failure = (
+                f"the recording {self.path} is incomplete (its writer failed)"
+                if written
+                else f"no recording was written: its writer failed before creating {self.path}"
+            )
 
     # ---------------------------------------------------------------- helpers
     def _put(self, trial: int | None, message: Message) -> None:
