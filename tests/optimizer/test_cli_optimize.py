@@ -172,6 +172,13 @@ HOSTILE = textwrap.dedent(
             except Exception:
                 pass  # an objective that swallows what it can
 
+    def deaf(params):
+        while True:
+            try:
+                time.sleep(3600)
+            except BaseException:
+                pass  # not even the timeout's own exception ends it
+
     def slow_first(params):
         if params["x"] == 0.5:  # the centre: the first trial of --initial-design center
             time.sleep(3600)
@@ -255,3 +262,15 @@ def test_an_objective_that_swallows_the_timeout_fails_every_trial_in_seconds(
     assert {t["error"] for t in data["trials"]} == {
         "objective did not return within 0.5 s (--trial-timeout)"
     }
+
+
+def test_an_objective_deaf_to_the_timeout_ends_optimize_with_one_line(tmp_path: Path) -> None:
+    # Past its deadline and the grace after it, the process ends: a hang is never the answer.
+    started = time.monotonic()
+    code, data, stderr = _optimize(tmp_path, "deaf", "--trial-timeout", "0.5")
+    assert time.monotonic() - started < 40
+    assert code == 2 and data is None
+    assert stderr.splitlines() == [
+        "graspbo optimize: error: the objective did not return within 10.5 s and could not be "
+        "interrupted (it ignores signals); the trials before it are lost"
+    ]

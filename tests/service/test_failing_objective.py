@@ -104,3 +104,36 @@ def test_a_spent_budget_ends_the_run_while_every_worker_is_quarantined(tmp_path:
     finally:
         router.terminate()
         router.wait(timeout=10)
+
+
+NOT_NUMBERS = textwrap.dedent(
+    """
+    SPACE = {"parameters": [{"name": "a", "low": 0.0, "high": 1.0}]}
+
+    def text(params):
+        return "1.5"
+
+    def huge(params):
+        return 10**400
+    """
+)
+
+
+def test_a_worker_takes_no_string_and_no_huge_integer_for_a_quality(tmp_path: Path) -> None:
+    # S8, T4 on a worker: float("1.5") made it an observation of 1.5; 10**400 an
+    # OverflowError named by its type only.
+    (tmp_path / "values.py").write_text(NOT_NUMBERS)
+    for function, error in [
+        ("text", "objective returned str '1.5': expected a number"),
+        ("huge", "objective returned an integer of 1329 bits: too large for a float"),
+    ]:
+        out = run_graspbo(
+            "run", "--objective", f"values:{function}", "--max-trials", "2", "--workers", "1",
+            "--no-record", "--quiet", "--json", cwd=tmp_path, timeout=120,
+        )  # fmt: skip
+        assert out.returncode == 2, out.stderr
+        summary = json.loads(out.stdout)
+        assert summary["best"] is None and summary["counts"]["failed"] == 2
+        journal = Path(summary["run_dir"], "trials.jsonl").read_text().splitlines()
+        errors = {json.loads(x)["error"] for x in journal if '"event":"failed"' in x}
+        assert errors == {f"{summary['run_id'][-40:].lstrip('-.')}-w0: {error}"}, errors
