@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 import textwrap
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from support import run_graspbo
 
@@ -71,7 +73,6 @@ def test_a_spent_budget_ends_the_run_while_every_worker_is_quarantined(tmp_path:
     for 30 s, and with the budget of 3 spent the run ends at once all the same."""
     import subprocess
 
-    import zenoh
     from graspbo_common import keys
     from graspbo_common.zenoh_config import session_config
     from support import GRASPBO
@@ -86,8 +87,7 @@ def test_a_spent_budget_ends_the_run_while_every_worker_is_quarantined(tmp_path:
         stderr=subprocess.DEVNULL,
     )
     try:
-        time.sleep(0.5)
-        with zenoh.open(session_config("client", [endpoint])) as session:
+        with _session_when_listening(lambda: session_config("client", [endpoint])) as session:
             ghost = session.liveliness().declare_token(keys.worker_alive("ghost"))
             started = time.monotonic()
             out = run_graspbo(
@@ -104,6 +104,21 @@ def test_a_spent_budget_ends_the_run_while_every_worker_is_quarantined(tmp_path:
     finally:
         router.terminate()
         router.wait(timeout=10)
+
+
+def _session_when_listening(config: Callable[[], Any]) -> Any:
+    """A client session on a router just started: half a second was not always enough for it
+    to listen on a loaded machine."""
+    import zenoh
+
+    deadline = time.monotonic() + 20
+    while True:
+        try:
+            return zenoh.open(config())
+        except zenoh.ZError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
 
 
 NOT_NUMBERS = textwrap.dedent(
