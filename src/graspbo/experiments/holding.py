@@ -56,16 +56,17 @@ def peak_width(quality: np.ndarray) -> dict[str, float]:
     q = np.where(np.isfinite(quality), quality, -np.inf)
     best = float(q.max())
     i, j = (int(v) for v in np.unravel_index(int(np.argmax(q)), q.shape))
+    # A neighbour whose closing failed (NaN) has no value to compare.
     around = [
         q[a, b]
         for a in range(max(0, i - 1), min(q.shape[0], i + 2))
         for b in range(max(0, j - 1), min(q.shape[1], j + 2))
-        if (a, b) != (i, j)
+        if (a, b) != (i, j) and np.isfinite(q[a, b])
     ]
     return {
         "max": best,
         "within_5_fraction": float(np.mean(q >= best - 0.05 * abs(best))),
-        "neighbour_median_share": float(np.median(around)) / best if best > 0 else 0.0,
+        "neighbour_median_share": float(np.median(around)) / best if best > 0 and around else 0.0,
     }
 
 
