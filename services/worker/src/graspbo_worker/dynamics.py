@@ -647,7 +647,7 @@ def _settled(
         self_touching |= {int(p[3]), int(p[4])}
     stops = {}
     for d in motors.drives:
-        links = _finger_links(hand, d)
+        links = _finger_links(c, hand, d)
         q = joints[d.joint]
         if links & touching:
             stops[d.finger] = "object"
@@ -658,7 +658,7 @@ def _settled(
     return Settled(position, rotation, joints, stops, forces, simulated_s, steps, ejected, at_rest)
 
 
-def _finger_links(hand: DynamicHand, drive: FingerDrive) -> set[int]:
+def _finger_links(client: int, hand: DynamicHand, drive: FingerDrive) -> set[int]:
     """The links a finger's joints move: its motor joint's child and the coupled joint's."""
     links = {hand.joint_index[drive.joint]}
     if drive.coupled is not None:
@@ -670,7 +670,7 @@ def _finger_links(hand: DynamicHand, drive: FingerDrive) -> set[int]:
     for _, index in hand.link_index.items():
         if index < 0:
             continue
-        parent = pb.getJointInfo(hand.body, index)[16]
+        parent = pb.getJointInfo(hand.body, index, physicsClientId=client)[16]
         if parent in links:
             extra.add(index)
     return links | extra
