@@ -163,6 +163,9 @@ class DynamicWorld:
         self.client = pb.connect(pb.DIRECT)
         self._hands: dict[str, DynamicHand] = {}
         self._objects: dict[str, FreeObject] = {}
+        self._mass_properties: dict[
+            str, tuple[float, tuple[float, float, float], NDArray[np.float64]]
+        ] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -254,7 +257,11 @@ class DynamicWorld:
         import pybullet as pb
 
         c = self.client
-        mass, inertia, axes = _mass_properties(vertices, faces, sphere_radius_m)
+        known = self._mass_properties.get(key)
+        if known is None:
+            known = _mass_properties(vertices, faces, sphere_radius_m)
+            self._mass_properties[key] = known  # kept across resets: the same mesh's
+        mass, inertia, axes = known
         if sphere_radius_m is not None:
             shape = pb.createCollisionShape(
                 pb.GEOM_SPHERE, radius=sphere_radius_m, physicsClientId=c
