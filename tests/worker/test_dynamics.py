@@ -112,6 +112,43 @@ def test_a_closing_that_does_not_come_to_rest_is_a_failed_evaluation_and_the_nex
     assert sim.evaluate("cylinder", {"distance_m": 0.02}, physics="dynamic").force_closure
 
 
+def test_a_closing_that_touches_nothing_ends_as_the_stepped_closing_would(
+    sim: GraspSimulator, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # Every finger sweeps past the sphere (the kinematic closing stops none on it), so the
+    # dynamics are not stepped; stepping them anyway must give the same grasp.
+    from graspbo_worker.free_closing import FreeClosing
+
+    request = {"distance_m": 0.0895, "offset_m": 0.077}
+    skipped = sim.evaluate("sphere", request, physics="dynamic", lift_test=True)
+    urdf = sim._ensure_world().hand_urdf("barrett")
+
+    def stepped(self: FreeClosing, obj: object, model: object, placement: object,
+                opened: object, closed: tuple[object, object], closure: str,
+                mass_kg: float | None, lift_test: bool) -> object:  # fmt: skip
+        return self.close(obj, "barrett", model, urdf, placement, opened, closed[0],  # type: ignore[arg-type]
+                          closure, mass_kg, lift_test)  # fmt: skip
+
+    monkeypatch.setattr(FreeClosing, "untouched", stepped)
+    full = sim.evaluate("sphere", request, physics="dynamic", lift_test=True)
+    assert full.object_displacement_m == skipped.object_displacement_m == 0.0
+    assert skipped.quality == full.quality and skipped.n_contacts == full.n_contacts == 0
+    for name, angle in skipped.joint_angles_rad.items():
+        assert abs(full.joint_angles_rad[name] - angle) < 1e-3, name
+    assert skipped.held is full.held is False
+    assert skipped.lift is not None and skipped.lift["survived"] == []
+
+
+def test_an_object_a_fingertip_flicks_away_ends_the_closing_when_it_drifts_off(
+    sim: GraspSimulator,
+) -> None:
+    # A fingertip throws the sphere out of the hand; the hand stops while the sphere is still
+    # within the fingers' reach, drifting off: the closing ends then, touching nothing.
+    outcome = sim.evaluate("sphere", {"distance_m": 0.0629, "offset_m": -0.0278}, physics="dynamic")
+    assert outcome.n_contacts == 0 and outcome.object_displacement_m > 0.02
+    assert outcome.simulated_s < dynamics.MAX_CLOSING_S
+
+
 @pytest.mark.parametrize(
     ("extra", "message"),
     [

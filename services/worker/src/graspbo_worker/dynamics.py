@@ -71,6 +71,9 @@ STALL_FRACTION = 0.02  # a motor below this share of its speed has stalled
 LIMIT_TOLERANCE = 1e-3
 BLOW_UP_SPEED_M_S = 20.0
 EJECTED_MARGIN_M = 0.02
+# A free object this much farther from the stalled hand than at the last check drifts away.
+DRIFT_M = 1e-4
+DRIFT_RANGE_M = 0.05
 GEAR_MAX_FORCE = 100.0
 GEAR_ERP = 0.8
 FINGER_DAMPING = 0.0
@@ -166,6 +169,9 @@ class DynamicWorld:
         self._mass_properties: dict[
             str, tuple[float, tuple[float, float, float], NDArray[np.float64]]
         ] = {}
+        # Kept across resets, as the mass properties: an object's parts as one OBJ text (the
+        # hulls' faces, which take longer to write out than the engine takes to read them).
+        self._compound_obj: dict[str, str] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -257,11 +263,7 @@ class DynamicWorld:
         import pybullet as pb
 
         c = self.client
-        known = self._mass_properties.get(key)
-        if known is None:
-            known = _mass_properties(vertices, faces, sphere_radius_m)
-            self._mass_properties[key] = known  # kept across resets: the same mesh's
-        mass, inertia, axes = known
+        mass, inertia, axes = self.mass_properties(key, vertices, faces, sphere_radius_m)
         if sphere_radius_m is not None:
             shape = pb.createCollisionShape(
                 pb.GEOM_SPHERE, radius=sphere_radius_m, physicsClientId=c
@@ -271,10 +273,28 @@ class DynamicWorld:
                 pb.GEOM_MESH, vertices=vertices.tolist(), physicsClientId=c
             )
         else:
-            shape = _compound_shape(c, parts)
+            text = self._compound_obj.get(key)
+            if text is None:
+                text = self._compound_obj[key] = _compound_obj(parts)
+            shape = _compound_shape(c, text)
         obj = FreeObject(shape, mu, mass, inertia, rho_m, axes)
         self._objects[key] = obj
         return obj
+
+    def mass_properties(
+        self,
+        key: str,
+        vertices: NDArray[np.float64],
+        faces: NDArray[np.int64],
+        sphere_radius_m: float | None,
+    ) -> tuple[float, tuple[float, float, float], NDArray[np.float64]]:
+        """The object's mass at DENSITY_KG_M3, principal moments and axes (kept across
+        resets: the same mesh's)."""
+        known = self._mass_properties.get(key)
+        if known is None:
+            known = _mass_properties(vertices, faces, sphere_radius_m)
+            self._mass_properties[key] = known
+        return known
 
     def fresh_body(self, obj: FreeObject, mass_kg: float | None) -> None:
         """Replace the object's body by a new one at rest at the origin (mass ``mass_kg``,
@@ -312,13 +332,8 @@ class DynamicWorld:
             pb.disconnect(self.client)
 
 
-def _compound_shape(client: int, parts: Sequence[NDArray[np.float64]]) -> int:
-    """One compound shape of convex hulls: PyBullet makes one from an OBJ file of several
-    objects (and from nothing else without links that would each need a mass)."""
-    import os
-    import tempfile
-
-    import pybullet as pb
+def _compound_obj(parts: Sequence[NDArray[np.float64]]) -> str:
+    """The convex parts as one OBJ text of several objects, each its hull's faces."""
     from scipy.spatial import ConvexHull
 
     lines, base = [], 1
@@ -333,10 +348,21 @@ def _compound_shape(client: int, parts: Sequence[NDArray[np.float64]]) -> int:
             for simplex in hull.simplices
         ]
         base += len(points)
+    return "\n".join(lines) + "\n"
+
+
+def _compound_shape(client: int, obj_text: str) -> int:
+    """One compound shape of convex hulls: PyBullet makes one from an OBJ file of several
+    objects (and from nothing else without links that would each need a mass)."""
+    import os
+    import tempfile
+
+    import pybullet as pb
+
     handle, path = tempfile.mkstemp(suffix=".obj", prefix="graspbo-parts-")
     try:
         with os.fdopen(handle, "w") as out:
-            out.write("\n".join(lines) + "\n")
+            out.write(obj_text)
         return int(pb.createCollisionShape(pb.GEOM_MESH, fileName=path, physicsClientId=client))
     finally:
         os.unlink(path)
@@ -550,6 +576,7 @@ def _close_until_rest(
 
     c = world.client
     steps, ejected = 0, False
+    last_gap: float | None = None
     limit = int(MAX_CLOSING_S / STEP_S)
     window: list[tuple[Vector, NDArray[np.float64]] | None] = []
     while True:
@@ -560,10 +587,17 @@ def _close_until_rest(
         if float(np.linalg.norm(position - centre)) > reach:
             ejected = True
             break
+        stalled = motors.stalled(motors.joint_states())
+        # Thrown off: the hand has stopped, and the object, touching nothing, drifts away
+        # from it (without gravity it keeps going: nothing will touch it again).
+        gap = _gap(world, hand, obj) if stalled else None
+        if gap is not None and last_gap is not None and gap > last_gap + DRIFT_M:
+            ejected = True
+            break
+        last_gap = gap
         # At rest: every finger stalled, and the object has stayed within REST_MOVE_M and
         # REST_TURN_RAD of where it was REST_WINDOW checks ago (a window, not a speed: a
         # contact that chatters on a hull's edge never has a speed of zero).
-        stalled = motors.stalled(motors.joint_states())
         window.append(object_pose(world, obj) if stalled else None)
         window = window[-REST_WINDOW:]
         if len(window) == REST_WINDOW and all(w is not None for w in window):
@@ -583,6 +617,19 @@ def _close_until_rest(
                 f"time (object speed {speed * 1e3:.1f} mm/s)"
             )
     return steps, ejected, steps < limit or ejected
+
+
+def _gap(world: DynamicWorld, hand: DynamicHand, obj: FreeObject) -> float | None:
+    """The hand-object distance when they do not touch (None when they do), up to
+    ``DRIFT_RANGE_M``."""
+    import pybullet as pb
+
+    c = world.client
+    if pb.getContactPoints(hand.body, obj.body, physicsClientId=c):
+        return None
+    points = pb.getClosestPoints(hand.body, obj.body, DRIFT_RANGE_M, physicsClientId=c)
+    gap = min((float(p[8]) for p in points), default=DRIFT_RANGE_M)
+    return gap if gap > 0.0 else None
 
 
 def _touching(world: DynamicWorld, hand: DynamicHand, obj: FreeObject) -> bool:
@@ -753,6 +800,23 @@ def lift_and_shake(
     end, _ = object_pose(world, obj)
     slip = float(np.linalg.norm(end - start))
     return LiftShake(held, slip, tuple(survived), tuple(phases), steps)
+
+
+def free_fall(rotation: NDArray[np.float64]) -> LiftShake:
+    """The lift-and-shake test of an object the hand never touched: it stays where it floats
+    while the hand moves off, so relative to the palm it moves as the inertial force drives
+    it, stepped as the engine steps a free body (semi-implicit Euler, the body's damping)."""
+    velocity, position = np.zeros(3), np.zeros(3)
+    keep = (1.0 - OBJECT_DAMPING) ** STEP_S
+    phases: list[str] = []
+    steps = 0
+    for phase, acceleration in _accelerations(rotation):
+        if not phases or phases[-1] != phase:
+            phases.append(phase)
+        velocity = (velocity + (np.array([0.0, 0.0, -GRAVITY_M_S2]) - acceleration) * STEP_S) * keep
+        position = position + velocity * STEP_S
+        steps += 1
+    return LiftShake(False, float(np.linalg.norm(position)), (), tuple(phases), steps)
 
 
 def _in_hand(world: DynamicWorld, hand: DynamicHand, obj: FreeObject, start: Vector) -> bool:

@@ -24,6 +24,7 @@ from graspbo_worker.dynamics import (
     DynamicWorld,
     LiftShake,
     Settled,
+    free_fall,
     lift_and_shake,
     settle,
 )
@@ -118,6 +119,47 @@ class FreeClosing:
             ejected=settled.ejected,
             at_rest=settled.at_rest,
             lift=lift,
+        )
+
+    def untouched(
+        self,
+        obj: ObjectModel,
+        model: HandModel,
+        placement: tuple[Vector, NDArray[np.float64]],
+        open_joints: Mapping[str, float],
+        closed: tuple[Mapping[str, float], Mapping[str, str]],
+        closure: str,
+        mass_kg: float | None,
+        lift_test: bool,
+    ) -> Rest:
+        """The dynamic closing of a hand whose fingers sweep past the object without touching
+        it (the kinematic closing stopped none of them on it): nothing pushes the object, so
+        it does not move and the fingers end where the kinematic closing left them. Exact,
+        and it skips the closing's few hundred steps."""
+        assert obj.faces is not None
+        mass = self.world().mass_properties(
+            f"{obj.sha256}:{obj.name}", obj.vertices, obj.faces, obj.sphere_radius_m
+        )[0]
+        joints, stops = closed
+        drives = model.drives(closure)
+        simulated = max(
+            (abs(joints[d.joint] - open_joints[d.joint]) / d.velocity for d in drives),
+            default=0.0,
+        )
+        centre, rotation = placement
+        return Rest(
+            centre=centre,
+            rotation=rotation,
+            joints=dict(joints),
+            stops=dict(stops),
+            forces=[],
+            displacement_m=0.0,
+            rotation_rad=0.0,
+            simulated_s=simulated,
+            mass_kg=mass if mass_kg is None else mass_kg,
+            ejected=False,
+            at_rest=True,
+            lift=free_fall(rotation) if lift_test else None,
         )
 
     def close_world(self) -> None:

@@ -524,8 +524,7 @@ class GraspSimulator:
                 f"grasp of {object_name} at {dict(values)} cannot be completed: {exc}"
             ) from None
         except SimulationError as exc:
-            if self._free is not None:
-                self._free.close_world()  # a blown-up world is not reused
+            # The dynamic world is emptied before every closing: a blown-up one is reusable.
             raise EvaluationError(f"grasp of {object_name} at {dict(values)}: {exc}") from None
         except pb.error as exc:
             self._recover()
@@ -595,7 +594,7 @@ class GraspSimulator:
         joints, stops = hand.close(grasper, mode.closure)
         rest = None
         if mode.physics == "dynamic":
-            rest = self._settle(world, model, grasper, placement, opened, joints, mode)
+            rest = self._settle(world, model, grasper, placement, opened, (joints, stops), mode)
             joints, stops = dict(rest.joints), dict(rest.stops)
             placement = replace(placement, centre=rest.centre, rotation=rest.rotation)
 
@@ -629,15 +628,24 @@ class GraspSimulator:
         grasper: Grasper,
         placement: HandPlacement,
         opened: dict[str, float],
-        first_touch: dict[str, float],
+        closed: tuple[dict[str, float], dict[str, str]],
         mode: _Mode,
     ) -> Rest:
-        """The closing on the free object, and the grasper's hand where it came to rest."""
-        rest = self.free_closing().close(
-            model, mode.hand, mode.model, world.hand_urdf(mode.hand),
-            (placement.centre, placement.rotation), opened, first_touch, mode.closure,
-            mode.mass_kg, mode.lift_test,
-        )  # fmt: skip
+        """The closing on the free object, and the grasper's hand where it came to rest
+        (``closed``: the kinematic closing's joints and finger stops: each finger's first
+        touch)."""
+        free = self.free_closing()
+        pose = (placement.centre, placement.rotation)
+        if "object" in closed[1].values():
+            rest = free.close(
+                model, mode.hand, mode.model, world.hand_urdf(mode.hand), pose, opened,
+                closed[0], mode.closure, mode.mass_kg, mode.lift_test,
+            )  # fmt: skip
+        else:
+            rest = free.untouched(
+                model, mode.model, pose, opened, closed, mode.closure, mode.mass_kg,
+                mode.lift_test,
+            )  # fmt: skip
         grasper.set_pose(rest.centre, rest.rotation)
         for name, value in rest.joints.items():
             grasper.set_joint(name, value)
