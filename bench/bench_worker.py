@@ -13,7 +13,8 @@ evaluations that failed (the closing did not come to rest), those taken still cr
 the deepest hand-object overlap at rest. Goal there: <= 20 ms median per evaluation (<= 60 ms
 with ``--lift-test``), <= 5 min per 101 x 101 scan.
 
-Evaluations: ``--n`` grasps drawn uniformly (seeded) from each object's 2-D space
+Evaluations: ``--n`` grasps drawn uniformly (seeded; ``--points grid``: a ``--grid`` square
+grid instead) from each object's 2-D space
 (``distance_m``, ``offset_m``) for ``--hand`` (default barrett) in one process, after one
 warm-up per object (first use loads the mesh), in ``--repeats`` rounds over all objects.
 Prints the median over all rounds and the range of the per-round medians (the machine is
@@ -71,6 +72,7 @@ def bench_evaluations(
     hand: str,
     physics: str = "kinematic",
     lift_test: bool = False,
+    grid: int | None = None,
 ) -> None:
     from graspbo_common.objects import grasp_space
     from graspbo_worker.simulator import EvaluationError, GraspSimulator
@@ -78,9 +80,14 @@ def bench_evaluations(
     rng = np.random.default_rng(seed)
     sim = GraspSimulator()
     points = {}
+    if grid is not None:
+        axis = np.linspace(0.0, 1.0, grid)
+        units = np.array([[u, v] for u in axis for v in axis])
+        n = len(units)
     for name, obj in objects.items():
         space = grasp_space(obj, 2, hand=hand)
-        points[name] = [space.from_unit(u) for u in rng.random((n, space.dim))]
+        drawn = units if grid is not None else rng.random((n, space.dim))
+        points[name] = [space.from_unit(u) for u in drawn]
         sim.evaluate(obj, points[name][0], hand=hand)  # warm-up: mesh and hand load
     options: dict[str, Any] = {"hand": hand, "physics": physics, "lift_test": lift_test}
     # Round k times the same grasps on every object in turn: a burst of load on this shared
@@ -109,9 +116,10 @@ def bench_evaluations(
                         dynamic[name][1] += outcome.at_rest is False
                         dynamic[name][2] = max(dynamic[name][2], outcome.penetration_m)
                         dynamic[name][3] += bool(outcome.held)
+    grasps = f"a {grid} x {grid} grid of" if grid is not None else f"{n} uniform (seed {seed})"
     print(
         f"one evaluation, {hand} hand, {physics} physics{' + lift test' if lift_test else ''}, "
-        f"{n} uniform 2-D grasps per object (seed {seed}), {repeats} rounds, CPU: {_cpu()}"
+        f"{grasps} 2-D grasps per object, {repeats} rounds, CPU: {_cpu()}"
     )
     extra = "  failed/creeping/max overlap mm/held" if physics == "dynamic" else ""
     print(
@@ -262,14 +270,21 @@ def main() -> int:
     )
     parser.add_argument("--physics", default="kinematic", help="kinematic | dynamic")
     parser.add_argument("--lift-test", action="store_true", help="dynamic: lift and shake")
+    parser.add_argument(
+        "--points",
+        choices=("uniform", "grid"),
+        default="uniform",
+        help="the grasps: --n uniform ones, or a --grid x --grid grid (both 2-D)",
+    )
     args = parser.parse_args()
     objects: dict[str, Any] = {name: name for name in OBJECT_NAMES}
     with tempfile.TemporaryDirectory() as tmp:
         if args.user_meshes:
             objects.update(user_meshes(args.user_meshes, Path(tmp)))
         bench_evaluations(
-            args.n, args.seed, args.repeats, objects, args.hand, args.physics, args.lift_test
-        )
+            args.n, args.seed, args.repeats, objects, args.hand, args.physics, args.lift_test,
+            args.grid if args.points == "grid" else None,
+        )  # fmt: skip
         if args.queries:
             bench_queries(args.n, args.seed, objects, args.hand)
     if args.scan != "none":

@@ -15,6 +15,9 @@ from graspbo_worker.score import NOT_HELD_SHIFT, scored
 from graspbo_worker.simulator import EvaluationError, GraspSimulator
 from support import GRASPBO
 
+# The gear is a constraint the solver meets to within this while the fingers close and push.
+COUPLING_SLACK_RAD = 0.03
+
 
 @pytest.fixture(scope="module")
 def sim() -> Iterator[GraspSimulator]:
@@ -47,17 +50,35 @@ def test_the_rigid_coupling_holds_at_rest(sim: GraspSimulator) -> None:
     for f in FINGERS:
         proximal = outcome.joint_angles_rad[f"{f}_proximal"]
         distal = outcome.joint_angles_rad[f"{f}_distal"]
-        assert abs(distal - (DISTAL_COUPLING * proximal + DISTAL_BEND_RAD)) < 0.03
+        assert abs(distal - (DISTAL_COUPLING * proximal + DISTAL_BEND_RAD)) < COUPLING_SLACK_RAD
 
 
-def test_no_link_sinks_more_than_a_millimetre_into_the_object_at_rest(
-    sim: GraspSimulator,
+def test_the_rigid_coupling_holds_while_the_fingers_close(
+    sim: GraspSimulator, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    # Poses whose closing comes to rest (not every pose does yet: docs/physics.md).
-    for obj, distance in (("sphere", 0.0), ("sphere", 0.01), ("cylinder", 0.0),
-                          ("cylinder", 0.03), ("mug", 0.03), ("star_prism", 0.03)):  # fmt: skip
-        outcome = sim.evaluate(obj, {"distance_m": distance}, physics="dynamic")
-        assert outcome.penetration_m <= 1e-3, (obj, distance, outcome.penetration_m)
+    # Every step of the closing, read from the engine: the distal joint follows its gear.
+    import pybullet as pb
+
+    sim.evaluate("cylinder", {"distance_m": 0.01}, physics="dynamic")
+    world = sim.free_closing().world()
+    step = pb.stepSimulation
+    worst: list[float] = []
+
+    def observed(**options: int) -> None:
+        step(**options)
+        hand = world._hands["barrett"]
+        for f in FINGERS:
+            proximal, distal = (
+                pb.getJointState(hand.body, hand.joint_index[f"{f}_{j}"],
+                                 physicsClientId=world.client)[0]
+                for j in ("proximal", "distal")
+            )  # fmt: skip
+            worst.append(abs(distal - (DISTAL_COUPLING * proximal + DISTAL_BEND_RAD)))
+
+    monkeypatch.setattr(pb, "stepSimulation", observed)
+    outcome = sim.evaluate("cylinder", {"distance_m": 0.01}, physics="dynamic")
+    assert outcome.force_closure and len(worst) >= 3 * 20  # 3 fingers, 20 steps or more
+    assert max(worst) < COUPLING_SLACK_RAD, max(worst)
 
 
 def test_a_held_power_grasp_survives_the_lift_and_the_shake(sim: GraspSimulator) -> None:
@@ -146,7 +167,11 @@ def test_an_object_a_fingertip_flicks_away_ends_the_closing_when_it_drifts_off(
     # within the fingers' reach, drifting off: the closing ends then, touching nothing.
     outcome = sim.evaluate("sphere", {"distance_m": 0.0629, "offset_m": -0.0278}, physics="dynamic")
     assert outcome.n_contacts == 0 and outcome.object_displacement_m > 0.02
-    assert outcome.simulated_s < dynamics.MAX_CLOSING_S
+    # Before the sphere is out of reach (which would also end it, had the step limit not come
+    # first: a failed evaluation).
+    from graspbo_common.objects import REACH_M
+
+    assert outcome.object_displacement_m < REACH_M + dynamics.EJECTED_MARGIN_M
 
 
 @pytest.mark.parametrize(

@@ -53,9 +53,16 @@ __all__ = [
 Vector = NDArray[np.float64]
 
 STEP_S = 1.0 / 240.0  # PyBullet's default step
-# Fewer iterations let the squeezed object sink millimetres into the palm (10: ~7 mm).
-SOLVER_ITERATIONS = 50
+# Fewer iterations let the squeezed object sink millimetres into the palm (10: ~7 mm); the
+# residual below ends most steps' iterations well before this.
+SOLVER_ITERATIONS = 100
 SOLVER_RESIDUAL = 1e-7  # PyBullet's default
+# The share of a contact's penetration the solver removes per step. At Bullet's default (0.2)
+# a squeezed object sinks millimetres into the fingers and stays there (the mug's convex parts:
+# 4.7 mm, the wine glass's: 7.8 mm). With 0.95 (and 100 iterations) the deepest overlap at rest
+# on 21 x 21 maps is at most 0.63 mm (the wine glass; 0.28 mm elsewhere), and fewer closings fail
+# or creep (docs/physics.md).
+CONTACT_ERP = 0.95
 LEAD_S = 0.02
 DENSITY_KG_M3 = 1000.0  # water: a filled container, a solid plastic part
 # A closing not at rest this long after its first touch ends there: taken as it is if the
@@ -188,6 +195,7 @@ class DynamicWorld:
             numSolverIterations=SOLVER_ITERATIONS,
             deterministicOverlappingPairs=1,
             solverResidualThreshold=SOLVER_RESIDUAL,
+            contactERP=CONTACT_ERP,
             physicsClientId=self.client,
         )
         self._hands.clear()
