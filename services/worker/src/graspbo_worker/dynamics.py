@@ -585,6 +585,7 @@ def _close_until_rest(
     c = world.client
     steps, ejected = 0, False
     last_gap: float | None = None
+    recent: list[Vector] = []  # the object's positions at the last REST_WINDOW checks
     limit = int(MAX_CLOSING_S / STEP_S)
     window: list[tuple[Vector, NDArray[np.float64]] | None] = []
     while True:
@@ -615,16 +616,30 @@ def _close_until_rest(
             turned = _angle_between(first[1], last[1])
             if moved < REST_MOVE_M and turned < REST_TURN_RAD:
                 break
+        recent = [*recent[-(REST_WINDOW - 1) :], position]
         if steps >= limit:
-            # Like a real hand's close command, which ends when its motors have stalled: a
-            # held object that still creeps round in the hand is taken where it is then.
-            if speed < CREEP_SPEED_M_S and _touching(world, hand, obj):
-                break
-            raise SimulationError(
-                f"the closing did not come to rest within {MAX_CLOSING_S:g} s of simulated "
-                f"time (object speed {speed * 1e3:.1f} mm/s)"
-            )
+            _take_creeping(world, hand, obj, recent, speed)
+            break
     return steps, ejected, steps < limit or ejected
+
+
+def _take_creeping(
+    world: DynamicWorld, hand: DynamicHand, obj: FreeObject, recent: list[Vector], speed: float
+) -> None:
+    """At the time limit: like a real hand's close command, which ends when its motors have
+    stalled, a held object that still creeps round in the hand is taken where it is; else
+    SimulationError. Its speed is taken over the last window (``recent``): a contact
+    chattering on a hull's edge has an instantaneous speed of centimetres a second while the
+    object stays put."""
+    span = max(1, len(recent) - 1) * CHECK_EVERY * STEP_S
+    creep = float(np.linalg.norm(recent[-1] - recent[0])) / span
+    if len(recent) == REST_WINDOW and creep < CREEP_SPEED_M_S and _touching(world, hand, obj):
+        return
+    raise SimulationError(
+        f"the closing did not come to rest within {MAX_CLOSING_S:g} s of simulated time "
+        f"(object speed {creep * 1e3:.1f} mm/s over the last {span:.2f} s, "
+        f"{speed * 1e3:.1f} mm/s at the end)"
+    )
 
 
 def _gap(world: DynamicWorld, hand: DynamicHand, obj: FreeObject) -> float | None:
