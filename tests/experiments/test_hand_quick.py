@@ -74,8 +74,12 @@ def test_the_folders_report_has_both_sections_and_its_links_resolve(quick: Path)
     [
         (
             ("table1", "--hand", "parallel"),
-            "experiment table1 runs the paper's set-up: --hand, --objects and --object-file "
-            "apply to truth and random (run each of them, then `report`)",
+            "experiment table1 runs the paper's set-up: --hand, --objects, --object-file and "
+            "--physics apply to truth and random (run each of them, then `report`)",
+        ),
+        (
+            ("truth", "--physics", "wobbly"),
+            "unknown physics 'wobbly': expected one of dynamic, kinematic",
         ),
         (("truth", "--hand", "robotiq"), "unknown hand 'robotiq': expected one of barrett, "),
         (("truth", "--objects", "sphere,cup"), "unknown object 'cup': expected one of sphere"),

@@ -24,6 +24,24 @@ def test_incumbent_follows_the_best_observed_value_not_the_best_noise_free_one()
     assert incumbent_quality(observed, noise_free).tolist() == [0.2, 0.1, 0.1, 0.1, 0.4]
 
 
+def test_a_failed_trial_is_never_the_incumbent_and_nothing_is_reported_before_one_succeeds():
+    nan = math.nan
+    observed = [nan, 0.2, nan, 0.1, 0.6]
+    noise_free = [nan, 0.3, nan, 0.9, 0.5]
+    assert incumbent_quality(observed, noise_free, before=-2.0).tolist() == [
+        -2.0, 0.3, 0.3, 0.3, 0.5,
+    ]  # fmt: skip
+    assert math.isnan(incumbent_quality(observed, noise_free)[0])
+
+
+def test_a_posterior_pick_of_no_trial_takes_the_stand_in():
+    from graspbo.experiments.comparison import picked_curve_matrix
+
+    noise_free = np.array([[math.nan, 0.3, 0.1]])
+    picks = np.array([[-1, 1, 1]])
+    assert picked_curve_matrix(noise_free, picks, before=-2.0).tolist() == [[-2.0, 0.3, 0.3]]
+
+
 def test_incumbent_rejects_mismatched_lengths():
     with pytest.raises(ValueError, match="equal 1-D shapes"):
         incumbent_quality([1.0, 2.0], [1.0])

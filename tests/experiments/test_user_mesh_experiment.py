@@ -34,4 +34,5 @@ def test_truth_and_random_run_on_a_mesh_file(tmp_path: Path) -> None:
     refused = run_graspbo(
         "experiment", "robust", "--quick", "--out", str(out), "--object-file", str(mesh)
     )
-    assert refused.returncode == 2 and "--object-file apply to truth and random" in refused.stderr
+    assert refused.returncode == 2
+    assert "--object-file and --physics apply to truth and random" in refused.stderr

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from graspbo_common.mesh_object import MeshObject
 
 from graspbo.experiments.comparison import (
@@ -41,11 +42,19 @@ def _mesh(plan: Plan, name: str) -> MeshObject | None:
 
 
 def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
-    truth = load_truth(out, plan.hand, plan.objects)["objects"]
+    truth = load_truth(out, plan.hand, plan.objects, plan.physics)["objects"]
     folder = out / RANDOM_DIR
     folder.mkdir(parents=True, exist_ok=True)
     runs = [
-        CurveRun(method, o, s, plan.curve_trials, hand=plan.hand, mesh=_mesh(plan, o))
+        CurveRun(
+            method,
+            o,
+            s,
+            plan.curve_trials,
+            hand=plan.hand,
+            mesh=_mesh(plan, o),
+            physics=plan.physics,
+        )
         for method in ("bo", "random")
         for o in plan.objects
         for s in range(plan.random_seeds)
@@ -56,7 +65,9 @@ def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     objects: dict[str, Any] = {}
     for o in plan.objects:
         panels[o] = {
-            m: curve_matrix(curves[f"{m}/{o}"]["observed"], curves[f"{m}/{o}"]["noise_free"])
+            m: curve_matrix(
+                curves[f"{m}/{o}"]["observed"], curves[f"{m}/{o}"]["noise_free"], truth[o]["min"]
+            )
             for m in ("bo", "random")
         }
         objects[o] = _summarise_object(o, curves, panels[o], truth[o])
@@ -65,7 +76,7 @@ def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
         panels,
         truth,
         out / figures["all"],
-        f"BO vs random search{'' if plan.paper_setup else f' ({plan.hand} hand)'}: incumbent "
+        f"BO vs random search{'' if plan.paper_setup else f' ({_label(plan)})'}: incumbent "
         f"quality, mean ± sd over {plan.random_seeds} seeds",
     )
     single = (
@@ -74,7 +85,7 @@ def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
             for fig, o in PAPER_FIGURES
         ]
         if plan.paper_setup
-        else [(o, o, f"{o.replace('_', ' ')}, {plan.hand} hand") for o in plan.objects]
+        else [(o, o, f"{o.replace('_', ' ')}, {_label(plan)}") for o in plan.objects]
     )
     for key, o, title in single:
         figures[key] = (
@@ -84,6 +95,7 @@ def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     record = {
         "command": command,
         "hand": plan.hand,
+        "physics": plan.physics,
         "seeds": plan.random_seeds,
         "trials": plan.curve_trials,
         "noise": vars(NOISE),
@@ -94,12 +106,17 @@ def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     return record
 
 
+def _label(plan: Plan) -> str:
+    grasper = "" if plan.physics == "kinematic" else f", {plan.physics} closing"
+    return f"{plan.hand} hand{grasper}"
+
+
 def _summarise_object(
     o: str, curves: dict[str, Any], C: dict[str, Any], truth: dict[str, Any]
 ) -> dict[str, Any]:
     """One object's BO and random summaries, their verdicts, the posterior-mean pick's."""
     bo = curves[f"bo/{o}"]
-    C_pick = picked_curve_matrix(bo["noise_free"], bo["posterior_pick"])
+    C_pick = picked_curve_matrix(bo["noise_free"], bo["posterior_pick"], truth["min"])
     return {
         "bo": summarise_method(C["bo"], truth, PERCENTS),
         "random": summarise_method(C["random"], truth, PERCENTS),
@@ -114,4 +131,5 @@ def _summarise_object(
             m: boundary_share(curves[f"{m}/{o}"]["unit"], near_only=True) for m in C
         },
         "run_seconds": {m: float(curves[f"{m}/{o}"]["seconds"].mean()) for m in C},
+        "failed_trials": {m: int(np.isnan(curves[f"{m}/{o}"]["observed"]).sum()) for m in C},
     }

@@ -58,6 +58,12 @@ def register(sub: Any) -> None:
         help="truth and random on these objects (default: the paper's seven)",
     )
     p.add_argument(
+        "--physics",
+        default=None,
+        help="truth and random with this grasper (kinematic | dynamic; default kinematic, "
+        "the paper's: docs/physics.md)",
+    )
+    p.add_argument(
         "--dims",
         default=None,
         metavar="A,B,...",
@@ -183,7 +189,9 @@ def _experiment(args: argparse.Namespace) -> int:
     if args.seeds is not None and args.seeds < 1:
         raise GraspboError(f"--seeds must be >= 1, got {args.seeds}")
     scope = _scope(args)
-    plan = plan_for(args.quick, args.seeds, *scope, meshes=_user_meshes(args))
+    plan = plan_for(
+        args.quick, args.seeds, *scope, meshes=_user_meshes(args), physics=_physics(args)
+    )
     if plan.meshes:
         scope = (scope[0], tuple(mesh.name for mesh, _ in plan.meshes))
         plan = replace(plan, objects=scope[1])
@@ -192,8 +200,8 @@ def _experiment(args: argparse.Namespace) -> int:
     names = EXPERIMENTS if args.which == "all" else () if args.which == "report" else (args.which,)
     if not plan.paper_setup and any(n not in SCOPED for n in names):
         raise GraspboError(
-            f"experiment {args.which} runs the paper's set-up: --hand, --objects and "
-            "--object-file apply to "
+            f"experiment {args.which} runs the paper's set-up: --hand, --objects, "
+            "--object-file and --physics apply to "
             f"{' and '.join(SCOPED)} (run each of them, then `report`)"
         )
     out.mkdir(parents=True, exist_ok=True)
@@ -205,6 +213,7 @@ def _experiment(args: argparse.Namespace) -> int:
             + ([f"--hand={args.hand}"] if args.hand is not None else [])
             + ([f"--objects={args.objects}"] if args.objects is not None else [])
             + ([f"--dims={args.dims}"] if args.dims is not None else [])
+            + ([f"--physics={plan.physics}"] if args.physics is not None else [])
             + (shlex.split(plan.meshes[0][1]) if plan.meshes else [])
         )
         t, cpu, source = time.perf_counter(), cpu_seconds(), provenance()
@@ -247,6 +256,19 @@ def _with_dims(args: argparse.Namespace, plan: Any) -> Any:
         except GraspboError as exc:
             raise GraspboError(f"--dims {args.dims}: {exc}") from None
     return replace(plan, highdim_spaces=((f"{len(names)}d", names),))
+
+
+def _physics(args: argparse.Namespace) -> str:
+    """``--physics``, checked (a one-line error naming the choices); for ``report`` without
+    it, what the folder's ground truth was made with."""
+    from graspbo_common.grasping import LEGACY_PHYSICS, check_physics
+
+    if args.physics is not None:
+        return check_physics(args.physics)
+    path = args.out / "truth" / "truth.json"
+    if args.which == "report" and path.exists():
+        return str(json.loads(path.read_text()).get("physics", LEGACY_PHYSICS))
+    return LEGACY_PHYSICS
 
 
 def _user_meshes(args: argparse.Namespace) -> tuple[tuple[Any, str], ...]:

@@ -42,15 +42,21 @@ BOUNDARY_TOL = 0.01
 Array = NDArray[np.float64]
 
 
-def curve_matrix(observed: Array, noise_free: Array) -> Array:
-    """C[s, k] for every seed (rows)."""
-    return np.vstack([incumbent_quality(y, q) for y, q in zip(observed, noise_free, strict=True)])
+def curve_matrix(observed: Array, noise_free: Array, before: float = np.nan) -> Array:
+    """C[s, k] for every seed (rows); ``before``: C until a run's first evaluated trial."""
+    return np.vstack(
+        [incumbent_quality(y, q, before) for y, q in zip(observed, noise_free, strict=True)]
+    )
 
 
-def picked_curve_matrix(noise_free: Array, picks: NDArray[np.int64]) -> Array:
+def picked_curve_matrix(
+    noise_free: Array, picks: NDArray[np.int64], before: float = np.nan
+) -> Array:
     """C[s, k] when the run reports trial ``picks[s, k]`` after trial k+1 (its noise-free
-    quality), e.g. the observed point with the best posterior mean."""
-    return np.take_along_axis(np.asarray(noise_free, dtype=float), picks, axis=1)
+    quality), e.g. the observed point with the best posterior mean; ``before`` where it
+    reports none yet (pick -1: no trial evaluated)."""
+    picked = np.take_along_axis(np.asarray(noise_free, dtype=float), np.maximum(picks, 0), axis=1)
+    return np.where(picks < 0, before, picked)
 
 
 def summarise_curves(C: Array) -> dict[str, Any]:

@@ -7,7 +7,8 @@ trial k is evaluated by the simulator with the experiment noise drawn from
 ``noise_seed(seed, k)``, and its observed value, noise-free value and unit point are kept.
 Runs go to ``processes`` spawned processes (PyBullet is not fork-safe), one simulator and
 one BLAS thread each. ``curves.npz`` stores, per method and object, arrays of shape
-``(seeds, n)``: ``<method>/<object>/observed``, ``.../noise_free``, ``.../seeds``, the
+``(seeds, n)``: ``<method>/<object>/observed``, ``.../noise_free`` (NaN: a failed trial),
+``.../seeds``, the
 trials' points in the unit box, ``.../unit`` ``(seeds, n, d)``, and ``.../posterior_pick``:
 after each trial, the trial the posterior-mean rule would report (BO only; -1 elsewhere).
 """
@@ -21,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from graspbo_common.grasping import LEGACY_PHYSICS
 from graspbo_common.hands import DEFAULT_HAND
 from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objects import grasp_space
@@ -43,10 +45,11 @@ class CurveRun:
     parameters: tuple[str, ...] = ("distance_m", "offset_m")  # the grasp space's axes
     hand: str = DEFAULT_HAND
     mesh: MeshObject | None = None  # a user's mesh named object_name (--object-file)
+    physics: str = LEGACY_PHYSICS  # the grasper (a dynamic closing may fail: NaN, below)
 
 
 def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64], float]:
-    from graspbo_worker.simulator import PoseNoise
+    from graspbo_worker.simulator import EvaluationError, PoseNoise
 
     from graspbo.experiments.searchers import search
 
@@ -58,14 +61,22 @@ def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64
     units: list[Array] = []
 
     def f(params: Any) -> float:
+        # A failed evaluation (a dynamic closing that did not come to rest) is NaN: a failed
+        # trial, which the searchers do not learn from and the incumbent skips.
         k = len(observed)
-        outcome = simulator().evaluate(
-            target, dict(params), noise=noise, seed=noise_seed(run.seed, k), hand=run.hand
-        )
+        units.append(space.to_unit(dict(params)))
+        try:
+            outcome = simulator().evaluate(
+                target, dict(params), noise=noise, seed=noise_seed(run.seed, k), hand=run.hand,
+                physics=run.physics,
+            )  # fmt: skip
+        except EvaluationError:
+            observed.append(np.nan)
+            noise_free.append(np.nan)
+            return np.nan
         clean = outcome.quality_noise_free
         observed.append(outcome.quality)
         noise_free.append(outcome.quality if clean is None else clean)
-        units.append(space.to_unit(dict(params)))
         return outcome.quality
 
     started = time.perf_counter()

@@ -8,7 +8,9 @@ Notation (one run, n trials in the order they completed):
     Q_min      its minimum
 
 * Incumbent after trial k: the trial the optimiser reports as best, i_k = argmax_{j <= k} y_j
-  (the earliest on ties). Its quality: c_k = q[i_k].
+  (the earliest on ties; failed trials, y NaN, left out). Its quality: c_k = q[i_k]; before
+  the first evaluated trial, the experiment's stand-in (the map's minimum Q_min: no grasp
+  yet is as bad as the worst one).
 * Threshold of "within p %": t_p = (1 - p/100) Q* when Q* > 0; for Q* <= 0 the ratio means
   nothing (it would ask for more than the maximum), so the gap is measured against the
   scan's range: t_p = Q* - (p/100) (Q* - Q_min).
@@ -35,8 +37,11 @@ __all__ = [
 Array = NDArray[np.float64]
 
 
-def incumbent_quality(observed: Sequence[float], noise_free: Sequence[float]) -> Array:
-    """c_k = q[argmax_{j <= k} y_j], the earliest index on ties; shape (n,)."""
+def incumbent_quality(
+    observed: Sequence[float], noise_free: Sequence[float], before: float = math.nan
+) -> Array:
+    """c_k = q[argmax_{j <= k} y_j], the earliest index on ties; shape (n,). A failed trial
+    (y NaN) is never the incumbent; until a trial has been evaluated, c_k = ``before``."""
     y = np.asarray(observed, dtype=float)
     q = np.asarray(noise_free, dtype=float)
     if y.shape != q.shape or y.ndim != 1:
@@ -47,7 +52,7 @@ def incumbent_quality(observed: Sequence[float], noise_free: Sequence[float]) ->
     for k, value in enumerate(y):
         if value > best:
             best, index = value, k
-        out[k] = q[index]
+        out[k] = q[index] if index >= 0 else before
     return out
 
 

@@ -1,6 +1,7 @@
 """The search methods compared on one objective: graspbo's BO, random search and peers.
 
-Each method maximises ``f(params)`` over ``space`` with exactly ``n_trials`` calls, seeded.
+Each method maximises ``f(params)`` over ``space`` with exactly ``n_trials`` calls, seeded
+(graspbo's: ``f`` NaN is a failed trial).
 The peers search the unit cube (``space.from_unit``) with their documented defaults, only
 the acquisition named where it is a choice:
 
@@ -19,6 +20,7 @@ the acquisition named where it is a choice:
 from __future__ import annotations
 
 import importlib.util
+import math
 from collections.abc import Callable, Mapping
 from typing import Literal
 
@@ -79,7 +81,11 @@ def _graspbo(
     picks: list[int] = []
     for _ in range(n_trials):
         trial = opt.ask()
-        opt.tell(trial.trial, f(trial.params))
+        value = f(trial.params)
+        if math.isnan(value):  # a failed evaluation: never reaches the GP, as in the service
+            opt.tell_failed(trial.trial, "the evaluation failed")
+        else:
+            opt.tell(trial.trial, value)
         if bo:
             chosen = opt.incumbent("posterior_mean")
             picks.append(-1 if chosen is None else chosen.trial)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+from graspbo_common.grasping import LEGACY_PHYSICS
 from graspbo_common.hands import DEFAULT_HAND
 from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objects import OBJECT_NAMES
@@ -75,6 +76,9 @@ class Plan:
     objects: tuple[str, ...] = OBJECT_NAMES
     # A user's mesh (--object-file) among the objects, by name, with the flags that load it.
     meshes: tuple[tuple[MeshObject, str], ...] = field(default=(), compare=False)
+    # The grasper truth and random close with (--physics): the paper's kinematic one, or the
+    # hand closing on a free object (docs/physics.md).
+    physics: str = LEGACY_PHYSICS
 
     def peer_seed_count(self, peer: str) -> int:
         return dict(self.peer_seeds)[peer]
@@ -89,8 +93,13 @@ class Plan:
 
     @property
     def paper_setup(self) -> bool:
-        """The paper's hand on the paper's seven objects (what every experiment can run)."""
-        return self.hand == DEFAULT_HAND and self.objects == OBJECT_NAMES
+        """The paper's hand on the paper's seven objects with its grasper (what every
+        experiment can run)."""
+        return (
+            self.hand == DEFAULT_HAND
+            and self.objects == OBJECT_NAMES
+            and self.physics == LEGACY_PHYSICS
+        )
 
 
 FULL = Plan()
@@ -125,11 +134,18 @@ def plan_for(
     hand: str = DEFAULT_HAND,
     objects: tuple[str, ...] = OBJECT_NAMES,
     meshes: tuple[tuple[MeshObject, str], ...] = (),
+    physics: str = LEGACY_PHYSICS,
 ) -> Plan:
     """The full or quick plan; ``seeds`` replaces every seed count (peers included); ``hand``
     and ``objects`` what the ground truth and BO vs random run on (``meshes``: a user's mesh
-    among them, with the flags that load it)."""
-    plan = replace(QUICK if quick else FULL, hand=hand, objects=tuple(objects), meshes=meshes)
+    among them, with the flags that load it; ``physics`` the grasper they close with)."""
+    plan = replace(
+        QUICK if quick else FULL,
+        hand=hand,
+        objects=tuple(objects),
+        meshes=meshes,
+        physics=physics,
+    )
     if seeds is None:
         return plan
     return replace(

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 from graspbo_common.errors import GraspboError
+from graspbo_common.grasping import LEGACY_PHYSICS
 from graspbo_common.hands import DEFAULT_HAND
 
 from graspbo.experiments.files import write_json
@@ -42,37 +43,53 @@ def scan_command(object_name: str, grid: int, out: Path, plan: Plan) -> str:
         f"graspbo scan {plan.object_flags(object_name)} --dims 2 --grid {grid} "
         f"--out {out / TRUTH_DIR / object_name}.npz"
     )
-    return command if plan.hand == DEFAULT_HAND else f"{command} --hand {plan.hand}"
+    if plan.hand != DEFAULT_HAND:
+        command += f" --hand {plan.hand}"
+    return command if plan.physics == LEGACY_PHYSICS else f"{command} --physics {plan.physics}"
 
 
 def shares(quality: np.ndarray, collision: np.ndarray, n_contacts: np.ndarray) -> dict[str, float]:
-    """Shares of a quality map: force closure, no contact, start collision, near Q*."""
-    best = float(quality.max())
+    """Shares of a quality map: force closure, no contact, start collision, near Q*; a point
+    whose evaluation failed (NaN: a dynamic closing that did not come to rest) is in none of
+    them but the failed share."""
+    best = float(np.nanmax(quality))
     return {
         "force_closure_fraction": float(np.mean(quality > 0)),
-        "no_contact_fraction": float(np.mean(n_contacts == 0)),
+        "no_contact_fraction": float(np.mean((n_contacts == 0) & np.isfinite(quality))),
         "collision_fraction": float(np.mean(collision)),
         "within_5_fraction": float(np.mean(quality >= best - 0.05 * abs(best))),
         "within_20_fraction": float(np.mean(quality >= best - 0.20 * abs(best))),
+        "failed_fraction": float(np.mean(~np.isfinite(quality))),
     }
 
 
+def neighbour_median_ratio(quality: np.ndarray, index: tuple[int, int]) -> float:
+    """The median of the (up to) eight grid neighbours of ``index`` over its quality: 1 on a
+    plateau, far below 1 at a single-cell spike (a failed neighbour is left out)."""
+    i, j = index
+    block = quality[max(0, i - 1) : i + 2, max(0, j - 1) : j + 2].astype(float).copy()
+    block[min(i, 1), min(j, 1)] = np.nan
+    return float(np.nanmedian(block) / quality[i, j])
+
+
 def summarise_scan(distance_m: np.ndarray, offset_m: np.ndarray, quality: np.ndarray) -> dict:
-    """Maxima, their grasps and the minimum of one 2-D quality map ``quality[i, j]``."""
+    """Maxima, their grasps and the minimum of one 2-D quality map ``quality[i, j]`` (failed
+    points, NaN, left out)."""
 
     def at(index: tuple[np.integer[Any] | int, ...]) -> dict[str, float]:
         return {"distance_m": float(distance_m[index[0]]), "offset_m": float(offset_m[index[1]])}
 
-    best = np.unravel_index(int(np.argmax(quality)), quality.shape)
+    best = np.unravel_index(int(np.nanargmax(quality)), quality.shape)
     clear = quality[1:] if distance_m[0] == 0 else quality
     shift = 1 if distance_m[0] == 0 else 0
-    best_clear = np.unravel_index(int(np.argmax(clear)), clear.shape)
+    best_clear = np.unravel_index(int(np.nanargmax(clear)), clear.shape)
     return {
-        "max": float(quality.max()),
+        "max": float(np.nanmax(quality)),
         "argmax": at(best),
-        "min": float(quality.min()),
-        "max_palm_clear": float(clear.max()),
+        "min": float(np.nanmin(quality)),
+        "max_palm_clear": float(np.nanmax(clear)),
         "argmax_palm_clear": at((best_clear[0] + shift, best_clear[1])),
+        "max_neighbour_median_ratio": neighbour_median_ratio(quality, (int(best[0]), int(best[1]))),
     }
 
 
@@ -90,8 +107,9 @@ def run_truth(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     for name in plan.objects:
         target = plan.target(name)
         result = scan(
-            target, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid), hand=plan.hand
-        )
+            target, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid),
+            hand=plan.hand, physics=plan.physics,
+        )  # fmt: skip
         npz = folder / f"{name}.npz"
         result.save(npz)
         # The worker's format plus the command, so the file says how it was made.
@@ -105,37 +123,60 @@ def run_truth(out: Path, plan: Plan, command: str) -> dict[str, Any]:
         )
         plot_scan(result, folder / f"{name}.png")
         summary = summarise_scan(result.axes[0], result.axes[1], result.quality)
-        approach = scan(
-            target, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid),
-            procedure="approach", hand=plan.hand,
-        )  # fmt: skip
         objects[name] = {
             **summary,
             **shares(result.quality, result.collision, result.n_contacts),
-            "approach": {
-                "max": float(approach.quality.max()),
-                **shares(approach.quality, approach.collision, approach.n_contacts),
-                "seconds": approach.seconds,
-            },
+            "approach": _approach(target, plan),
             "seconds": result.seconds,
             "workers": result.workers,
             "npz": f"{TRUTH_DIR}/{name}.npz",
             "png": f"{TRUTH_DIR}/{name}.png",
             "scan_command": scan_command(name, plan.truth_grid, out, plan),
         }
-    record = {"grid": plan.truth_grid, "hand": plan.hand, "command": command, "objects": objects}
+    record = {
+        "grid": plan.truth_grid,
+        "hand": plan.hand,
+        "physics": plan.physics,
+        "command": command,
+        "objects": objects,
+    }
     write_json(folder / "truth.json", record)
     return record
 
 
+def _approach(target: Any, plan: Plan) -> dict[str, Any] | None:
+    """The shares of the ``approach`` procedure's scan of the same grid; None with the
+    dynamic closing (it would double the experiment's hour; the approach is the paper's
+    control of the kinematic grasper)."""
+    from graspbo_worker.scan import scan
+
+    if plan.physics != LEGACY_PHYSICS:
+        return None
+    approach = scan(
+        target, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid),
+        procedure="approach", hand=plan.hand,
+    )  # fmt: skip
+    return {
+        "max": float(approach.quality.max()),
+        **shares(approach.quality, approach.collision, approach.n_contacts),
+        "seconds": approach.seconds,
+    }
+
+
 def load_truth(
-    out: Path, hand: str = DEFAULT_HAND, objects: tuple[str, ...] = ()
+    out: Path,
+    hand: str = DEFAULT_HAND,
+    objects: tuple[str, ...] = (),
+    physics: str = LEGACY_PHYSICS,
 ) -> dict[str, Any]:
-    """``truth/truth.json``, checked to be the ground truth of ``hand`` on ``objects``."""
+    """``truth/truth.json``, checked to be the ground truth of ``hand`` on ``objects`` with
+    the ``physics`` grasper."""
     path = out / TRUTH_DIR / "truth.json"
     flags = "" if hand == DEFAULT_HAND else f" --hand {hand}"
     if objects:
         flags += f" --objects {','.join(objects)}"
+    if physics != LEGACY_PHYSICS:
+        flags += f" --physics {physics}"
     if not path.exists():
         raise GraspboError(
             f"{path} is missing: the experiments measure against the ground truth; "
@@ -143,11 +184,19 @@ def load_truth(
         )
     truth = json.loads(path.read_text())
     had = truth.get("hand", DEFAULT_HAND)
+    closed_with = truth.get("physics", LEGACY_PHYSICS)
     missing = [o for o in objects if o not in truth["objects"]]
-    if had != hand or missing:
-        what = f"the {had} hand" if had != hand else f"no {', '.join(missing)}"
+    if had != hand or missing or closed_with != physics:
+        what = (
+            f"the {had} hand"
+            if had != hand
+            else f"the {closed_with} grasper"
+            if closed_with != physics
+            else f"no {', '.join(missing)}"
+        )
         raise GraspboError(
             f"{path} is the ground truth of {what}: expected the {hand} hand on "
-            f"{', '.join(objects)}; run `graspbo experiment truth{flags} --out {out}` first"
+            f"{', '.join(objects)} with the {physics} grasper; run "
+            f"`graspbo experiment truth{flags} --out {out}` first"
         )
     return truth
