@@ -12,6 +12,7 @@ import pytest
 import trimesh
 from graspbo_common.mesh_object import (
     MAX_FILE_BYTES,
+    MAX_TRIANGLES,
     MeshFileError,
     asset_sha256,
     load_mesh_file,
@@ -188,3 +189,73 @@ def test_a_urdf_with_one_link_gives_its_collision_mesh(tmp_path: Path) -> None:
     )
     with pytest.raises(MeshFileError, match="only a path relative to the URDF"):
         load_mesh_file(remote)
+
+
+def _cuboid_obj(first_vertex: str | None = None, comment: bytes = b"") -> bytes:
+    lines = (Path(__file__).parents[2] / "assets" / "objects" / "cuboid.obj").read_bytes()
+    if first_vertex is not None:
+        text = lines.decode().splitlines()
+        k = next(i for i, line in enumerate(text) if line.startswith("v "))
+        text[k] = f"v {first_vertex}"
+        lines = ("\n".join(text) + "\n").encode()
+    return comment + lines
+
+
+@pytest.mark.parametrize("vertex", ["nan 0 0", "inf 0 0", "1e300 0 0", "0 -inf 0"])
+def test_a_vertex_that_is_not_a_coordinate_is_an_error_not_dropped(
+    tmp_path: Path, vertex: str
+) -> None:
+    path = tmp_path / "bad.obj"
+    path.write_bytes(_cuboid_obj(vertex))
+    with pytest.raises(MeshFileError, match="vertex 1") as info:
+        load_mesh_file(path)
+    assert "\n" not in str(info.value)
+
+
+def test_an_obj_with_a_latin_1_comment_is_read() -> None:
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "latin.obj"
+        path.write_bytes(_cuboid_obj(comment="# café résumé\n".encode("latin-1")))
+        assert len(load_mesh_file(path).mesh.faces) == 12
+
+
+def test_a_flat_mesh_is_a_one_line_error(tmp_path: Path) -> None:
+    n = 10
+    xs, ys = np.meshgrid(np.linspace(0, 0.08, n), np.linspace(0, 0.06, n))
+    vertices = np.c_[xs.ravel(), ys.ravel(), np.zeros(n * n)]
+    faces = [
+        f
+        for i in range(n - 1)
+        for j in range(n - 1)
+        for f in (
+            [i * n + j, i * n + j + 1, i * n + j + n],
+            [i * n + j + 1, i * n + j + n + 1, i * n + j + n],
+        )
+    ]
+    path = tmp_path / "plate.stl"
+    trimesh.Trimesh(vertices, np.array(faces)).export(path)
+    with pytest.raises(MeshFileError, match="is flat"):
+        load_mesh_file(path)
+
+
+@pytest.mark.parametrize("suffix", [".stl", ".obj", ".ply"])
+def test_a_mesh_beyond_pybullets_limit_is_refused_before_it_is_parsed(
+    tmp_path: Path, suffix: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    mesh = trimesh.creation.torus(0.03, 0.012, major_sections=880, minor_sections=100)
+    assert len(mesh.faces) > MAX_TRIANGLES
+    path = tmp_path / f"big{suffix}"
+    mesh.export(path)
+    # Counted from the file's bytes: trimesh is never asked to parse it.
+    monkeypatch.setattr(trimesh, "load", lambda *a, **k: pytest.fail("parsed"))
+    with pytest.raises(MeshFileError, match=f"has {len(mesh.faces)} triangles: the limit is"):
+        load_mesh_file(path)
+
+
+def test_a_mesh_with_a_stray_vertex_far_away_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "stray.obj"
+    path.write_bytes(_cuboid_obj("5000 0 0"))
+    with pytest.raises(MeshFileError, match="larger than 100 m"):
+        load_mesh_file(path)

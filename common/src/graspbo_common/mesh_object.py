@@ -45,6 +45,8 @@ __all__ = [
     "FRAMES",
     "MAX_ASSET_BYTES",
     "MAX_FILE_BYTES",
+    "MAX_TRIANGLES",
+    "MAX_VERTICES",
     "MESH_SUFFIXES",
     "MIN_SIZE_M",
     "LoadedMesh",
@@ -60,9 +62,20 @@ __all__ = [
 # triangle mesh is about 1 MB as the canonical OBJ; 16 MiB is about 300 000 triangles.
 MAX_ASSET_BYTES = 16 * 2**20
 MAX_FILE_BYTES = 64 * 2**20
+# PyBullet's limits of one mesh shape: 524288 indices (3 a triangle) and 131072 vertices (a
+# file's mesh beyond them: "createCollisionShape failed").
+MAX_TRIANGLES = 524288 // 3
+MAX_VERTICES = 131072
+# Beyond this, in any unit, a file's number is no coordinate (and its square overflows the
+# geometry's arithmetic long before 1e300).
+MAX_COORDINATE = 1e12
+# A mesh whose thinnest spread (singular value) is below this share of its widest is flat.
+FLAT_RATIO = 1e-9
 # An object smaller than this in every direction is not graspable by a hand: the file is in
 # other units (metres read as kilometres, or a scale applied twice).
 MIN_SIZE_M = 0.005
+# No object a hand grasps is this long: a side beyond it is a stray vertex or wrong units.
+MAX_SIZE_M = 100.0
 MESH_SUFFIXES = (".obj", ".stl", ".ply")
 FRAMES = ("mass", "centroid", "file")
 Frame = Literal["mass", "centroid", "file"]
@@ -210,8 +223,14 @@ def _read_trimesh(path: Path, file_type: str) -> Any:
         data = path.read_bytes()
     except OSError as exc:
         raise MeshFileError(f"mesh file {path} cannot be read ({exc.strerror or exc})") from None
+    _check_triangle_count(path, _counted_faces(data, file_type))
+    if file_type == "obj":
+        # Only its numbers matter; trimesh would guess another encoding with a module it
+        # does not install, and blame the file for a comment in Latin-1.
+        data = data.decode("utf-8", errors="replace").encode("utf-8")
     try:
-        mesh = trimesh.load(io.BytesIO(data), file_type=file_type, force="mesh", process=True)
+        # Unprocessed: trimesh's processing drops non-finite vertices with their faces.
+        mesh = trimesh.load(io.BytesIO(data), file_type=file_type, force="mesh", process=False)
     except Exception as exc:  # trimesh's loaders raise anything from a broken file
         raise MeshFileError(
             f"mesh file {path} is not a valid {file_type.upper()} mesh ({type(exc).__name__}: "
@@ -222,7 +241,47 @@ def _read_trimesh(path: Path, file_type: str) -> Any:
             f"mesh file {path} holds no triangles: expected a triangle mesh in "
             f"{file_type.upper()} format"
         )
+    _check_finite(path, np.asarray(mesh.vertices, dtype=float))
+    mesh.process()
     return mesh
+
+
+def _counted_faces(data: bytes, file_type: str) -> int:
+    """The faces a mesh file declares, counted without parsing it (0 if it does not say)."""
+    if file_type == "stl":
+        if len(data) >= 84:
+            declared = int.from_bytes(data[80:84], "little")
+            if len(data) == 84 + 50 * declared:  # binary STL: 50 bytes a triangle
+                return declared
+        return data.count(b"endfacet")
+    if file_type == "obj":
+        return data.count(b"\nf ") + data.startswith(b"f ")
+    if file_type == "ply":
+        header = data[: data.find(b"end_header")] if b"end_header" in data else b""
+        for line in header.splitlines():
+            words = line.split()
+            if words[:2] == [b"element", b"face"] and len(words) == 3 and words[2].isdigit():
+                return int(words[2])
+    return 0
+
+
+def _check_triangle_count(path: Path, triangles: int) -> None:
+    if triangles > MAX_TRIANGLES:
+        raise MeshFileError(
+            f"mesh file {path} has {triangles} triangles: the limit is {MAX_TRIANGLES} (PyBullet "
+            "takes at most 3 x 174762 indices for a mesh); simplify it, e.g. with a quadric "
+            "decimation"
+        )
+
+
+def _check_finite(path: Path, vertices: NDArray[np.float64]) -> None:
+    bad = np.flatnonzero(~(np.abs(vertices) <= MAX_COORDINATE).all(axis=1))
+    if bad.size:
+        raise MeshFileError(
+            f"mesh file {path} has {bad.size} vertices with a coordinate that is not a number "
+            f"of at most {MAX_COORDINATE:g} in size (the first: vertex {int(bad[0]) + 1}, "
+            f"{vertices[bad[0]].tolist()})"
+        )
 
 
 def _check_size(path: Path) -> None:
@@ -369,6 +428,12 @@ def _check_extent(path: Path, size: NDArray[np.float64], hand: str) -> None:
             f"nothing wider than about {across:.2g} m); wrong units? --object-scale 0.001 "
             "reads millimetres"
         )
+    if size.max() > MAX_SIZE_M:
+        raise MeshFileError(
+            f"mesh file {path} is {shown} m after scaling: larger than {MAX_SIZE_M:g} m in some "
+            "direction; a stray vertex, or wrong units? (--object-scale multiplies the file's "
+            "numbers)"
+        )
     if size.max() < MIN_SIZE_M:
         raise MeshFileError(
             f"mesh file {path} is {shown} m after scaling: smaller than {MIN_SIZE_M} m in "
@@ -377,8 +442,14 @@ def _check_extent(path: Path, size: NDArray[np.float64], hand: str) -> None:
 
 
 def _clean(mesh: Any, path: Path, warnings: list[str]) -> Any:
-    if not np.isfinite(mesh.vertices).all():
-        raise MeshFileError(f"mesh file {path} has non-finite vertex coordinates")
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    _check_finite(path, vertices)
+    if len(vertices) > MAX_VERTICES or len(mesh.faces) > MAX_TRIANGLES:
+        raise MeshFileError(
+            f"mesh file {path} has {len(mesh.faces)} triangles on {len(vertices)} vertices: the "
+            f"limits are {MAX_TRIANGLES} and {MAX_VERTICES} (PyBullet's); simplify it, e.g. with "
+            "a quadric decimation"
+        )
     keep = mesh.nondegenerate_faces(height=1e-12)
     dropped = int((~keep).sum())
     if dropped:
@@ -391,6 +462,19 @@ def _clean(mesh: Any, path: Path, warnings: list[str]) -> Any:
             "surface (at least 4)"
         )
     return mesh
+
+
+def _check_solid(path: Path, vertices: NDArray[np.float64]) -> None:
+    """A flat (or straight) mesh has no inside, no volume and no centre of mass a hand could
+    close on: its vertices must span three dimensions."""
+    centred = vertices - vertices.mean(axis=0)
+    spans = np.linalg.svd(centred, compute_uv=False) if len(vertices) >= 3 else np.zeros(1)
+    spans = np.pad(spans, (0, 3 - spans.size))
+    if spans[2] <= FLAT_RATIO * max(spans[0], 1e-300):
+        raise MeshFileError(
+            f"mesh file {path} is flat: all its vertices lie in one plane (or on one line); "
+            "expected a solid object (give a plate its thickness)"
+        )
 
 
 def load_mesh_file(
@@ -411,6 +495,7 @@ def load_mesh_file(
     mesh = _clean(_source_mesh(path), path, warnings)
     mesh.apply_scale(scale)
     _check_extent(path, np.asarray(mesh.extents, dtype=float), hand)
+    _check_solid(path, np.asarray(mesh.vertices, dtype=float))
     mesh.apply_translation(-_origin(mesh, frame, warnings))
     asset = _canonical_obj(np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces))
     if len(asset) > MAX_ASSET_BYTES:

@@ -41,11 +41,8 @@ def _mesh(plan: Plan, name: str) -> MeshObject | None:
     return None if isinstance(target, str) else target
 
 
-def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
-    truth = load_truth(out, plan.hand, plan.objects, plan.physics)["objects"]
-    folder = out / RANDOM_DIR
-    folder.mkdir(parents=True, exist_ok=True)
-    runs = [
+def _runs(plan: Plan) -> list[CurveRun]:
+    return [
         CurveRun(
             method,
             o,
@@ -59,7 +56,13 @@ def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
         for o in plan.objects
         for s in range(plan.random_seeds)
     ]
-    curves = run_curves(runs, plan.processes)
+
+
+def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
+    truth = load_truth(out, plan.hand, plan.objects, plan.physics)["objects"]
+    folder = out / RANDOM_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    curves = run_curves(_runs(plan), plan.processes)
     save_curves(folder / "curves.npz", curves)
     panels: dict[str, dict[str, Any]] = {}
     objects: dict[str, Any] = {}
