@@ -61,6 +61,9 @@ DEFAULT_MAX_TRIALS = 60
 MAX_RUN_ID = 64
 
 
+DEFAULT_RUNS = Path("runs")
+
+
 def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -102,7 +105,7 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help=f"trial budget (default {DEFAULT_MAX_TRIALS}; with --resume: the run's own)",
     )
-    g.add_argument("--out", type=Path, default=Path("runs"), help="runs folder (default runs/)")
+    g.add_argument("--out", type=Path, default=None, help="runs folder (default runs/)")
     g.add_argument("--run-id", default=None, help="default: date-time-object-seed-random")
     g.add_argument(
         "--trial-timeout",
@@ -285,6 +288,11 @@ def settings_from(args: argparse.Namespace) -> Any:
         raise GraspboError(f"--max-trials must be >= 1, got {max_trials}")
     asset = None
     if args.objective == "grasp":
+        if args.space is not None:
+            raise GraspboError(
+                f"--space {args.space}: the grasp objective's space comes from --object and "
+                "--dims; --space is for a synthetic or user objective (--objective)"
+            )
         space, objective, asset = _grasp_objective(args)
         label = objective.object
     else:
@@ -715,6 +723,11 @@ def _plan(args: argparse.Namespace) -> tuple[ResumePlan | None, Any]:
     """Everything checked before a process or a file is started: the resume's plan, or the
     new run's settings."""
     if args.resume is not None:
+        if args.out is not None:
+            raise GraspboError(
+                f"--out {args.out}: a resumed run stays in its own folder ({args.resume}); "
+                "leave --out out"
+            )
         plan = plan_resume(args)
         _check_record_slice(args, plan.space)
         return plan, None
@@ -725,6 +738,8 @@ def _plan(args: argparse.Namespace) -> tuple[ResumePlan | None, Any]:
     # The optimiser refuses what BOConfig alone cannot tell (UBO without input noise, or
     # with the wrong number of values): refused here, before --out exists.
     Optimizer(settings.space, settings.strategy, settings.seed, settings.bo_config)
+    if args.out is None:
+        args.out = DEFAULT_RUNS
     check_writable_dir(args.out, "--out")
     return None, settings
 

@@ -120,3 +120,29 @@ def test_a_refused_ubo_run_does_not_create_its_out_folder(tmp_path: Path) -> Non
                       cwd=tmp_path)  # fmt: skip
     assert "--strategy ubo needs the input noise" in one_error_line(out, "run")
     assert not list(tmp_path.iterdir())
+
+
+# S10: options that were taken and then ignored: each is now a one-line error, nothing made.
+IGNORED = [
+    ("evaluate", ["--object", "sphere", "--set", "distance_m=0.01", "--set", "distance_m=0.02"],
+     "--set distance_m is given twice: give each parameter once"),
+    ("run", ["--space", "space.toml", "--max-trials", "1"],
+     "--space space.toml: the grasp objective's space comes from --object and --dims"),
+    ("run", ["--resume", "runs/r1", "--out", "elsewhere"],
+     "--out elsewhere: a resumed run stays in its own folder (runs/r1); leave --out out"),
+    ("worker", ["--allow", "no_such_module_here:f"],
+     "--allow 'no_such_module_here:f': no module 'no_such_module_here' on this worker's path"),
+    ("worker", ["--allow", "json.dumps"], "--allow 'json.dumps': expected MODULE:FUNCTION"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("command", "args", "says"), IGNORED)
+def test_an_option_that_would_be_ignored_is_refused(
+    tmp_path: Path, command: str, args: list[str], says: str
+) -> None:
+    (tmp_path / "space.toml").write_text('[[parameter]]\nname = "x"\nlow = 0\nhigh = 1\n')
+    before = sorted(p.name for p in tmp_path.iterdir())
+    out = run_graspbo(command, *args, cwd=tmp_path, timeout=60)
+    line = one_error_line(out, command)
+    assert says in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == before

@@ -155,6 +155,8 @@ def _parse_sets(items: list[str]) -> dict[str, float]:
         name, sep, value = item.partition("=")
         if not sep or not name:
             raise ParameterError(f"--set {item!r}: expected NAME=VALUE, e.g. distance_m=0.02")
+        if name.strip() in params:
+            raise ParameterError(f"--set {name.strip()} is given twice: give each parameter once")
         try:
             params[name.strip()] = float(value)
         except ValueError:

@@ -318,6 +318,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _allowed(names: list[str]) -> list[str]:
+    """``--allow``'s objectives, each checked to name a module this worker can import (found,
+    not run: importing user code waits for a request that names it)."""
+    import importlib.util
+
+    for name in names:
+        module, sep, function = name.partition(":")
+        if not (sep and module and function.isidentifier()):
+            raise GraspboError(f"--allow {name!r}: expected MODULE:FUNCTION, e.g. mypkg.cost:f")
+        try:
+            found = importlib.util.find_spec(module) is not None
+        except (ImportError, ValueError):  # a parent package that does not exist
+            found = False
+        if not found:
+            raise GraspboError(f"--allow {name!r}: no module {module!r} on this worker's path")
+    return names
+
+
 def run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     if args.parent_pid is not None:
@@ -329,7 +347,7 @@ def run(args: argparse.Namespace) -> int:
         args.lease_ms,
         TrialEvaluator(
             assets_dir=args.assets,
-            allowed=frozenset(args.allow),
+            allowed=frozenset(_allowed(args.allow)),
             meshes=MeshCache(args.asset_cache),
         ),
         args.parent_pid,
