@@ -127,3 +127,20 @@ def test_the_optimiser_cannot_build_a_space_that_workers_would_refuse() -> None:
         ParameterSpec("x", 0.0, float("inf"))
     with pytest.raises(ParameterError, match="the grasp objective's space comes from"):
         ObjectiveSpec("grasp", space=(ParameterSpec("x", 0.0, 1.0),))
+
+
+@pytest.mark.parametrize("seed", [b"-1", b"-9223372036854775809", b"1.5", b'"7"', b"true"])
+def test_a_request_with_a_bad_noise_seed_is_malformed_naming_the_field(seed: bytes) -> None:
+    # C6 of issue 30: -1 decoded, and NumPy refused it mid-evaluation ("expected non-negative
+    # integer"), which the worker reported as a failed evaluation, not a bad request.
+    payload = encode(request()).replace(b'"noise_seed":42', b'"noise_seed":' + seed)
+    with pytest.raises(ProtocolError, match=r"at `\$\.noise_seed`") as error:
+        decode_request(payload)
+    assert "\n" not in str(error.value)
+    assert decode_request(encode(request()).replace(b'"noise_seed":42', b'"noise_seed":0'))
+
+
+def test_the_optimiser_cannot_build_a_request_with_a_negative_noise_seed() -> None:
+    with pytest.raises(ValueError, match="noise_seed -1: expected an integer >= 0"):
+        TrialRequest(run_id="r", trial=0, attempt=0, objective=ObjectiveSpec("branin"),
+                     params={}, noise_seed=-1)  # fmt: skip

@@ -336,3 +336,23 @@ def test_a_bad_inline_space_is_refused_naming_the_field_and_the_worker_serves_on
     assert proc.poll() is None
     reply = one(session, trial_request(ObjectiveSpec("branin"), {"x1": 0.0, "x2": 0.0}))
     assert isinstance(reply, TrialResult)
+
+
+def test_a_negative_noise_seed_is_a_malformed_request_not_a_failed_evaluation(
+    worker: tuple[Any, subprocess.Popen[bytes]],
+) -> None:
+    # C6 of issue 30: NumPy refused the seed mid-grasp, and the worker answered a failed
+    # evaluation ("ValueError: expected non-negative integer", a traceback in its log): the
+    # request was wrong, not the evaluation, and nothing named the field.
+    session, proc = worker
+    noisy = ObjectiveSpec("grasp", object="sphere", noise=PoseNoiseSpec(position_sigma_m=0.002))
+    good = trial_request(noisy, {"distance_m": 0.01, "offset_m": 0.0})
+    assert b'"noise_seed":0' in good
+    replies = ask(session, good.replace(b'"noise_seed":0', b'"noise_seed":-1'))
+    assert len(replies) == 1 and not replies[0][0], replies
+    error = replies[0][1].decode()
+    assert error.startswith("malformed trial request:") and "`$.noise_seed`" in error, error
+    assert "\n" not in error
+    assert proc.poll() is None
+    reply = one(session, good)
+    assert isinstance(reply, TrialResult), reply

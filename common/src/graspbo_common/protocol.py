@@ -153,12 +153,20 @@ class TrialRequest(msgspec.Struct, frozen=True, tag="trial_request", forbid_unkn
     attempt: int
     objective: ObjectiveSpec
     params: dict[str, float]
-    noise_seed: int | None = None
+    # Checked as the payload decodes: NumPy refuses a negative seed only mid-evaluation, which
+    # would pass a bad request off as a failed evaluation.
+    noise_seed: Annotated[int, msgspec.Meta(ge=0)] | None = None
     version: int = PROTOCOL_VERSION
     # > 0: not a trial but the run's report of its chosen grasp: execute it this many times
     # (at most MAX_EXECUTIONS) under the objective's pose noise (the grasp objective only)
     # and reply its robustness.
     executions: int = 0
+
+    def __post_init__(self) -> None:
+        # msgspec checks Meta constraints only when decoding: the optimiser must not build a
+        # request that every worker would refuse.
+        if self.noise_seed is not None and self.noise_seed < 0:
+            raise ProtocolError(f"noise_seed {self.noise_seed}: expected an integer >= 0")
 
 
 class GraspData(msgspec.Struct, frozen=True):
