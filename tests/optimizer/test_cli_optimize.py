@@ -179,6 +179,17 @@ HOSTILE = textwrap.dedent(
             except BaseException:
                 pass  # not even the timeout's own exception ends it
 
+    calls = 0
+
+    def exits(params):
+        global calls
+        calls += 1
+        if calls == 1:
+            raise SystemExit(3)
+        if calls == 2:
+            raise SystemExit  # sys.exit(): no code, nothing to print after the name
+        return -abs(params["x"] - 0.3)
+
     def slow_first(params):
         if params["x"] == 0.5:  # the centre: the first trial of --initial-design center
             time.sleep(3600)
@@ -274,3 +285,18 @@ def test_an_objective_deaf_to_the_timeout_ends_optimize_with_one_line(tmp_path: 
         "graspbo optimize: error: the objective did not return within 10.5 s and could not be "
         "interrupted (it ignores signals); the trials before it are lost"
     ]
+
+
+def test_an_objective_that_raises_system_exit_fails_its_trial_and_the_run_goes_on(
+    tmp_path: Path,
+) -> None:
+    # C10 of issue 30: SystemExit is not an Exception: it passed the loop's handler and ended
+    # optimize at once, exit 3, with nothing printed and the trials before it lost.
+    code, data, stderr = _optimize(tmp_path, "exits", "--trials", "4")
+    assert code == 0, stderr
+    assert data is not None and data["n_trials"] == 4, stderr
+    assert [t["error"] for t in data["trials"][:2]] == [
+        "objective raised SystemExit: 3",
+        "objective raised SystemExit",
+    ]
+    assert all(t["value"] is not None for t in data["trials"][2:])

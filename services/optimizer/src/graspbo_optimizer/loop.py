@@ -57,7 +57,8 @@ def run_sequential(
     on_trial: Callable[[TrialRecord], None] | None = None,
     trial_timeout_s: float | None = None,
 ) -> RunResult:
-    """Run trials one at a time. An objective that raises, returns something other than a
+    """Run trials one at a time. An objective that raises (SystemExit too; not
+    KeyboardInterrupt, which stops the run), returns something other than a
     finite number, or does not return within ``trial_timeout_s`` gives a failed trial; the
     run goes on and keeps everything evaluated so far."""
     started = time.perf_counter()
@@ -92,9 +93,17 @@ def _evaluate(
         return optimizer.tell_failed(
             trial.trial, f"objective did not return within {timeout_s:g} s (--trial-timeout)"
         )
-    except Exception as exc:
-        return optimizer.tell_failed(trial.trial, f"objective raised {type(exc).__name__}: {exc}")
+    # SystemExit is a BaseException: an objective's sys.exit() would otherwise end the run
+    # with nothing printed. KeyboardInterrupt stays out: Ctrl-C must still stop the run.
+    except (Exception, SystemExit) as exc:
+        return optimizer.tell_failed(trial.trial, _raised(exc))
     return optimizer.tell(trial.trial, value)
+
+
+def _raised(exc: BaseException) -> str:
+    """``objective raised ValueError: why``, or only the name when there is no why."""
+    why = str(exc)
+    return f"objective raised {type(exc).__name__}" + (f": {why}" if why else "")
 
 
 @contextlib.contextmanager
