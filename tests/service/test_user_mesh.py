@@ -114,14 +114,17 @@ def _worker_with_cache(
     return session
 
 
-def test_a_hash_nobody_serves_times_out_into_an_error_reply(
+def test_a_hash_nobody_serves_is_an_error_reply_saying_so(
     tmp_path: Path, router: tuple[Any, str], workers: list[subprocess.Popen[bytes]]
 ) -> None:
     session = _worker_with_cache(tmp_path, router, workers)
     spec = ObjectiveSpec("grasp", object="ghost", object_sha256="ab" * 32)
     reply = _grasp(session, "w-mesh", spec)
     assert isinstance(reply, TrialError) and reply.kind == "bad_request"
-    assert "cannot fetch mesh abababababab" in reply.error and "no answer within 2 s" in reply.error
+    # C3 of issue 30: with nothing serving the key the query ends at once; this said "no
+    # answer within 2 s" (the worker's --asset-timeout) without having waited.
+    assert "cannot fetch mesh abababababab" in reply.error
+    assert f"no reply: nothing answers on {keys.asset('ab' * 32)}" in reply.error, reply.error
     assert "\n" not in reply.error
     # ... and the worker goes on serving.
     good = _grasp(session, "w-mesh", ObjectiveSpec("grasp", object="sphere"))

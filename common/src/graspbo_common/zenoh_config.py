@@ -11,6 +11,8 @@ control, buffer sizes. graspbo's own settings are applied on top of the file: th
 endpoints given on the command line, scouting off and the worker lease. Endpoints not given on
 the command line are taken from the file, and only where the file has none either does a
 session fall back to ``DEFAULT_ENDPOINT`` on loopback (never Zenoh's all-interfaces default).
+
+:func:`unanswered` words why a query brought nothing the same way wherever one is asked.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ __all__ = [
     "load_config_file",
     "open_session",
     "session_config",
+    "unanswered",
 ]
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -48,6 +51,19 @@ FILE_SETTINGS = (
     "transport/auth/usrpwd/dictionary_file",
 )
 _RUST_LOCATION = re.compile(r"\s+at\s+\S+\.rs:\d+\.?\s*$")
+
+
+def unanswered(key: str, timeout_s: float, waited_s: float, errors: list[str]) -> str:
+    """Why a query on ``key`` that ended after ``waited_s`` brought no sample, told by how
+    long it took: Zenoh ends a query at once when nothing serves its key, and at its timeout
+    with an error reply of its own, ``Timeout``, which is not the server refusing."""
+    if waited_s >= timeout_s:
+        refusals = [e for e in errors if e != "Timeout"]
+        also = f"; refused: {'; '.join(refusals)}" if refusals else ""
+        return f"no answer within {timeout_s:g} s{also}"
+    if errors:
+        return f"refused: {'; '.join(errors)}"
+    return f"no reply: nothing answers on {key}"
 
 
 class ZenohConfigError(GraspboError, ValueError):

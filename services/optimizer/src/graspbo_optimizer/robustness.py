@@ -17,6 +17,7 @@ trial's value, and nothing of it enters the model or the trials.
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -31,6 +32,7 @@ from graspbo_common.protocol import (
     decode_reply,
     encode,
 )
+from graspbo_common.zenoh_config import unanswered
 
 __all__ = ["DEFAULT_EXECUTIONS", "REPORT_NOISE", "fragile", "report_robustness"]
 
@@ -104,16 +106,20 @@ def report_robustness(
 
 def _ask(session: zenoh.Session, worker: str, request: TrialRequest, timeout_s: float) -> Any:
     """The worker's TrialResult, or why there is none (a string)."""
-    replies = session.get(
-        keys.worker_trial(worker), payload=encode(request), timeout=timeout_s + 1.0
-    )
-    for reply in replies:
+    key = keys.worker_trial(worker)
+    # A second past the trial timeout: the worker's own reply at its deadline may be late.
+    wait_s = timeout_s + 1.0
+    errors: list[str] = []
+    started = time.monotonic()
+    for reply in session.get(key, payload=encode(request), timeout=wait_s):
         if reply.ok is None:
-            return f"{worker} answered with an error"
+            if reply.err is not None:
+                errors.append(reply.err.payload.to_string())
+            continue
         answer = decode_reply(reply.ok.payload.to_bytes())
         if isinstance(answer, TrialError):
             return f"{worker}: {answer.error}"
         if (answer.run_id, answer.trial) != (request.run_id, request.trial):
             return f"{worker} answered a different request"
         return answer
-    return f"no answer from {worker} within {timeout_s:g} s"
+    return f"{worker}: {unanswered(key, wait_s, time.monotonic() - started, errors)}"

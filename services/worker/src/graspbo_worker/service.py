@@ -45,6 +45,7 @@ from graspbo_common.zenoh_config import (
     add_zenoh_config_argument,
     open_session,
     session_config,
+    unanswered,
 )
 
 if TYPE_CHECKING:
@@ -65,16 +66,18 @@ ASSET_TIMEOUT_S = 10.0
 
 def fetch_asset(session: zenoh.Session, timeout_s: float, sha256: str) -> bytes:
     """The bytes the network answers for an asset's key, or :class:`AssetFetchError`."""
-    refused = []
-    for reply in session.get(keys.asset(sha256), timeout=timeout_s):
+    key = keys.asset(sha256)
+    refused: list[str] = []
+    started = time.monotonic()
+    for reply in session.get(key, timeout=timeout_s):
         if reply.ok is not None:
             return bytes(reply.ok.payload.to_bytes())
         if reply.err is not None:
             refused.append(reply.err.payload.to_string())
-    why = f"refused: {'; '.join(refused)}" if refused else f"no answer within {timeout_s:g} s"
+    waited_s = time.monotonic() - started
     raise AssetFetchError(
-        f"cannot fetch mesh {sha256[:12]}… ({why}): the run's optimiser serves it while the "
-        "run is live"
+        f"cannot fetch mesh {sha256[:12]}… ({unanswered(key, timeout_s, waited_s, refused)}): "
+        "the run's optimiser serves it while the run is live"
     )
 
 
