@@ -356,3 +356,35 @@ def test_a_negative_noise_seed_is_a_malformed_request_not_a_failed_evaluation(
     assert proc.poll() is None
     reply = one(session, good)
     assert isinstance(reply, TrialResult), reply
+
+
+def test_an_allowed_objective_that_calls_sys_exit_fails_its_trial_and_the_worker_serves_on(
+    tmp_path: Path,
+) -> None:
+    import zenoh
+
+    (tmp_path / "quits.py").write_text("import sys\n\ndef quality(params):\n    sys.exit(3)\n")
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = zenoh.open(session_config("router", listen=[endpoint]))
+    proc = subprocess.Popen(
+        [GRASPBO, "worker", "--connect", endpoint, "--id", "w-quits", "--no-warmup",
+         "--allow", "quits:quality"],
+        env={**os.environ, "PYTHONPATH": str(tmp_path)},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        wait_for_worker(router, "w-quits")
+        space = (ParameterSpec("a", 0.0, 1.0),)
+        payload = trial_request(ObjectiveSpec("quits:quality", space=space), {"a": 0.5})
+        reply = one_reply(router, "w-quits", payload)
+        assert isinstance(reply, TrialError) and "SystemExit: 3" in reply.error, reply
+        assert proc.poll() is None  # still serving
+        reply = one_reply(
+            router, "w-quits", trial_request(ObjectiveSpec("branin"), {"x1": 3.14159, "x2": 2.275})
+        )
+        assert isinstance(reply, TrialResult)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        router.close()

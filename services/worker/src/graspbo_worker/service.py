@@ -232,7 +232,9 @@ class WorkerService:
                 "evaluation" if type(exc).__name__ == "EvaluationError" else "bad_request"
             )
             return TrialError(**base, error=str(exc), kind=kind)
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:
+            # SystemExit too: an allowed objective that calls sys.exit() fails its trial; it
+            # does not end the worker (a request may not stop the service).
             log.exception("trial %d of run %s failed", request.trial, request.run_id)
             return TrialError(**base, error=f"{type(exc).__name__}: {exc}", kind="evaluation")
         if not math.isfinite(evaluation.value):
