@@ -300,3 +300,31 @@ def test_an_objective_that_raises_system_exit_fails_its_trial_and_the_run_goes_o
         "objective raised SystemExit",
     ]
     assert all(t["value"] is not None for t in data["trials"][2:])
+
+
+def test_an_objective_of_size_1e300_is_optimised_as_the_same_objective_of_size_1(
+    tmp_path: Path,
+) -> None:
+    # S6 of issue 30: squares of 1e300 overflowed the standardisation and the GP's fit (70
+    # overflow warnings); the run went on as a random search and still exited 0. Scaling the
+    # objective only scales the standardisation: BO must make the same choices.
+    (tmp_path / "huge.py").write_text(
+        "from graspbo_common.synthetic import SYNTHETIC\n\n"
+        "def f(params):\n"
+        "    return 1e300 * SYNTHETIC['branin'].function(params)\n"
+    )
+    (tmp_path / "space.toml").write_text(
+        "[parameters.x1]\nlow = -5.0\nhigh = 10.0\n[parameters.x2]\nlow = 0.0\nhigh = 15.0\n"
+    )
+    runs = []
+    for objective in ("huge:f", "branin"):
+        out = run_graspbo(
+            "optimize", "--objective", objective, "--space", "space.toml", "--trials", "20",
+            "--json", cwd=tmp_path, timeout=300,
+        )  # fmt: skip
+        assert out.returncode == 0, out.stderr
+        assert "overflow" not in out.stderr, out.stderr
+        runs.append(json.loads(out.stdout))
+    huge, plain = runs
+    assert [t["params"] for t in huge["trials"]] == [t["params"] for t in plain["trials"]]
+    assert huge["best"]["trial"] == plain["best"]["trial"]

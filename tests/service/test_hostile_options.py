@@ -48,6 +48,12 @@ REFUSED = [
     ("optimize", ["--objective", "branin"], "--xi", "inf", "expected paper, per_point or a"),
     ("optimize", ["--objective", "branin"], "--xi", "lots", "in [0, 1000], got 'lots'"),
     ("optimize", ["--objective", "branin"], "--trial-timeout", "0", "in (0, 86400] s"),
+    # S5: no upper bound: a length scale, a noise variance or a kappa of 1e300 broke the GP or
+    # the sigma points far from the option; a lease of 1e14 ms never notices a dead worker.
+    ("optimize", ["--objective", "branin"], "--ubo-kappa", "1e300", "in [-100, 100]"),
+    ("optimize", ["--objective", "branin"], "--lengthscale", "1e300", "in (0, 1000]"),
+    ("optimize", ["--objective", "branin"], "--noise-variance", "1e300", "in (0, 1000]"),
+    ("worker", [], "--lease-ms", "100000000000000", "expected an integer from 100 to 60000"),
     # T7: a ValueError traceback from logging.
     ("worker", [], "--log-level", "LOUD", "expected one of DEBUG, INFO, WARNING"),
 ]
@@ -73,6 +79,8 @@ def test_an_absurd_value_is_one_line_naming_the_option_with_its_range(
         ("run", "--noise-position-m", "(in [0, 1] m)"),
         ("optimize", "--xi", "fixed number in [0, 1000]"),
         ("scan", "--workers", "at most 4 per core"),
+        ("optimize", "--lengthscale", "(in (0, 1000])"),
+        ("optimize", "--ubo-kappa", "(in [-100, 100])"),
     ],
 )
 def test_the_range_an_option_refuses_is_in_its_help(command: str, flag: str, says: str) -> None:
@@ -80,6 +88,25 @@ def test_the_range_an_option_refuses_is_in_its_help(command: str, flag: str, say
     assert out.returncode == 0, out.stderr
     text = " ".join(out.stdout.split())
     assert flag in text and says in text
+
+
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (["--lengthscale-prior", "1e300,1"], "expected MEDIAN in (0, 1000] and SD in (0, 100]"),
+        (["--noise-prior", "0.1,1e300"], "expected MEDIAN in (0, 1000] and SD in (0, 100]"),
+        (
+            ["--strategy", "ubo", "--input-noise", "1e300,1"],
+            "input noise 1e+300 on x1 is wider than its whole range (15)",
+        ),
+    ],
+)
+def test_an_absurd_prior_or_input_noise_is_one_line(
+    tmp_path: Path, args: list[str], says: str
+) -> None:
+    out = run_graspbo("optimize", "--objective", "branin", *args, cwd=tmp_path, timeout=60)
+    assert says in one_error_line(out, "optimize")
+    assert not list(tmp_path.iterdir())
 
 
 def test_a_scan_grid_too_large_is_refused_with_its_size_before_any_array(tmp_path: Path) -> None:

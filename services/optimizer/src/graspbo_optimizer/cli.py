@@ -11,10 +11,8 @@ from typing import Any
 from graspbo_common.cli_types import (
     TIMEOUT_S,
     FloatRange,
-    finite_float,
     int_at_least,
     non_negative_float,
-    positive_float,
 )
 from graspbo_common.errors import GraspboError
 
@@ -42,7 +40,10 @@ def _strategy_arguments(g: Any) -> None:
         "(grasp runs default to their pose noise)",
     )
     g.add_argument(
-        "--ubo-kappa", type=finite_float, default=None, help="ubo: kappa (default 3 - d)"
+        "--ubo-kappa",
+        type=UBO_KAPPA,
+        default=None,
+        help=UBO_KAPPA.help("ubo: kappa (default 3 - d)"),
     )
     g.add_argument(
         "--ubo-alpha",
@@ -53,6 +54,15 @@ def _strategy_arguments(g: Any) -> None:
 
 
 UBO_ALPHA = FloatRange(0.0, 1.0)
+# Sigma points lie sqrt(d + kappa) standard deviations out: beyond 100 they are ten sd away.
+UBO_KAPPA = FloatRange(-100.0, 100.0)
+# In the unit box a length scale of 1000 is a kernel flat to 1e-6 over the box; the noise
+# variance is in units of the signal's (standardised): 1000 drowns any signal.
+LENGTHSCALE = FloatRange(0.0, 1000.0, low_open=True)
+NOISE_VARIANCE = FloatRange(0.0, 1000.0, low_open=True)
+# A log-normal prior's median (unit box or standardised units) and its sd in log space.
+PRIOR_MEDIAN_MAX = 1000.0
+PRIOR_SD_MAX = 100.0
 # EI's margin is in the standardised units of the objective: a margin of 1e3 signal standard
 # deviations already asks for an improvement nothing can give.
 XI_FIXED = FloatRange(0.0, 1000.0)
@@ -106,8 +116,18 @@ def _model_arguments(g: Any) -> None:
         action="store_true",
         help="never fit the GP's hyperparameters; use --lengthscale, --noise-variance",
     )
-    g.add_argument("--lengthscale", type=positive_float, default=None)
-    g.add_argument("--noise-variance", type=positive_float, default=None)
+    g.add_argument(
+        "--lengthscale",
+        type=LENGTHSCALE,
+        default=None,
+        help=LENGTHSCALE.help("the kernel's length scale in the unit box"),
+    )
+    g.add_argument(
+        "--noise-variance",
+        type=NOISE_VARIANCE,
+        default=None,
+        help=NOISE_VARIANCE.help("the observation noise variance, standardised units"),
+    )
     g.add_argument("--refit-every", type=int_at_least(1), default=None)
     g.add_argument(
         "--hyperprior",
@@ -225,6 +245,11 @@ def _prior_term(flag: str, text: str) -> tuple[float, float]:
         ) from None
     if not all(math.isfinite(v) and v > 0 for v in (median, sd)):
         raise GraspboError(f"{flag} {text!r}: MEDIAN and SD must be finite and > 0")
+    if median > PRIOR_MEDIAN_MAX or sd > PRIOR_SD_MAX:
+        raise GraspboError(
+            f"{flag} {text!r}: expected MEDIAN in (0, {PRIOR_MEDIAN_MAX:g}] and SD in "
+            f"(0, {PRIOR_SD_MAX:g}]"
+        )
     return median, sd
 
 

@@ -85,6 +85,11 @@ class OptimizerError(GraspboError, ValueError):
     """The optimiser was asked something that contradicts its state."""
 
 
+# Observed values beyond this in magnitude are standardised by a rescaled path (their squares
+# would overflow float64); below it the plain one, bit for bit as before.
+HUGE_VALUE = 1e150
+
+
 @dataclass(frozen=True)
 class BOConfig:
     """Settings of the ``bo`` strategy. Defaults follow the paper unless measured otherwise
@@ -361,6 +366,13 @@ class Optimizer:
                 f"({', '.join(self.space.names)})"
             )
         sd_unit = np.asarray(noise, dtype=float) / (self.space.highs - self.space.lows)
+        if np.any(sd_unit > 1.0):
+            k = int(np.argmax(sd_unit))
+            raise OptimizerError(
+                f"input noise {noise[k]:g} on {self.space.names[k]} is wider than its whole range "
+                f"({self.space.highs[k] - self.space.lows[k]:g}): a grasp that uncertain is "
+                "anywhere in the box"
+            )
         try:
             return sigma_points(np.diag(sd_unit**2), self.config.ubo_kappa)
         except ValueError as exc:
@@ -560,6 +572,15 @@ class Optimizer:
     def standardised(self) -> tuple[Array, float, float]:
         """Observations as the GP sees them: ``(y - mean) / sd``, with ``mean`` and ``sd``."""
         y = np.asarray(self._y, dtype=float)
+        scale = float(np.max(np.abs(y))) if y.size else 0.0
+        if scale > HUGE_VALUE:
+            # Squares of values this large overflow (the sd, the GP's fit): standardise the
+            # values divided by their largest magnitude instead, which only rescales.
+            z = y / scale
+            mean_z, sd_z = float(z.mean()), float(z.std())
+            if sd_z <= 1e-12 * max(1.0, abs(mean_z)):
+                return (z - mean_z), mean_z * scale, scale
+            return (z - mean_z) / sd_z, mean_z * scale, sd_z * scale
         mean = float(y.mean())
         sd = float(y.std())
         if not math.isfinite(sd) or sd <= 1e-12 * max(1.0, abs(mean)):

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from graspbo_common import keys
-from graspbo_common.cli_types import TIMEOUT_S, OneLineParser, int_at_least, log_level
+from graspbo_common.cli_types import TIMEOUT_S, OneLineParser, int_in, log_level
 from graspbo_common.errors import GraspboError
 from graspbo_common.protocol import (
     ProtocolError,
@@ -278,9 +278,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--id", default=None, help="worker id (default: host-pid)")
     parser.add_argument(
         "--lease-ms",
-        type=int_at_least(100),
+        type=int_in(100, 60_000),
         default=1000,
-        help="liveliness lease announced to the router (default 1000)",
+        help="liveliness lease announced to the router (default 1000; 100 to 60000: a "
+        "worker frozen for longer than a minute is gone)",
     )
     parser.add_argument("--assets", type=Path, default=None, help="assets directory")
     parser.add_argument(
