@@ -107,3 +107,38 @@ def test_a_second_resume_of_a_live_run_is_refused_naming_the_holder(
     assert [
         r["max_trials"] for r in records(run_dir / "trials.jsonl") if r["event"] == "resumed"
     ] == [14]
+
+
+def test_a_journal_corrupt_in_its_middle_is_salvaged_into_a_new_run_that_resumes(
+    tmp_path: Path,
+) -> None:
+    # C8 of issue 30: a corrupt middle record had no way out, and its message sent the user to
+    # `journal check`, which only repeated it.
+    run = ["--objective", "branin", "--workers", "1", "--no-record", "--quiet"]
+    done = run_graspbo("run", *run, "--max-trials", "6", "--out", "runs", "--run-id", "r1",
+                       cwd=tmp_path, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    journal = tmp_path / "runs" / "r1" / "trials.jsonl"
+    lines = journal.read_bytes().split(b"\n")
+    bad = next(i for i, line in enumerate(lines) if b'"event":"completed"' in line) + 2
+    lines[bad] = lines[bad].replace(b'"trial":', b'"trail":', 1)  # fails its checksum
+    corrupt = b"\n".join(lines)
+    journal.write_bytes(corrupt)
+
+    refused = run_graspbo("run", "--resume", "runs/r1", cwd=tmp_path, timeout=60)
+    assert refused.returncode == 2 and "journal repair --salvage RUN_DIR" in refused.stderr
+    salvaged = run_graspbo("journal", "repair", "--salvage", "runs/r1", cwd=tmp_path)
+    assert salvaged.returncode == 0, salvaged.stderr
+    assert f"salvaged {bad} records before it into runs/r1-salvaged/trials.jsonl" in (
+        salvaged.stdout
+    )
+    assert journal.read_bytes() == corrupt  # the original is left as it was
+    copy = (tmp_path / "runs" / "r1-salvaged" / "trials.jsonl").read_bytes()
+    assert copy == b"\n".join(lines[:bad]) + b"\n"
+    resumed = run_graspbo("run", "--resume", "runs/r1-salvaged", *run[4:], "--max-trials", "8",
+                          cwd=tmp_path, timeout=300)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    summary = json.loads((tmp_path / "runs" / "r1-salvaged" / "summary.json").read_text())
+    assert summary["counts"]["trials"] == summary["counts"]["complete"] == 8
+    again = run_graspbo("journal", "repair", "--salvage", "runs/r1", cwd=tmp_path)
+    assert again.returncode == 2 and "--into runs/r1-salvaged exists" in again.stderr

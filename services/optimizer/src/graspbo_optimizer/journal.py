@@ -150,10 +150,13 @@ class JournalScan:
     tail: bytes = b""  # a torn last line (not JSON, or failing its checksum)
     tail_line: int = 0
     needs_newline: bool = False  # the last good record lacks its newline (cut right before it)
+    corrupt: str = ""  # salvaging: why the first bad line before the last is bad ("": none)
 
 
-def scan_journal(path: Path) -> JournalScan:
-    """Read and check every line; a bad line other than the last raises :class:`JournalError`."""
+def scan_journal(path: Path, salvage: bool = False) -> JournalScan:
+    """Read and check every line; a bad line other than the last raises :class:`JournalError`
+    (``salvage``: ends the scan there instead, saying why in ``corrupt``: the records before
+    it are the sound prefix)."""
     path = Path(path)
     if not path.exists():
         raise JournalError(f"no journal at {path}: expected runs/<run-id>/trials.jsonl")
@@ -175,16 +178,23 @@ def scan_journal(path: Path) -> JournalScan:
             if number == len(lines):  # the torn final write of a killed process
                 scan.tail, scan.tail_line = data[offset:], number
                 return scan
-            raise JournalError(
-                f"{path}:{number} {exc}: the journal is corrupt before its last line "
-                "(a crash only tears the last one); `graspbo journal check` shows the state"
-            ) from None
+            problem = (
+                f"{path}:{number} {exc}: the journal is corrupt before its last line (a crash "
+                "only tears the last one)"
+            )
+            if salvage:
+                scan.corrupt = problem
+                return scan
+            raise JournalError(f"{problem}; {SALVAGE_HINT}") from None
         problem = _shape_error(record)
         if problem is None:
             problem = _checksum_error(record, has_crc, checked)
             checked = has_crc if checked is None else checked or has_crc
         if problem is not None:
-            raise JournalError(f"{path}:{number} {problem}: the journal is corrupt")
+            if salvage and scan.records:
+                scan.corrupt = f"{path}:{number} {problem}"
+                return scan
+            raise JournalError(f"{path}:{number} {problem}: the journal is corrupt; {SALVAGE_HINT}")
         if number == 1 and record["event"] != "run":
             raise JournalError(f"{path}:1 is a {record['event']} record, not the run record")
         scan.records.append(record)
@@ -194,6 +204,12 @@ def scan_journal(path: Path) -> JournalScan:
     if not scan.records:
         raise JournalError(f"{path} does not start with a run record")
     return scan
+
+
+SALVAGE_HINT = (
+    "`graspbo journal repair --salvage RUN_DIR` copies the sound records before it into a new "
+    "run folder to resume"
+)
 
 
 def read_journal(path: Path) -> list[dict[str, Any]]:
