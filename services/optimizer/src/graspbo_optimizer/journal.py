@@ -178,14 +178,14 @@ def scan_journal(path: Path, salvage: bool = False) -> JournalScan:
             if number == len(lines):  # the torn final write of a killed process
                 scan.tail, scan.tail_line = data[offset:], number
                 return scan
-            problem = (
+            bad_line = (
                 f"{path}:{number} {exc}: the journal is corrupt before its last line (a crash "
                 "only tears the last one)"
             )
             if salvage:
-                scan.corrupt = problem
+                scan.corrupt = bad_line
                 return scan
-            raise JournalError(f"{problem}; {SALVAGE_HINT}") from None
+            raise JournalError(f"{bad_line}; {SALVAGE_HINT}") from None
         problem = _shape_error(record)
         if problem is None:
             problem = _checksum_error(record, has_crc, checked)
