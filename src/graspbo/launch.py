@@ -33,9 +33,10 @@ from pathlib import Path
 from typing import Any
 
 from graspbo_common.cli_types import (
+    ATTEMPTS,
     TIMEOUT_S,
+    TRIALS,
     add_noise_arguments,
-    int_at_least,
     int_in,
     port,
     worker_count,
@@ -101,9 +102,10 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("run")
     g.add_argument(
         "--max-trials",
-        type=int_at_least(1),
+        type=TRIALS,
         default=None,
-        help=f"trial budget (default {DEFAULT_MAX_TRIALS}; with --resume: the run's own)",
+        help=f"trial budget (default {DEFAULT_MAX_TRIALS}, at most 10^6; with --resume: the run's "
+        "own)",
     )
     g.add_argument("--out", type=Path, default=None, help="runs folder (default runs/)")
     g.add_argument("--run-id", default=None, help="default: date-time-object-seed-random")
@@ -115,7 +117,10 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
         help=TIMEOUT_S.help("seconds per attempt (default 60)"),
     )
     g.add_argument(
-        "--max-attempts", type=int_at_least(1), default=3, help="attempts before a trial fails"
+        "--max-attempts",
+        type=ATTEMPTS,
+        default=3,
+        help="attempts before a trial fails (default 3, at most 100)",
     )
     g.add_argument(
         "--wait-for-workers",
@@ -150,7 +155,7 @@ def _recording_arguments(p: argparse.ArgumentParser) -> None:
     r.add_argument("--no-record", action="store_true", help="write no Rerun recording")
     r.add_argument(
         "--record-every",
-        type=int_at_least(1),
+        type=TRIALS,
         default=1,
         metavar="K",
         help="draw the GP model maps every K trials (default 1)",

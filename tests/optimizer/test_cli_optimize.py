@@ -125,10 +125,10 @@ def test_bad_input_gives_one_line_errors(tmp_path: Path) -> None:
         (["--objective", "cup"], "unknown objective 'cup': expected one of branin"),
         (["--objective", "broken:f"], "objective module 'broken' does not import"),
         (["--objective", "branin", "--space", "bad.toml"], "low must be < high"),
-        (["--objective", "branin", "--trials", "0"], "argument --trials: expected an integer >= 1"),
+        (["--objective", "branin", "--trials", "0"], "--trials: expected an integer from 1"),
         (
             ["--objective", "branin", "--stop-rule", "robust", "--stop-patience", "0"],
-            "argument --stop-patience: expected an integer >= 1, got 0",
+            "argument --stop-patience: expected an integer from 1 to 1000000, got '0'",
         ),
         (
             ["--objective", "branin", "--lengthscale-prior", "0,1"],

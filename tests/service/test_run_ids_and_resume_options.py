@@ -91,7 +91,9 @@ def test_resume_validates_max_trials_as_a_new_run_does(finished_run: Path, budge
     before = _files(finished_run)
     out = run_graspbo("run", "--resume", str(finished_run), "--max-trials", budget)
     assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
-    assert f"argument --max-trials: expected an integer >= 1, got {budget}" in out.stderr
+    assert f"argument --max-trials: expected an integer from 1 to 1000000, got {budget!r}" in (
+        out.stderr
+    )
     assert _files(finished_run) == before
 
 

@@ -178,8 +178,8 @@ def test_an_object_a_fingertip_flicks_away_ends_the_closing_when_it_drifts_off(
     ("extra", "message"),
     [
         (["--physics", "wobbly"], "unknown physics 'wobbly': expected one of dynamic, kinematic"),
-        (["--physics", "dynamic", "--object-mass-kg", "-1"], "object mass -1.0 kg"),
-        (["--physics", "dynamic", "--object-mass-kg", "nan"], "object mass nan kg"),
+        (["--physics", "dynamic", "--object-mass-kg", "-1"], "a finite number in (0, 100] kg"),
+        (["--physics", "dynamic", "--object-mass-kg", "nan"], "--object-mass-kg: expected a"),
         (["--physics", "dynamic", "--score", "held"], "needs the lift-and-shake test"),
         (["--physics", "kinematic", "--lift-test"], "needs physics 'dynamic'"),
         (["--score", "best"], "unknown score 'best'"),

@@ -64,7 +64,7 @@ def test_evaluate_robust_on_the_command_line() -> None:
     assert json.loads(again.stdout)["robust"] == robust
     for extra, message in [
         (["--robust", "4"], "--robust needs pose noise"),
-        (["--robust", "0", "--noise-position-m", "0.002"], "expected an integer >= 1"),
+        (["--robust", "0", "--noise-position-m", "0.002"], "expected an integer from 1 to 1024"),
         (["--robust", "4", "--noise-position-m", "-1"], "--noise-position-m"),
     ]:
         done = run_graspbo(*args, *extra)

@@ -134,6 +134,12 @@ NOISE_OUTPUT = FloatRange(0.0, 10.0)
 # A day: any longer wait is a mistake, and a timer of 1e300 s overflows.
 TIMEOUT_S = FloatRange(0.0, 86400.0, low_open=True, unit="s")
 
+# Integer options' upper bounds: beyond them a value is a typo, and a budget or a seed of 10^300
+# overflows the protocol's 64-bit integers (a trial's noise seed is seed * 1_000_003 + trial).
+SEED = int_in(0, 2**32 - 1)
+TRIALS = int_in(1, 1_000_000)
+ATTEMPTS = int_in(1, 100)
+
 WORKERS_PER_CORE = 4
 
 

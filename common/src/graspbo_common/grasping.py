@@ -161,6 +161,7 @@ def check_touch(value: float) -> float:
 def add_grasping_arguments(group: Any) -> None:
     """``--hand``, ``--closure``, ``--procedure`` and ``--touch-tolerance-m`` on an argparse
     parser or group (every command that grasps: run, optimizer, evaluate, scan)."""
+    from graspbo_common.cli_types import FloatRange
     from graspbo_common.hands import DEFAULT_HAND, HANDS
 
     group.add_argument(
@@ -197,7 +198,7 @@ def add_grasping_arguments(group: Any) -> None:
     )
     group.add_argument(
         "--object-mass-kg",
-        type=float,
+        type=FloatRange(0.0, MAX_OBJECT_MASS_KG, low_open=True, unit="kg"),
         default=None,
         metavar="KG",
         help=f"the free object's mass, (0, {MAX_OBJECT_MASS_KG:g}] kg (default: its solid "
@@ -205,8 +206,9 @@ def add_grasping_arguments(group: Any) -> None:
     )
     group.add_argument(
         "--touch-tolerance-m",
-        type=float,
+        type=FloatRange(MIN_TOUCH_M, MAX_TOUCH_M, unit="m"),
         default=DEFAULT_TOUCH_M,
         metavar="M",
-        help=f"a hand link this near the object is a contact (default {DEFAULT_TOUCH_M:g})",
+        help=f"a hand link this near the object is a contact (default {DEFAULT_TOUCH_M:g}; "
+        f"{MIN_TOUCH_M:g} to {MAX_TOUCH_M:g} m)",
     )

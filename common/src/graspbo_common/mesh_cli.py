@@ -7,8 +7,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from graspbo_common.cli_types import positive_float
+from graspbo_common.cli_types import FloatRange
 from graspbo_common.hands import DEFAULT_HAND
+
+# From nanometres to metres and back: a scale outside is a typo (or 1e300).
+OBJECT_SCALE = FloatRange(0.0, 1e9, low_open=True)
 
 __all__ = ["add_object_file_arguments", "load_object_file"]
 
@@ -23,10 +26,12 @@ def add_object_file_arguments(group: Any) -> None:
     )
     group.add_argument(
         "--object-scale",
-        type=positive_float,
+        type=OBJECT_SCALE,
         default=1.0,
         metavar="S",
-        help="multiplies the file's numbers to give metres (0.001 for millimetres; default 1)",
+        help=OBJECT_SCALE.help(
+            "multiplies the file's numbers to give metres (0.001 for millimetres; default 1)"
+        ),
     )
     group.add_argument(
         "--object-frame",

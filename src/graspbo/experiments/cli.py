@@ -27,6 +27,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from graspbo_common.cli_types import int_in
 from graspbo_common.mesh_cli import add_object_file_arguments, load_object_file
 
 EXPERIMENTS = ("truth", "scan1d", "table1", "random", "peers", "robust", "highdim", "holding")
@@ -45,7 +46,13 @@ def register(sub: Any) -> None:
     p.add_argument("which", choices=[*EXPERIMENTS, "all", "report"])
     p.add_argument("--quick", action="store_true", help="tiny sizes: a smoke test (< 3 min)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="results folder (results/)")
-    p.add_argument("--seeds", type=int, default=None, metavar="N", help="seeds of every experiment")
+    p.add_argument(
+        "--seeds",
+        type=int_in(1, 1000),
+        default=None,
+        metavar="N",
+        help="seeds of every experiment (1 to 1000)",
+    )
     p.add_argument(
         "--hand",
         default=None,

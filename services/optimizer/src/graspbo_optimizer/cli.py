@@ -9,10 +9,10 @@ import sys
 from typing import Any
 
 from graspbo_common.cli_types import (
+    SEED,
     TIMEOUT_S,
+    TRIALS,
     FloatRange,
-    int_at_least,
-    non_negative_float,
 )
 from graspbo_common.errors import GraspboError
 
@@ -54,6 +54,8 @@ def _strategy_arguments(g: Any) -> None:
 
 
 UBO_ALPHA = FloatRange(0.0, 1.0)
+# In signal standard deviations, as --xi: above 1000 no EI ever reaches it.
+STOP_EI = FloatRange(0.0, 1000.0)
 # Sigma points lie sqrt(d + kappa) standard deviations out: beyond 100 they are ten sd away.
 UBO_KAPPA = FloatRange(-100.0, 100.0)
 # In the unit box a length scale of 1000 is a kernel flat to 1e-6 over the box; the noise
@@ -83,7 +85,10 @@ def xi_option(text: str) -> str | float:
 def _design_arguments(g: Any) -> None:
     """The seed, the EI margin and the initial design."""
     g.add_argument(
-        "--seed", type=int_at_least(0), default=0, help="seed of every random choice (default 0)"
+        "--seed",
+        type=SEED,
+        default=0,
+        help="seed of every random choice (default 0; 0 to 2^32 - 1)",
     )
     g.add_argument(
         "--xi",
@@ -92,9 +97,7 @@ def _design_arguments(g: Any) -> None:
         help="EI margin: 'paper' (F^T K^-1 F / 100, eq. 19), 'per_point' (the same / n) "
         f"or a fixed number in {XI_FIXED.describe()} (default: the BOConfig default)",
     )
-    g.add_argument(
-        "--n-initial", type=int_at_least(1), default=None, help="trials before the GP is used"
-    )
+    g.add_argument("--n-initial", type=TRIALS, default=None, help="trials before the GP is used")
     g.add_argument("--initial-design", choices=["random", "center", "sobol"], default=None)
 
 
@@ -128,7 +131,7 @@ def _model_arguments(g: Any) -> None:
         default=None,
         help=NOISE_VARIANCE.help("the observation noise variance, standardised units"),
     )
-    g.add_argument("--refit-every", type=int_at_least(1), default=None)
+    g.add_argument("--refit-every", type=TRIALS, default=None)
     g.add_argument(
         "--hyperprior",
         choices=["none", "botorch", "noise"],
@@ -160,9 +163,9 @@ def _stop_arguments(g: Any) -> None:
     """When the run stops, and how DIRECT maximises EI."""
     g.add_argument(
         "--stop-ei",
-        type=non_negative_float,
+        type=STOP_EI,
         default=None,
-        help="stop when max EI < this x signal sd",
+        help=STOP_EI.help("stop when max EI < this x signal sd"),
     )
     g.add_argument("--direct", choices=["batch", "scipy"], default=None)
     g.add_argument(
@@ -172,7 +175,7 @@ def _stop_arguments(g: Any) -> None:
         help="paper: stop when EI is spent; robust: spent on --stop-patience asks in a row, "
         "after 5 x d trials, never on a degenerate fit",
     )
-    g.add_argument("--stop-patience", type=int_at_least(1), default=None, metavar="K")
+    g.add_argument("--stop-patience", type=TRIALS, default=None, metavar="K")
 
 
 def bo_config_from(args: argparse.Namespace) -> Any:
@@ -263,7 +266,9 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--objective", required=True, help="built-in name or package.module:function")
     p.add_argument("--space", default=None, help="TOML file with the parameter space")
-    p.add_argument("--trials", type=int_at_least(1), default=40, help="trial budget (default 40)")
+    p.add_argument(
+        "--trials", type=TRIALS, default=40, help="trial budget (default 40; at most 10^6)"
+    )
     p.add_argument(
         "--trial-timeout",
         type=TIMEOUT_S,

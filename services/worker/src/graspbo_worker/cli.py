@@ -9,9 +9,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from graspbo_common.cli_types import add_noise_arguments, int_at_least, worker_count
+from graspbo_common.cli_types import SEED, add_noise_arguments, int_at_least, int_in, worker_count
 from graspbo_common.mesh_cli import add_object_file_arguments, load_object_file
 from graspbo_common.mesh_object import MeshObject
+from graspbo_common.protocol import MAX_EXECUTIONS
 from graspbo_common.space import ParameterError
 from graspbo_common.writable import check_writable_file
 
@@ -31,6 +32,9 @@ def register(sub: Any) -> None:
     assets.set_defaults(handler=_assets)
 
 
+EXECUTIONS = int_in(1, MAX_EXECUTIONS)
+
+
 def _register_evaluate(sub: Any) -> None:
     evaluate = sub.add_parser("evaluate", help="simulate one grasp trial")
     evaluate.add_argument("--object", default=None, help="object name (see `graspbo objects`)")
@@ -43,14 +47,15 @@ def _register_evaluate(sub: Any) -> None:
         help="a grasp parameter, e.g. distance_m=0.02 (repeatable; others default to 0)",
     )
     add_noise_arguments(evaluate)
-    evaluate.add_argument("--seed", type=int_at_least(0), default=None)
+    evaluate.add_argument("--seed", type=SEED, default=None)
     evaluate.add_argument(
         "--robust",
-        type=int_at_least(1),
+        type=EXECUTIONS,
         default=None,
         metavar="N",
         help="also the grasp's quality over N executions with the pose noise (mean, 10th "
-        "percentile; the same N pose errors for every grasp with one --seed)",
+        "percentile; the same N pose errors for every grasp with one --seed; N at most "
+        f"{MAX_EXECUTIONS})",
     )
     _grasping_arguments(evaluate)
     evaluate.add_argument("--assets", type=Path, default=None, help="assets directory")
@@ -76,13 +81,13 @@ def _register_scan(sub: Any) -> None:
     scan.add_argument("--assets", type=Path, default=None)
     scan.add_argument(
         "--robust",
-        type=int_at_least(1),
+        type=EXECUTIONS,
         default=None,
         metavar="N",
         help="also the robust quality at every point: N executions with the pose noise",
     )
     add_noise_arguments(scan, output=False)
-    scan.add_argument("--seed", type=int_at_least(0), default=0, help="robust: pose-error seed")
+    scan.add_argument("--seed", type=SEED, default=0, help="robust: pose-error seed")
     _grasping_arguments(scan)
     scan.set_defaults(handler=_scan)
 

@@ -314,7 +314,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="a user objective this worker may import and call (repeatable)",
     )
     add_zenoh_config_argument(parser)
-    parser.add_argument("--parent-pid", type=int, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--parent-pid", type=int_in(1, 2**22), default=None, help=argparse.SUPPRESS)
     parser.add_argument(
         "--log-level",
         type=log_level,
