@@ -73,11 +73,17 @@ def test_a_full_disk_stops_the_run_cleanly_and_it_resumes(
     assert not scan.tail and not scan.needs_newline
     done = sum(r["event"] == "completed" for r in scan.records)
     assert f"{done} trials complete are in the journal" in last
+    # C1 of issue 30: the error was the last of six lines (Rerun's coloured Rust log lines
+    # and the writer's), and the summary counted in flight a trial the journal did not have.
+    assert out.stderr.count("\n") == 1 and "\x1b[" not in out.stderr, out.stderr
     summary_state = "summary.json written" if "summary.json written" in last else None
     if summary_state:
-        assert json.loads((run_dir / "summary.json").read_text())["stopped_by"] == (
-            "journal write failed"
-        )
+        summary = json.loads((run_dir / "summary.json").read_text())
+        assert summary["stopped_by"] == "journal write failed"
+        issued = {r["trial"] for r in scan.records if r["event"] in ("issued", "reissued")}
+        ended = {r["trial"] for r in scan.records if r["event"] in ("completed", "failed")}
+        assert summary["counts"]["in_flight"] == len(issued - ended)
+        assert summary["counts"]["trials"] == len(issued)
     else:
         assert "summary.json not written (No space left on device)" in last
         assert not list(run_dir.glob("summary.json*.partial"))

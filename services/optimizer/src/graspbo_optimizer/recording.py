@@ -425,9 +425,8 @@ class RerunRecorder(RunObserver):
             self._writer.kill()
             self._writer.wait()
         if self._writer.returncode != 0 and not self._failed.is_set():
-            log.warning(
-                "the Rerun writer exited %s; see its messages above", self._writer.returncode
-            )
+            # Named in the run's own message (self.failure, below); its reason is the writer's.
+            log.info("the Rerun writer exited %s", self._writer.returncode)
         if self._writer.returncode != 0 or self._failed.is_set():
             written = self.path is not None and self.path.exists()
             self.failure = (

@@ -221,7 +221,9 @@ class RerunWriter:
                     "the live viewer did not get everything (%s); %s is complete", exc, self.path
                 )
             else:
-                log.error("the recording %s is incomplete: %s", self.path, exc)
+                # The optimiser's own message names the incomplete file (the writer's exit
+                # status tells it): here only the engine's reason, for --log-level DEBUG.
+                log.debug("the recording %s is incomplete: %s", self.path, exc)
                 complete = False
         self._rec.disconnect()
         if complete:

@@ -295,6 +295,7 @@ class OptimizerService:
         self._replies = _ReplyThreads(self._events)
         self._workers: dict[str, tuple[int, int] | None] = {}  # id -> (trial, attempt) or idle
         self._in_flight: dict[int, _InFlight] = {}
+        self._open_in_journal: set[int] = set()  # issued in the journal, not yet ended there
         self._attempts: dict[int, int] = {}
         # (trial, reason, worker that failed it): re-issued to another worker when there is one.
         self._reissue: collections.deque[tuple[int, str, str | None]] = collections.deque()
@@ -382,6 +383,7 @@ class OptimizerService:
                 opt.add_trial(history.params)
                 service._attempts[k] = history.attempt + 1
                 service._reissue.append((k, "in flight when the run stopped", None))
+                service._open_in_journal.add(k)
             service._attempts.setdefault(k, history.attempt)
         return service
 
@@ -479,6 +481,10 @@ class OptimizerService:
         self._journal.append(
             event, sync=sync, trial=trial, attempt=attempt, worker=worker, **fields
         )
+        if event in ("completed", "failed"):
+            self._open_in_journal.discard(trial)
+        else:
+            self._open_in_journal.add(trial)
         with contextlib.suppress(Exception):
             self.session.put(
                 self._event_key,
@@ -790,6 +796,18 @@ class OptimizerService:
         )
         return summary
 
+    def _counts(self) -> dict[str, int]:
+        """The trials as the journal has them (what a resume will find): after a failed write
+        (a full disk) a trial is in flight if its issue record is on disk and its end is not."""
+        in_flight = len(self._open_in_journal)
+        return {
+            "trials": self.counts["complete"] + self.counts["failed"] + in_flight,
+            "complete": self.counts["complete"],
+            "failed": self.counts["failed"],
+            "reissued": self.counts["reissued"],
+            "in_flight": in_flight,
+        }
+
     def summary(self, stopped_by: str) -> dict[str, Any]:
         best = self.optimizer.best
         elapsed = time.time() - self.started
@@ -804,13 +822,7 @@ class OptimizerService:
             "best": None if best is None else best.as_best(),
             "incumbent": self.optimizer.reported(),
             "robust": self.robust,
-            "counts": {
-                "trials": len(self.optimizer.trials),
-                "complete": self.counts["complete"],
-                "failed": self.counts["failed"],
-                "reissued": self.counts["reissued"],
-                "in_flight": len(self._in_flight) + len(self._reissue),
-            },
+            "counts": self._counts(),
             "workers_seen": sorted(self._workers_seen),
             "seconds": elapsed,
             "trials_per_second": self.counts["complete"] / elapsed if elapsed > 0 else None,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -18,8 +19,12 @@ _BOOTSTRAP = (
 
 def start_writer() -> subprocess.Popen[bytes]:
     """A writer process that reads pickled entries on its stdin until it closes."""
+    # Rerun's Rust side logs every failed write (a full disk: five coloured lines) on stderr;
+    # the optimiser names a failed recording in its own message. RUST_LOG, if set, still wins.
+    env = {**os.environ, "RUST_LOG": os.environ.get("RUST_LOG", "off")}
     return subprocess.Popen(
         [sys.executable, "-c", _BOOTSTRAP],
         stdin=subprocess.PIPE,
         stdout=subprocess.DEVNULL,
+        env=env,
     )
