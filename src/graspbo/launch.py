@@ -195,11 +195,15 @@ class ProcessList:
             self._write()
 
     def _write(self) -> None:
+        from graspbo_common.writable import write_atomically
+
         if self._path is not None:
-            try:
-                self._path.write_text(json.dumps(self._entries, indent=2) + "\n")
-            except OSError as exc:  # a full disk: the journal's own failure stops the run
-                log.warning("could not write %s: %s", self._path, exc.strerror or exc)
+            # Whole or not at all: a half-written list would hide the processes to stop.
+            failure = write_atomically(
+                self._path, (json.dumps(self._entries, indent=2) + "\n").encode()
+            )
+            if failure is not None:  # a full disk: the journal's own failure stops the run
+                log.warning("could not write %s: %s", self._path, failure)
 
 
 def _recorders(
