@@ -302,3 +302,40 @@ def test_a_second_worker_with_an_id_in_use_is_refused_and_the_first_serves_on(
     )
     assert len(answered) == 1  # one worker on the key: asked once, answered once
     assert decode_reply(answered[0]).worker_id == "taken"
+
+
+def test_a_secure_run_is_recorded_and_resumes_where_it_stopped(
+    secrets: Path, router: str, services: Services
+) -> None:
+    # Issue 30 (what to build 3): resume and the recording through the secure set-up, as in a
+    # plain one: the journal and the Rerun recording are the optimiser's, on its own disk.
+    rr_chunk = pytest.importorskip("rerun.chunk")
+    start_worker(services, "w-resume", secrets / "worker.json5", router)
+    services.wait_for_log("w-resume", "serving on")
+    base = [GRASPBO, "optimizer", "--zenoh-config", str(secrets / "optimizer.json5"),
+            "--connect", router, "--quiet", "--json", "--wait-for-workers", "20"]  # fmt: skip
+    first = subprocess.run(
+        [*base, "--objective", "branin", "--max-trials", "4", "--run-id", "sec",
+         "--out", str(services.cwd / "runs")],
+        capture_output=True, text=True, timeout=180, check=False,
+    )  # fmt: skip
+    assert first.returncode == 0, first.stderr + services.logs()
+    run_dir = services.cwd / "runs" / "sec"
+    resumed = subprocess.run(
+        [*base, "--resume", str(run_dir), "--max-trials", "7"],
+        capture_output=True, text=True, timeout=180, check=False,
+    )  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr + services.logs()
+    records = read_journal(run_dir / "trials.jsonl")
+    assert_each_trial_completed_once(records, 7)
+    assert [r["event"] for r in records].count("resumed") == 1
+    # The first part's recording, and the resumed part's beside it (a file each).
+    drawn = {}
+    for name in ("recording.rrd", "recording-2.rrd"):
+        trials: set[int] = set()
+        for chunk in rr_chunk.RrdReader(run_dir / name).stream().to_chunks():
+            batch = chunk.to_record_batch()
+            if "trial" in batch.schema.names:
+                trials |= {t for t in batch.column("trial").to_pylist() if t is not None}
+        drawn[name] = trials
+    assert {0, 1, 2, 3} <= drawn["recording.rrd"] and {4, 5, 6} <= drawn["recording-2.rrd"]
