@@ -20,12 +20,28 @@ from graspbo_common.synthetic import SYNTHETIC
 __all__ = ["Objective", "ObjectiveError", "load_objective"]
 
 
+def _working_directory_on_path() -> None:
+    if "" not in sys.path and "." not in sys.path:
+        sys.path.insert(0, "")
+
+
+def objective_module_found(module_name: str) -> bool:
+    """Whether a user's objective module can be imported (found where :func:`_import` looks,
+    without running it)."""
+    import importlib.util
+
+    _working_directory_on_path()
+    try:
+        return importlib.util.find_spec(module_name) is not None
+    except (ImportError, ValueError):  # a parent package that does not exist
+        return False
+
+
 def _import(module_name: str) -> ModuleType:
     """Import a user's objective module, from the installed packages or from where the
     command runs: the working directory joins the import path as it does for ``python
     script.py``, and stays (the function may import its neighbours when it is called)."""
-    if "" not in sys.path and "." not in sys.path:
-        sys.path.insert(0, "")
+    _working_directory_on_path()
     try:
         return importlib.import_module(module_name)
     except Exception as exc:

@@ -327,17 +327,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _allowed(names: list[str]) -> list[str]:
     """``--allow``'s objectives, each checked to name a module this worker can import (found,
     not run: importing user code waits for a request that names it)."""
-    import importlib.util
+    from graspbo_common.objective import objective_module_found
 
     for name in names:
         module, sep, function = name.partition(":")
         if not (sep and module and function.isidentifier()):
             raise GraspboError(f"--allow {name!r}: expected MODULE:FUNCTION, e.g. mypkg.cost:f")
-        try:
-            found = importlib.util.find_spec(module) is not None
-        except (ImportError, ValueError):  # a parent package that does not exist
-            found = False
-        if not found:
+        if not objective_module_found(module):
             raise GraspboError(f"--allow {name!r}: no module {module!r} on this worker's path")
     return names
 
