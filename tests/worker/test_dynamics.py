@@ -45,6 +45,19 @@ def test_the_same_grasp_kinematic_does_not_move_the_sphere(sim: GraspSimulator) 
     assert all(c.normal_force_n is None for c in kinematic.contacts)
 
 
+def test_a_link_that_only_lies_within_the_touch_tolerance_is_no_contact(
+    sim: GraspSimulator,
+) -> None:
+    # The sphere settles caged by the three proximal links; two distal links end 0.06 and
+    # 0.15 mm off it, inside the 0.3 mm tolerance, pressing with nothing. Counted, they made
+    # this 0.03 grasp a 0.27 one: the best cell of the whole map.
+    outcome = sim.evaluate("sphere", {"distance_m": 0.0572, "offset_m": -0.0031}, physics="dynamic")
+    assert _links(outcome) == {"f1_proximal", "f2_proximal", "f3_proximal"}
+    assert outcome.quality < 0.1
+    pressing = {c.link for c in outcome.contacts if (c.normal_force_n or 0.0) > 0.0}
+    assert pressing == _links(outcome)
+
+
 def test_the_rigid_coupling_holds_at_rest(sim: GraspSimulator) -> None:
     outcome = sim.evaluate("cylinder", {"distance_m": 0.01}, physics="dynamic")
     for f in FINGERS:

@@ -13,8 +13,10 @@ contacts with the wrench-space quality (:mod:`graspbo_worker.quality`):
 Contacts: every point of every hand link (palm and knuckles included) within ``touch_m`` of
 the object, its point on the object (``positionOnB``) and inward normal
 (``-contactNormalOnB``, smoothed on curved surfaces), merged and subsampled to at most 16
-(:mod:`graspbo_worker.contacts`). All poses and contacts are in the object frame (= world
-frame: the object sits at the origin, centre of mass there, +z up).
+(:mod:`graspbo_worker.contacts`); with ``physics=dynamic`` only those of the links that
+press on the object at rest (the engine's normal force above 0). All poses and contacts
+are in the object frame (= world frame: the object sits at the origin, centre of mass
+there, +z up).
 
 One simulator per process; the world is built once and only reset between trials (each
 hand's body is loaded on its first trial).
@@ -705,7 +707,7 @@ class GraspSimulator:
         names = {i: n for n, i in body.link_index.items()}
         contacts = [_contact(found[int(k)], model, names) for k in keep]
         if rest is not None:
-            return _with_forces(contacts, rest)
+            return _loaded(_with_forces(contacts, rest))
         return tuple(contacts)
 
     @staticmethod
@@ -774,6 +776,16 @@ def _with_forces(contacts: list[Contact], rest: Rest) -> tuple[Contact, ...]:
             k = min(mine, key=lambda i: _distance(contacts[i].point_m, point))
             forces[k] += force
     return tuple(replace(c, normal_force_n=f) for c, f in zip(contacts, forces, strict=True))
+
+
+def _loaded(contacts: tuple[Contact, ...]) -> tuple[Contact, ...]:
+    """The contacts of the links that press on the object at rest. A link that only lies
+    within the touch tolerance of a free object carries nothing: the object settled against
+    the others, and it would have to move before that link could push back (on a sphere
+    caged by three proximal links, two distal links 0.06 and 0.15 mm off made a 0.03
+    grasp a 0.27 one). A pressing link keeps all its samples: the extent of its patch."""
+    loaded = {c.link for c in contacts if (c.normal_force_n or 0.0) > 0.0}
+    return tuple(c for c in contacts if c.link in loaded)
 
 
 def _approach(
