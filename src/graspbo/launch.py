@@ -473,23 +473,29 @@ def _readable(params: dict[str, float]) -> str:
     return ", ".join(out)
 
 
+# The ground-truth maps of the default grasper and of the kinematic control.
+TRUTH_FOLDERS = ("results/truth", "results/kinematic/truth")
+
+
 def known_best(summary: dict[str, Any]) -> tuple[float, str] | None:
-    """The highest quality of the object's ground-truth map (results/truth, ``graspbo
-    experiment truth``) when the run asks the question that map answers (its object, hand,
-    parameters and closing, noise-free), with where it comes from; else None."""
+    """The highest quality of the object's ground-truth map (``graspbo experiment truth``:
+    ``TRUTH_FOLDERS``) when the run asks the question that map answers (its object, hand,
+    parameters, grasper and closing, noise-free), with where it comes from; else None."""
     import numpy as np
 
     objective = summary.get("objective") or {}
     best = summary.get("best")
     if objective.get("name") != "grasp" or objective.get("object_sha256") or best is None:
         return None
-    path = Path(__file__).resolve().parents[2] / "results" / "truth" / f"{objective['object']}.npz"
-    if not path.is_file():
-        return None
-    with np.load(path) as truth:
-        if not _truth_matches(truth, objective, best):
-            return None
-        return float(np.nanmax(truth["quality"])), f"results/truth/{path.name}"
+    root = Path(__file__).resolve().parents[2]
+    for folder in TRUTH_FOLDERS:
+        path = root / folder / f"{objective['object']}.npz"
+        if not path.is_file():
+            continue
+        with np.load(path) as truth:
+            if _truth_matches(truth, objective, best):
+                return float(np.nanmax(truth["quality"])), f"{folder}/{path.name}"
+    return None
 
 
 def _truth_matches(truth: Any, objective: dict[str, Any], best: dict[str, Any]) -> bool:
@@ -503,6 +509,8 @@ def _truth_matches(truth: Any, objective: dict[str, Any], best: dict[str, Any]) 
         and float(truth["touch_m"]) == objective.get("touch_m")
         and recorded("hand", "barrett") == objective.get("hand")
         and recorded("physics", "kinematic") == objective.get("physics", "kinematic")
+        # The maps are of the quality: a run that scores holding asks another question.
+        and objective.get("score", "quality") == "quality"
     )
 
 
@@ -521,6 +529,11 @@ def _robust_line(robust: dict[str, Any]) -> str:
     )
     if robust.get("held_share") is not None:
         line += f", held in {100 * robust['held_share']:.0f} %"
+    if robust.get("failed_executions"):
+        line += (
+            f"; {robust['failed_executions']} of the executions did not come to rest (not in "
+            "the mean, counted as no force closure)"
+        )
     if robust["fragile"]:
         line += (
             "\nWARNING: the reported grasp is fragile: executed with that pose error it "

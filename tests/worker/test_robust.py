@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from graspbo_worker.dynamics import SimulationError
 from graspbo_worker.pose import PoseNoise
 from graspbo_worker.simulator import EvaluationError, GraspSimulator
 from support import run_graspbo
@@ -46,6 +47,46 @@ def test_the_palm_contact_grasp_is_worth_less_when_executed(sim: GraspSimulator)
     assert r.p10 <= r.mean < r.noise_free
     assert 0.0 < r.force_closure_share < 1.0
     assert r.executions == 32 and r.seed == 0
+
+
+def test_an_execution_that_does_not_come_to_rest_is_counted_not_scored(
+    sim: GraspSimulator, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    grasp = {"distance_m": 0.02, "offset_m": 0.0}
+    trial = sim._trial
+    calls: list[object] = []
+
+    def every_third_fails(*args: object) -> object:
+        if len(calls) % 3 == 2:  # call 0 is the commanded grasp: executions 2, 5 and 8 fail
+            calls.append(None)
+            raise SimulationError("the closing did not come to rest (injected)")
+        calls.append(trial(*args))  # type: ignore[arg-type]
+        return calls[-1]
+
+    monkeypatch.setattr(sim, "_trial", every_third_fails)
+    r = sim.robust_quality("sphere", grasp, NOISE, 8, seed=1, physics="dynamic")
+    settled = [t for t in calls[1:] if t is not None]
+    assert r.failed_executions == 3 and r.executions == 8 and len(settled) == 5
+    assert r.mean == pytest.approx(np.mean([t.quality for t in settled]))  # type: ignore[attr-defined]
+    closures = sum(bool(t.force_closure) for t in settled)  # type: ignore[attr-defined]
+    assert r.force_closure_share == closures / 8  # a failed execution holds nothing
+
+
+def test_every_execution_failing_is_an_error(
+    sim: GraspSimulator, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    trial = sim._trial
+    calls = {"n": 0}
+
+    def all_but_the_first_fail(*args: object) -> object:
+        calls["n"] += 1
+        if calls["n"] > 1:
+            raise SimulationError("the closing did not come to rest (injected)")
+        return trial(*args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(sim, "_trial", all_but_the_first_fail)
+    with pytest.raises(EvaluationError, match="did not come to rest"):
+        sim.robust_quality("sphere", PALM_ON_SPHERE, NOISE, 4, physics="dynamic")
 
 
 def test_robust_needs_at_least_one_execution(sim: GraspSimulator) -> None:

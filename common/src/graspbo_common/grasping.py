@@ -59,7 +59,7 @@ __all__ = [
 
 CLOSURES = ("rigid", "breakaway")
 PHYSICS = ("dynamic", "kinematic")
-DEFAULT_PHYSICS = "kinematic"
+DEFAULT_PHYSICS = "dynamic"
 # A message or journal that names no physics predates the dynamic closing: it meant this.
 LEGACY_PHYSICS = "kinematic"
 SCORES = ("quality", "held", "quality_if_held")
@@ -182,8 +182,9 @@ def add_grasping_arguments(group: Any) -> None:
     group.add_argument(
         "--physics",
         default=DEFAULT_PHYSICS,
-        help=f"{' | '.join(PHYSICS)} (default {DEFAULT_PHYSICS}: OpenRAVE's grasper, the object "
-        "welded, the paper's set-up; dynamic: the hand closes on a free object)",
+        help=f"{' | '.join(PHYSICS)} (default {DEFAULT_PHYSICS}: the hand closes on a free "
+        "object; kinematic: OpenRAVE's grasper, the object welded, the paper's set-up and the "
+        "control)",
     )
     group.add_argument(
         "--lift-test",

@@ -79,8 +79,8 @@ def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
         panels,
         truth,
         out / figures["all"],
-        f"BO vs random search{'' if plan.paper_setup else f' ({_label(plan)})'}: incumbent "
-        f"quality, mean ± sd over {plan.random_seeds} seeds",
+        f"BO vs random search ({f'{plan.physics} closing' if plan.paper_setup else _label(plan)}"
+        f"): incumbent quality, mean ± sd over {plan.random_seeds} seeds",
     )
     single = (
         [
@@ -110,8 +110,7 @@ def run_bo_vs_random(out: Path, plan: Plan, command: str) -> dict[str, Any]:
 
 
 def _label(plan: Plan) -> str:
-    grasper = "" if plan.physics == "kinematic" else f", {plan.physics} closing"
-    return f"{plan.hand} hand{grasper}"
+    return f"{plan.hand} hand, {plan.physics} closing"
 
 
 def _summarise_object(

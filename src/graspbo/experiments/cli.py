@@ -8,9 +8,12 @@ its wall time to ``<out>/timing.json``; every run ends by regenerating the repor
 some of the objects (e.g. ``graspbo experiment truth --hand parallel --objects
 sphere,cylinder,cuboid --out results/parallel``, then ``random`` with the same options); the
 report of such a folder has those two sections only (:mod:`graspbo.experiments.report_hand`).
-The other experiments are the paper's set-up. ``--dims`` gives ``highdim`` a grasp space of
-one's own (any of the hand's parameters, e.g. ``graspbo experiment highdim --dims
-distance_m,offset_m,roll_rad --out results/3d``) in place of its 4-D and 6-D spaces.
+The other experiments run on the paper's hand and objects. ``--physics`` applies to every
+experiment: ``dynamic`` (the default: the hand closes on a free object) or ``kinematic``
+(OpenRAVE's grasper, the paper's set-up, kept as the control in ``results/kinematic``).
+``--dims`` gives ``highdim`` a grasp space of one's own (any of the hand's parameters, e.g.
+``graspbo experiment highdim --dims distance_m,offset_m,roll_rad --out results/3d``) in place
+of its 4-D and 6-D spaces.
 """
 
 from __future__ import annotations
@@ -67,8 +70,8 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--physics",
         default=None,
-        help="truth and random with this grasper (kinematic | dynamic; default kinematic, "
-        "the paper's: docs/physics.md)",
+        help="every experiment with this grasper (dynamic | kinematic; default dynamic, the "
+        "hand closing on a free object; kinematic: the paper's, the control: docs/physics.md)",
     )
     p.add_argument(
         "--dims",
@@ -207,8 +210,8 @@ def _experiment(args: argparse.Namespace) -> int:
     names = EXPERIMENTS if args.which == "all" else () if args.which == "report" else (args.which,)
     if not plan.paper_setup and any(n not in SCOPED for n in names):
         raise GraspboError(
-            f"experiment {args.which} runs the paper's set-up: --hand, --objects, "
-            "--object-file and --physics apply to "
+            f"experiment {args.which} runs the paper's hand and objects: --hand, --objects "
+            "and --object-file apply to "
             f"{' and '.join(SCOPED)} (run each of them, then `report`)"
         )
     out.mkdir(parents=True, exist_ok=True)
@@ -220,7 +223,8 @@ def _experiment(args: argparse.Namespace) -> int:
             + ([f"--hand={args.hand}"] if args.hand is not None else [])
             + ([f"--objects={args.objects}"] if args.objects is not None else [])
             + ([f"--dims={args.dims}"] if args.dims is not None else [])
-            + ([f"--physics={plan.physics}"] if args.physics is not None else [])
+            # Always said: the command reproduces the results whatever the default becomes.
+            + [f"--physics={plan.physics}"]
             + (shlex.split(plan.meshes[0][1]) if plan.meshes else [])
         )
         t, cpu, source = time.perf_counter(), cpu_seconds(), provenance()
@@ -268,14 +272,14 @@ def _with_dims(args: argparse.Namespace, plan: Any) -> Any:
 def _physics(args: argparse.Namespace) -> str:
     """``--physics``, checked (a one-line error naming the choices); for ``report`` without
     it, what the folder's ground truth was made with."""
-    from graspbo_common.grasping import LEGACY_PHYSICS, check_physics
+    from graspbo_common.grasping import DEFAULT_PHYSICS, LEGACY_PHYSICS, check_physics
 
     if args.physics is not None:
         return check_physics(args.physics)
     path = args.out / "truth" / "truth.json"
     if args.which == "report" and path.exists():
         return str(json.loads(path.read_text()).get("physics", LEGACY_PHYSICS))
-    return LEGACY_PHYSICS
+    return DEFAULT_PHYSICS
 
 
 def _user_meshes(args: argparse.Namespace) -> tuple[tuple[Any, str], ...]:

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from graspbo_common.grasping import LEGACY_PHYSICS
+from graspbo_common.grasping import DEFAULT_PHYSICS
 from graspbo_common.hands import DEFAULT_HAND
 from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objects import grasp_space
@@ -45,7 +45,7 @@ class CurveRun:
     parameters: tuple[str, ...] = ("distance_m", "offset_m")  # the grasp space's axes
     hand: str = DEFAULT_HAND
     mesh: MeshObject | None = None  # a user's mesh named object_name (--object-file)
-    physics: str = LEGACY_PHYSICS  # the grasper (a dynamic closing may fail: NaN, below)
+    physics: str = DEFAULT_PHYSICS  # the grasper (a dynamic closing may fail: NaN, below)
 
 
 def _run(run: CurveRun) -> tuple[CurveRun, Array, Array, Array, NDArray[np.int64], float]:

@@ -59,13 +59,13 @@ def methods(dim: int) -> tuple[str, str, str]:
 
 
 def run_highdim(out: Path, plan: Plan, command: str) -> dict[str, Any]:
-    truth = load_truth(out)["objects"]
+    truth = load_truth(out, physics=plan.physics)["objects"]
     folder = out / HIGHDIM_DIR
     folder.mkdir(parents=True, exist_ok=True)
     spaces: dict[str, Any] = {}
     for name, parameters in plan.highdim_spaces:
         runs = [
-            CurveRun(method, o, s, plan.highdim_trials, parameters)
+            CurveRun(method, o, s, plan.highdim_trials, parameters, physics=plan.physics)
             for method in methods(len(parameters))
             for o in plan.highdim_objects
             for s in range(plan.highdim_seeds)
@@ -75,6 +75,7 @@ def run_highdim(out: Path, plan: Plan, command: str) -> dict[str, Any]:
         spaces[name] = _summarise_space(name, parameters, curves, plan, truth, folder)
     record = {
         "command": command,
+        "physics": plan.physics,
         "seeds": plan.highdim_seeds,
         "trials": plan.highdim_trials,
         "objects": list(plan.highdim_objects),

@@ -10,9 +10,11 @@ A peer whose library is not installed is reported as such.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
+from graspbo_common.grasping import LEGACY_PHYSICS
 from graspbo_common.objects import OBJECT_NAMES
 
 from graspbo.experiments.comparison import (
@@ -38,6 +40,13 @@ def _bo_curves(out: Path, plan: Plan, seeds: int) -> dict[str, Any] | None:
     path = out / "random" / "curves.npz"
     if not path.exists():
         return None
+    # BO's curves of BO vs random, if they were made with the same grasper.
+    record = out / "random" / "random.json"
+    made_with = (
+        json.loads(record.read_text()).get("physics", LEGACY_PHYSICS) if record.exists() else None
+    )
+    if made_with != plan.physics:
+        return None
     curves = load_curves(path)
     for o in OBJECT_NAMES:
         g = curves.get(f"bo/{o}")
@@ -47,14 +56,14 @@ def _bo_curves(out: Path, plan: Plan, seeds: int) -> dict[str, Any] | None:
 
 
 def run_peers(out: Path, plan: Plan, command: str) -> dict[str, Any]:
-    truth = load_truth(out)["objects"]
+    truth = load_truth(out, physics=plan.physics)["objects"]
     folder = out / PEERS_DIR
     folder.mkdir(parents=True, exist_ok=True)
     status = {p: missing_requirement(p) or "ran" for p in PEERS}
     ready = [p for p in PEERS if status[p] == "ran"]
     most = max([plan.peer_seed_count(p) for p in ready], default=0)
     runs = [
-        CurveRun(p, o, s, plan.curve_trials)
+        CurveRun(p, o, s, plan.curve_trials, physics=plan.physics)
         for p in ready
         for o in OBJECT_NAMES
         for s in range(plan.peer_seed_count(p))
@@ -63,7 +72,11 @@ def run_peers(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     bo_source = "random/curves.npz"
     if bo is None:
         bo_source = "run here"
-        runs += [CurveRun("bo", o, s, plan.curve_trials) for o in OBJECT_NAMES for s in range(most)]
+        runs += [
+            CurveRun("bo", o, s, plan.curve_trials, physics=plan.physics)
+            for o in OBJECT_NAMES
+            for s in range(most)
+        ]
     curves = run_curves(runs, plan.processes) if runs else {}
     save_curves(folder / "curves.npz", {k: v for k, v in curves.items() if not k.startswith("bo/")})
     if bo is None:
@@ -82,6 +95,7 @@ def run_peers(out: Path, plan: Plan, command: str) -> dict[str, Any]:
         )
     record = {
         "command": command,
+        "physics": plan.physics,
         "trials": plan.curve_trials,
         "seeds": {p: plan.peer_seed_count(p) for p in PEERS},
         "status": status,

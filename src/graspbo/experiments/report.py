@@ -12,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from graspbo_common.grasping import LEGACY_PHYSICS
 from graspbo_common.objects import OBJECT_NAMES
 
 from graspbo.experiments.markdown import (
@@ -93,6 +94,15 @@ def _timing(timing: dict[str, Any] | None) -> str:
     ]
     headers = ["experiment", "wall", "CPU", "load average", "mode", "commit (files edited on top)"]
     return fill("timing", {"machine": machine, "table": table(headers, rows)})
+
+
+def _grasper(physics: str) -> dict[str, str]:
+    """The lines that say which grasper made the results (and where the other one's are)."""
+    return {
+        "grasper_line": fill(f"grasper_line_{physics}", {}),
+        "grasper_bullet": fill(f"grasper_bullet_{physics}", {}),
+        "touching_bullet": fill(f"touching_bullet_{physics}", {}),
+    }
 
 
 def _maximum_notes(truth: dict[str, Any] | None) -> str:
@@ -555,8 +565,10 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
     # What the results were made with, where they say it; the plan otherwise.
     budget = table1["max_trials"] if table1 else plan.table1_max_trials
     grid = truth["grid"] if truth else plan.truth_grid
+    physics = truth.get("physics", LEGACY_PHYSICS) if truth else plan.physics
     values = {
         "results_dir": link("."),
+        **_grasper(physics),
         "summary": _summary(table1, random, peers, robust),
         "timing": _timing(load(out, "timing.json")),
         "maximum_notes": _maximum_notes(truth),

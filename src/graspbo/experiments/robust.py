@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from graspbo_common.grasping import DEFAULT_PHYSICS, LEGACY_PHYSICS
 from graspbo_common.objects import OBJECT_NAMES, executed_noise_sd, grasp_space
 from numpy.typing import NDArray
 
@@ -88,6 +89,7 @@ class RobustRun:
     seed: int
     n_trials: int
     executions: int
+    physics: str = DEFAULT_PHYSICS
 
 
 def input_noise(names: Sequence[str]) -> tuple[float, ...]:
@@ -97,7 +99,7 @@ def input_noise(names: Sequence[str]) -> tuple[float, ...]:
 
 def _run(run: RobustRun) -> tuple[RobustRun, dict[str, Array]]:
     from graspbo_optimizer.optimizer import BOConfig, Optimizer
-    from graspbo_worker.simulator import PoseNoise
+    from graspbo_worker.simulator import EvaluationError, PoseNoise
 
     setting = SETTINGS[run.setting]
     names = setting.parameters
@@ -116,14 +118,21 @@ def _run(run: RobustRun) -> tuple[RobustRun, dict[str, Array]]:
     reported: dict[str, list[Any]] = {"": [], "posterior_mean": []}
     for k in range(run.n_trials):
         trial = opt.ask()
-        outcome = simulator().evaluate(
-            run.object_name, trial.params, noise=observation_noise, seed=noise_seed(run.seed, k)
-        )
-        opt.tell(trial.trial, outcome.quality)
-        observed.append(outcome.quality)
-        clean = outcome.quality_noise_free
-        noise_free.append(outcome.quality if clean is None else clean)
         units.append(trial.unit)
+        try:
+            outcome = simulator().evaluate(
+                run.object_name, trial.params, noise=observation_noise,
+                seed=noise_seed(run.seed, k), physics=run.physics,
+            )  # fmt: skip
+        except EvaluationError as exc:  # a closing that did not come to rest: a failed trial
+            opt.tell_failed(trial.trial, str(exc))
+            observed.append(float("nan"))
+            noise_free.append(float("nan"))
+        else:
+            opt.tell(trial.trial, outcome.quality)
+            observed.append(outcome.quality)
+            clean = outcome.quality_noise_free
+            noise_free.append(outcome.quality if clean is None else clean)
         reported[""].append(opt.incumbent())
         if run.strategy == "bo":
             reported["posterior_mean"].append(opt.incumbent("posterior_mean"))
@@ -153,8 +162,9 @@ def _scores(run: RobustRun, reported: dict[str, list[Any]]) -> dict[str, Array]:
             return float("nan"), float("nan")
         if record.trial not in scored:
             r = simulator().robust_quality(
-                run.object_name, record.params, execution_noise, run.executions, seed=ROBUST_SEED
-            )
+                run.object_name, record.params, execution_noise, run.executions,
+                seed=ROBUST_SEED, physics=run.physics,
+            )  # fmt: skip
             scored[record.trial] = (r.mean, r.p10)
         return scored[record.trial]
 
@@ -237,22 +247,25 @@ def _robust_maps(out: Path, plan: Plan) -> dict[str, Any]:
     maps: dict[str, Any] = {}
     for name in OBJECT_NAMES:
         npz = folder / f"{name}.npz"
-        if not _map_matches(npz, plan.robust_map_grid, settings):
+        if not _map_matches(npz, plan.robust_map_grid, settings, plan.physics):
             workers = os.cpu_count() or 1 if plan.robust_map_grid > 15 else 1
-            scan(name, grid=plan.robust_map_grid, dims=2, workers=workers, robust=settings).save(
-                npz
-            )
+            scan(
+                name, grid=plan.robust_map_grid, dims=2, workers=workers, robust=settings,
+                physics=plan.physics,
+            ).save(npz)  # fmt: skip
         with np.load(npz) as data:
             maps[name] = {k: data[k] for k in data.files}
     return maps
 
 
-def _map_matches(npz: Path, grid: int, settings: Any) -> bool:
+def _map_matches(npz: Path, grid: int, settings: Any, physics: str) -> bool:
     if not npz.exists():
         return False
     with np.load(npz) as data:
+        made_with = str(data["physics"]) if "physics" in data.files else LEGACY_PHYSICS
         return (
-            "robust_mean" in data.files
+            made_with == physics
+            and "robust_mean" in data.files
             and data["robust_mean"].shape == (grid, grid)
             and int(data["robust_executions"]) == settings.executions
             and int(data["robust_seed"]) == settings.seed
@@ -317,7 +330,7 @@ def run_robust(out: Path, plan: Plan, command: str) -> dict[str, Any]:
         for name, setting in SETTINGS.items()
     }
     runs = [
-        RobustRun(strategy, name, o, s, plan.robust_trials, plan.robust_executions)
+        RobustRun(strategy, name, o, s, plan.robust_trials, plan.robust_executions, plan.physics)
         for name, objects in objects_of.items()
         for strategy in _STRATEGY
         for o in objects
@@ -327,6 +340,7 @@ def run_robust(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     save_robust_curves(folder / "curves.npz", curves)
     record = {
         "command": command,
+        "physics": plan.physics,
         "seeds": plan.robust_seeds,
         "trials": plan.robust_trials,
         "executions": plan.robust_executions,

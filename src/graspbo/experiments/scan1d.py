@@ -1,6 +1,8 @@
 """Experiment 2, the paper's Figs 5-6: 1-D BO along the approach axis, up to the stop rule.
 
-The grasp parameter is ``distance_m`` alone (offset 0), observations are noise-free. Two
+The grasp parameter is ``distance_m`` alone (offset 0), observations are noise-free, the
+grasper the plan's (``--physics``: a dynamic closing that does not come to rest is a failed
+trial, and a gap in the scan). Two
 starts, given to the optimiser as its first trial (``Optimizer.add_trial``):
 
 * sphere: a sample that does not touch the object (90 % of the way to the far bound, checked
@@ -63,9 +65,13 @@ def _snapshot(opt: Any, grid_unit: Array, grid_m: Array) -> tuple[Array, Array, 
     return m + s * mean, s * np.sqrt(var), s * ei
 
 
-def bo_1d(sim: Any, object_name: str, x0_m: float, max_trials: int, grid_m: Array) -> dict:
-    """Run 1-D BO from ``x0_m`` until the stop rule; every model state on ``grid_m``."""
+def bo_1d(
+    sim: Any, object_name: str, x0_m: float, max_trials: int, grid_m: Array, physics: str
+) -> dict:
+    """Run 1-D BO from ``x0_m`` until the stop rule; every model state on ``grid_m``. A
+    closing that does not come to rest is a failed trial, as in a run."""
     from graspbo_optimizer.optimizer import Optimizer
+    from graspbo_worker.simulator import EvaluationError
 
     space = grasp_space(object_name, 1)
     name = space.names[0]
@@ -74,7 +80,7 @@ def bo_1d(sim: Any, object_name: str, x0_m: float, max_trials: int, grid_m: Arra
     )
 
     def quality(x_m: float) -> float:
-        return sim.evaluate(object_name, {name: x_m}).quality
+        return float(sim.evaluate(object_name, {name: x_m}, physics=physics).quality)
 
     opt = Optimizer(space, "bo", seed=0)
     opt.add_trial({name: x0_m}, quality(x0_m))
@@ -91,7 +97,10 @@ def bo_1d(sim: Any, object_name: str, x0_m: float, max_trials: int, grid_m: Arra
         )
         if trial is None:
             return {"stopped_by": reason, "snapshots": snapshots, "optimizer": opt}
-        opt.tell(trial.trial, quality(trial.params[name]))
+        try:
+            opt.tell(trial.trial, quality(trial.params[name]))
+        except EvaluationError as exc:
+            opt.tell_failed(trial.trial, str(exc))
 
 
 def pick_panels(n_snapshots: int) -> list[int]:
@@ -122,7 +131,7 @@ def plot_panels(
         ax.plot(s.x_m * 1000, s.y, "o", color="tab:red", ms=4, mec="k", mew=0.4, label="trials")
         if s.next_x_m is not None:
             ax.axvline(s.next_x_m * 1000, color="tab:blue", lw=0.8, ls=":", label="next trial")
-        low, high = float(truth.min()), float(truth.max())
+        low, high = float(np.nanmin(truth)), float(np.nanmax(truth))
         pad = 0.15 * (high - low)
         ax.set_ylim(low - pad, high + pad)
         ax.set_xlabel("distance_m (mm)")
@@ -152,7 +161,7 @@ def plot_panels(
 
 def start_point(object_name: str, case: str, grid_m: Array, scan: Any) -> float:
     if case == "best":
-        return float(grid_m[int(np.argmax(scan.quality))])
+        return float(grid_m[int(np.nanargmax(scan.quality))])
     space = grasp_space(object_name, 1)
     p = space.parameters[0]
     return p.low + START_FRACTION * (p.high - p.low)
@@ -164,19 +173,21 @@ def run_scan1d(out: Path, plan: Plan, command: str) -> dict[str, Any]:
 
     folder = out / SCAN1D_DIR
     folder.mkdir(parents=True, exist_ok=True)
-    record: dict[str, Any] = {"command": command, "cases": {}}
+    record: dict[str, Any] = {"command": command, "physics": plan.physics, "cases": {}}
     with GraspSimulator() as sim:
         for object_name, case, title in CASES:
-            reference = scan(object_name, grid=plan.scan1d_grid, dims=1, workers=1)
+            reference = scan(
+                object_name, grid=plan.scan1d_grid, dims=1, workers=1, physics=plan.physics
+            )
             grid_m = reference.axes[0]
             x0 = start_point(object_name, case, grid_m, reference)
-            start = sim.evaluate(object_name, {"distance_m": x0})
+            start = sim.evaluate(object_name, {"distance_m": x0}, physics=plan.physics)
             if case == "no_contact" and (start.n_contacts or start.collision):
                 raise GraspboError(
                     f"the {object_name} start at distance_m={x0:.4f} touches the object: "
                     "expected a start past the open fingertips' reach"
                 )
-            run = bo_1d(sim, object_name, x0, plan.scan1d_max_trials, grid_m)
+            run = bo_1d(sim, object_name, x0, plan.scan1d_max_trials, grid_m, plan.physics)
             snapshots: list[Snapshot] = run["snapshots"]
             png = folder / f"{object_name}_1d.png"
             shown = plot_panels(title, grid_m, reference.quality, snapshots, run["stopped_by"], png)
@@ -201,8 +212,8 @@ def run_scan1d(out: Path, plan: Plan, command: str) -> dict[str, Any]:
                 "panels_after_trials": shown,
                 "best_m": float(last.x_m[best]),
                 "best_quality": float(last.y[best]),
-                "scan_max": float(reference.quality.max()),
-                "scan_argmax_m": float(grid_m[int(np.argmax(reference.quality))]),
+                "scan_max": float(np.nanmax(reference.quality)),
+                "scan_argmax_m": float(grid_m[int(np.nanargmax(reference.quality))]),
                 "samples_m": [float(v) for v in last.x_m],
                 "png": f"{SCAN1D_DIR}/{png.name}",
             }

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from graspbo_common.grasping import LEGACY_PHYSICS
+from graspbo_common.grasping import DEFAULT_PHYSICS
 from graspbo_common.hands import DEFAULT_HAND
 from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objects import OBJECT_NAMES
@@ -76,9 +76,9 @@ class Plan:
     objects: tuple[str, ...] = OBJECT_NAMES
     # A user's mesh (--object-file) among the objects, by name, with the flags that load it.
     meshes: tuple[tuple[MeshObject, str], ...] = field(default=(), compare=False)
-    # The grasper truth and random close with (--physics): the paper's kinematic one, or the
-    # hand closing on a free object (docs/physics.md).
-    physics: str = LEGACY_PHYSICS
+    # The grasper every experiment closes with (--physics): the hand closing on a free object,
+    # or the paper's kinematic one, the control (docs/physics.md).
+    physics: str = DEFAULT_PHYSICS
 
     def peer_seed_count(self, peer: str) -> int:
         return dict(self.peer_seeds)[peer]
@@ -93,13 +93,9 @@ class Plan:
 
     @property
     def paper_setup(self) -> bool:
-        """The paper's hand on the paper's seven objects with its grasper (what every
+        """The paper's hand on the paper's seven objects, with either grasper (what every
         experiment can run)."""
-        return (
-            self.hand == DEFAULT_HAND
-            and self.objects == OBJECT_NAMES
-            and self.physics == LEGACY_PHYSICS
-        )
+        return self.hand == DEFAULT_HAND and self.objects == OBJECT_NAMES
 
 
 FULL = Plan()
@@ -134,7 +130,7 @@ def plan_for(
     hand: str = DEFAULT_HAND,
     objects: tuple[str, ...] = OBJECT_NAMES,
     meshes: tuple[tuple[MeshObject, str], ...] = (),
-    physics: str = LEGACY_PHYSICS,
+    physics: str = DEFAULT_PHYSICS,
 ) -> Plan:
     """The full or quick plan; ``seeds`` replaces every seed count (peers included); ``hand``
     and ``objects`` what the ground truth and BO vs random run on (``meshes``: a user's mesh

@@ -77,6 +77,8 @@ def run_arguments(object_name: str, seed: int, plan: Plan, runs_dir: Path) -> li
         str(NOISE.rotation_rad),
         "--noise-output",
         str(NOISE.output),
+        "--physics",
+        plan.physics,
         "--json",
         "--quiet",
         "--no-record",
@@ -155,7 +157,7 @@ def _shortest(value: float | str | None) -> float | None:
 
 
 def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
-    truth = load_truth(out)["objects"]
+    truth = load_truth(out, physics=plan.physics)["objects"]
     folder = out / TABLE1_DIR
     folder.mkdir(parents=True, exist_ok=True)
     runs_dir = out / "raw" / TABLE1_DIR
@@ -177,6 +179,7 @@ def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     record = {
         "command": command,
         "run_command_example": example,
+        "physics": plan.physics,
         "seeds": plan.table1_seeds,
         "max_trials": plan.table1_max_trials,
         "workers": plan.table1_workers,

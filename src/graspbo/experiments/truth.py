@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 from graspbo_common.errors import GraspboError
-from graspbo_common.grasping import LEGACY_PHYSICS
+from graspbo_common.grasping import DEFAULT_PHYSICS, LEGACY_PHYSICS
 from graspbo_common.hands import DEFAULT_HAND
 
 from graspbo.experiments.files import write_json
@@ -167,7 +167,7 @@ def load_truth(
     out: Path,
     hand: str = DEFAULT_HAND,
     objects: tuple[str, ...] = (),
-    physics: str = LEGACY_PHYSICS,
+    physics: str = DEFAULT_PHYSICS,
 ) -> dict[str, Any]:
     """``truth/truth.json``, checked to be the ground truth of ``hand`` on ``objects`` with
     the ``physics`` grasper."""
@@ -175,7 +175,7 @@ def load_truth(
     flags = "" if hand == DEFAULT_HAND else f" --hand {hand}"
     if objects:
         flags += f" --objects {','.join(objects)}"
-    if physics != LEGACY_PHYSICS:
+    if physics != DEFAULT_PHYSICS:
         flags += f" --physics {physics}"
     if not path.exists():
         raise GraspboError(

@@ -242,10 +242,13 @@ class RobustQuality:
     p10: float  # the 10th percentile: how bad the worse executions are
     sd: float
     noise_free: float  # the commanded grasp itself
-    force_closure_share: float
+    force_closure_share: float  # of all executions: one that did not settle holds nothing
     executions: int
     seed: int
     held_share: float | None = None  # with the lift-and-shake test
+    # Dynamic closings that did not come to rest: not in the mean, the 10th percentile or
+    # the sd (their quality is undefined), counted as neither force closure nor held.
+    failed_executions: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return dict(vars(self))
@@ -480,7 +483,9 @@ class GraspSimulator:
         """The quality of a commanded grasp over ``executions`` executions with the pose
         noise (its output noise is not applied: this is what the executed grasp is worth).
         Execution j draws its pose error from ``(seed, j)`` alone, so grasps compared with
-        one seed see the same N errors (common random numbers)."""
+        one seed see the same N errors (common random numbers). A dynamic execution that does
+        not come to rest is counted (``failed_executions``), not scored; only when every one
+        fails is the robust quality an error."""
         if executions < 1:
             raise EvaluationError(f"robust quality needs at least 1 execution, got {executions}")
         values, model = _checked(
@@ -494,14 +499,20 @@ class GraspSimulator:
             centre, rotation, mode = _commanded(target, values, model, closure, procedure, touch_m)
             mode = replace(mode, hand=hand, physics=physics, lift_test=lift_test, mass_kg=mass_kg)
             clean = self._trial(world, body, target, centre, rotation, mode)
-            qualities, closures, held = [], 0, 0
+            qualities, closures, held, failed = [], 0, 0, []
             for j in range(executions):
                 rng = np.random.default_rng([seed, j])
                 c, r, _ = apply_noise(centre, rotation, pose_noise, rng)
-                trial = self._trial(world, body, target, c, r, mode)
+                try:
+                    trial = self._trial(world, body, target, c, r, mode)
+                except SimulationError as exc:
+                    failed.append(exc)
+                    continue
                 qualities.append(trial.quality)
                 closures += bool(trial.force_closure)
                 held += bool(trial.rest and trial.rest.lift and trial.rest.lift.held)
+            if not qualities:
+                raise failed[-1]
         q = np.asarray(qualities)
         return RobustQuality(
             mean=float(q.mean()),
@@ -512,6 +523,7 @@ class GraspSimulator:
             executions=executions,
             seed=seed,
             held_share=held / executions if lift_test else None,
+            failed_executions=len(failed),
         )
 
     @contextlib.contextmanager
