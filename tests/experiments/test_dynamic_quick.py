@@ -51,7 +51,10 @@ def test_bo_vs_random_ran_on_the_dynamic_closing(quick: Path) -> None:
 
 
 def test_a_kinematic_experiment_refuses_the_dynamic_ground_truth(quick: Path) -> None:
-    done = run_graspbo("experiment", "random", *SCOPE, "--out", str(quick), timeout=120)
+    done = run_graspbo(
+        "experiment", "random", *SCOPE, "--physics", "kinematic", "--out", str(quick),
+        timeout=120,
+    )  # fmt: skip
     assert done.returncode == 2
     errors = [line for line in done.stderr.splitlines() if "error" in line]
     assert len(errors) == 1 and "the ground truth of the dynamic grasper" in errors[0], errors

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support import run_graspbo
+from support import run_graspbo, same_failures
 
 OBJECTS = ("sphere", "cuboid")
 SCOPE = ("--quick", "--hand", "parallel", "--objects", ",".join(OBJECTS))
@@ -32,7 +32,7 @@ def test_truth_is_the_parallel_hands_on_the_objects_asked_for(quick: Path) -> No
             assert scan["quality"].shape == (truth["grid"], truth["grid"])
             # The parallel hand's space: distance up to its reach (46.9 mm) + 5 mm.
             assert scan["axis_distance_m"][-1] == pytest.approx(0.0519)
-            assert float(scan["quality"].max()) == pytest.approx(t["max"])
+            assert float(np.nanmax(scan["quality"])) == pytest.approx(t["max"])
         assert "--hand parallel" in t["scan_command"]
         assert (quick / t["png"]).stat().st_size > 10_000, name
     # Two pads on a cuboid's faces hold it: force closure over much of the map.
@@ -48,7 +48,8 @@ def test_bo_vs_random_runs_the_hand_on_those_objects(quick: Path) -> None:
             for name in OBJECTS:
                 observed = curves[f"{method}/{name}/observed"]
                 assert observed.shape == (record["seeds"], record["trials"])
-                assert np.isfinite(curves[f"{method}/{name}/noise_free"]).all()
+                # NaN: a dynamic closing that did not come to rest (a failed trial), in both
+                same_failures(curves, f"{method}/{name}")
         assert not any(k.split("/")[1] == "mug" for k in curves.files)
     assert set(record["figures"]) == {"all", *OBJECTS}
     for figure in record["figures"].values():
@@ -74,8 +75,8 @@ def test_the_folders_report_has_both_sections_and_its_links_resolve(quick: Path)
     [
         (
             ("table1", "--hand", "parallel"),
-            "experiment table1 runs the paper's set-up: --hand, --objects, --object-file and "
-            "--physics apply to truth and random (run each of them, then `report`)",
+            "experiment table1 runs the paper's hand and objects: --hand, --objects and "
+            "--object-file apply to truth and random (run each of them, then `report`)",
         ),
         (
             ("truth", "--physics", "wobbly"),

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from graspbo_common.objects import OBJECT_NAMES
-from support import run_graspbo
+from support import run_graspbo, same_failures
 
 pytestmark = pytest.mark.slow
 
@@ -32,7 +32,7 @@ def test_truth_scans_every_object_with_its_command(quick: Path):
         with np.load(quick / t["npz"]) as scan:
             q = scan["quality"]
             assert q.shape == (truth["grid"], truth["grid"])
-            assert float(q.max()) == pytest.approx(t["max"])
+            assert float(np.nanmax(q)) == pytest.approx(t["max"])
             assert "graspbo experiment truth" in str(scan["command"])
         assert t["max_palm_clear"] <= t["max"]
         assert (quick / t["png"]).stat().st_size > 10_000, name
@@ -69,7 +69,8 @@ def test_bo_vs_random_curves_and_figures(quick: Path):
             for name in OBJECT_NAMES:
                 observed = curves[f"{method}/{name}/observed"]
                 assert observed.shape == (record["seeds"], record["trials"])
-                assert np.isfinite(curves[f"{method}/{name}/noise_free"]).all()
+                # NaN: a dynamic closing that did not come to rest (a failed trial), in both
+                same_failures(curves, f"{method}/{name}")
                 picks = curves[f"{method}/{name}/posterior_pick"]
                 if method == "random":
                     assert (picks == -1).all()
@@ -161,7 +162,8 @@ def test_highdim_searches_the_4d_and_6d_spaces(quick: Path):
                 unit = curves[f"{method}/mug/unit"]
                 assert unit.shape == (seeds, n, len(parameters))
                 assert ((unit >= 0) & (unit <= 1)).all()
-                assert np.isfinite(curves[f"{method}/mug/noise_free"]).all()
+                # NaN: a dynamic closing that did not come to rest (a failed trial), in both
+                same_failures(curves, f"{method}/mug")
             # Every parameter is searched, not only the paper's two.
             assert curves["random/mug/unit"][..., 2:].std() > 0.1
         # Above three parameters the default is the paper's isotropic kernel, so the other

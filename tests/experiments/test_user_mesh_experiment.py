@@ -35,4 +35,4 @@ def test_truth_and_random_run_on_a_mesh_file(tmp_path: Path) -> None:
         "experiment", "robust", "--quick", "--out", str(out), "--object-file", str(mesh)
     )
     assert refused.returncode == 2
-    assert "--object-file and --physics apply to truth and random" in refused.stderr
+    assert "--objects and --object-file apply to truth and random" in refused.stderr

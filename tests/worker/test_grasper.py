@@ -11,11 +11,12 @@ from graspbo_worker.contacts import MAX_CONTACTS, MERGE_RADIUS_M, select_contact
 from graspbo_worker.hands import barrett as hand
 from graspbo_worker.quality import grasp_quality
 from graspbo_worker.simulator import GraspOutcome, GraspSimulator
+from kinematic import KinematicSimulator
 
 
 @pytest.fixture(scope="module")
 def sim() -> GraspSimulator:
-    simulator = GraspSimulator()
+    simulator = KinematicSimulator()
     yield simulator
     simulator.close()
 

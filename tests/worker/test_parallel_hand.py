@@ -18,6 +18,7 @@ from graspbo_worker.hands import parallel
 from graspbo_worker.quality import TOUCH_BOUND
 from graspbo_worker.simulator import GraspSimulator
 from graspbo_worker.world import World
+from kinematic import KinematicSimulator
 
 SPEC = HANDS["parallel"]
 
@@ -31,7 +32,7 @@ def world() -> World:
 
 @pytest.fixture(scope="module")
 def sim() -> GraspSimulator:
-    simulator = GraspSimulator()
+    simulator = KinematicSimulator()
     yield simulator
     simulator.close()
 

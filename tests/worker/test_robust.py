@@ -41,9 +41,10 @@ def test_without_pose_error_every_execution_is_the_commanded_grasp(sim: GraspSim
 
 
 def test_the_palm_contact_grasp_is_worth_less_when_executed(sim: GraspSimulator) -> None:
-    # The palm-on-object grasp at distance 0 is the sphere's best commanded one, but 2 mm of
+    # The kinematic grasper's palm-on-object grasp at distance 0 is the sphere's best
+    # commanded one (the welded object's knife edge), but 2 mm of
     # pose error takes the palm off the object (or into it) about half the time.
-    r = sim.robust_quality("sphere", PALM_ON_SPHERE, NOISE, 32, seed=0)
+    r = sim.robust_quality("sphere", PALM_ON_SPHERE, NOISE, 32, seed=0, physics="kinematic")
     assert r.p10 <= r.mean < r.noise_free
     assert 0.0 < r.force_closure_share < 1.0
     assert r.executions == 32 and r.seed == 0
@@ -116,13 +117,14 @@ def test_evaluate_robust_on_the_command_line() -> None:
 def test_a_robust_scan_keeps_both_maps_and_draws_them_side_by_side(tmp_path: Path) -> None:
     out, png = tmp_path / "robust.npz", tmp_path / "robust.png"
     args = ["scan", "--object", "sphere", "--grid", "5", "--workers", "2", "--out", str(out)]
+    args += ["--physics", "kinematic"]  # the welded object's knife edge, below
     noise = ["--robust", "4", "--noise-position-m", "0.002", "--noise-rotation-rad", "0.02"]
     run_graspbo(*args, *noise, "--png", str(png), check=True)
     data = dict(np.load(out))
     assert data["robust_mean"].shape == data["robust_p10"].shape == data["quality"].shape == (5, 5)
     assert np.all(data["robust_p10"] <= data["robust_mean"] + 1e-12)
     assert int(data["robust_executions"]) == 4 and float(data["robust_noise_position_m"]) == 0.002
-    # The palm-contact column (distance 0) loses most under the noise.
+    # The kinematic palm-contact column (distance 0) loses most under the noise.
     loss = data["quality"] - data["robust_mean"]
     assert loss[0].max() == pytest.approx(loss.max())
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

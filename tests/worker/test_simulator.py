@@ -17,11 +17,12 @@ from graspbo_worker.assets_build import default_assets_dir
 from graspbo_worker.quality import TOUCH_BOUND
 from graspbo_worker.simulator import EvaluationError, GraspSimulator, PoseNoise
 from graspbo_worker.world import AssetError
+from kinematic import KinematicSimulator
 
 
 @pytest.fixture(scope="module")
 def sim() -> GraspSimulator:
-    simulator = GraspSimulator()
+    simulator = KinematicSimulator()
     yield simulator
     simulator.close()
 
@@ -248,21 +249,30 @@ def _rss_bytes() -> int:
     raise RuntimeError("no VmRSS")
 
 
-def test_a_thousand_evaluations_neither_leak_nor_slow_down(sim: GraspSimulator) -> None:
+@pytest.mark.parametrize(("physics", "n"), [("kinematic", 1000), ("dynamic", 300)])
+def test_many_evaluations_neither_leak_nor_slow_down(
+    sim: GraspSimulator, physics: str, n: int
+) -> None:
+    # The dynamic closing makes a fresh world (hand, object, its convex parts) every time.
     rng = np.random.default_rng(0)
     names = ["sphere", "cuboid", "star_prism", "mug"]
-    spaces = {n: grasp_space(n, 2) for n in names}
-    for n in names:  # warm up: load every object once
-        sim.evaluate(n, spaces[n].from_unit([0.1, 0.5]))
+    spaces = {o: grasp_space(o, 2) for o in names}
+    for o in names:  # warm up: load every object once
+        sim.evaluate(o, spaces[o].from_unit([0.1, 0.5]), physics=physics)
     rss_start = _rss_bytes()
-    times = []
-    for k in range(1000):
+    times, failed = [], 0
+    for k in range(n):
         name = names[k % len(names)]
         params = spaces[name].from_unit(rng.random(2))
         start = time.perf_counter()
-        sim.evaluate(name, params)
+        try:
+            sim.evaluate(name, params, physics=physics)
+        except EvaluationError:  # a dynamic closing that did not come to rest
+            failed += 1
         times.append(time.perf_counter() - start)
     growth = _rss_bytes() - rss_start
-    assert growth < 20 * 2**20, f"RSS grew by {growth / 2**20:.1f} MiB over 1000 evaluations"
-    first, last = statistics.median(times[:100]), statistics.median(times[-100:])
+    assert growth < 20 * 2**20, f"RSS grew by {growth / 2**20:.1f} MiB over {n} evaluations"
+    assert failed <= n // 20
+    tenth = n // 10
+    first, last = statistics.median(times[:tenth]), statistics.median(times[-tenth:])
     assert last < 2.0 * first + 1e-3, f"median went from {first * 1e3:.2f} to {last * 1e3:.2f} ms"
