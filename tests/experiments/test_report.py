@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -51,6 +52,15 @@ def test_report_of_the_committed_results_fills_every_placeholder_and_is_the_comm
     text = render_report(REPO / "results", doc, FULL)
     assert PLACEHOLDER.search(text) is None
     assert "Not run yet" not in text
+    assert text == doc.read_text()
+
+
+def test_the_kinematic_controls_report_is_whole_and_is_the_committed_one():
+    out = REPO / "results" / "kinematic"
+    doc = out / "results.md"
+    text = render_report(out, doc, replace(FULL, physics="kinematic"))
+    assert PLACEHOLDER.search(text) is None
+    assert "Not run yet" not in text and "Grasper: the paper's kinematic one" in text
     assert text == doc.read_text()
 
 

@@ -55,12 +55,27 @@ def _mean_sd(stats: dict[str, float], name: str) -> str:
 
 
 def _section(
-    experiment: str, data: dict[str, Any] | None, values: Callable[[dict[str, Any]], dict[str, str]]
+    experiment: str,
+    data: dict[str, Any] | None,
+    values: Callable[[dict[str, Any]], dict[str, str]],
+    control: Path | None = None,
 ) -> str:
-    """The fragment of one experiment's section, or the line that says it has not run."""
-    if data is None:
-        return fill("not_run", {"experiment": experiment})
-    return fill(experiment, values(data))
+    """The fragment of one experiment's section; or, when it has not run, the line that says
+    so (and where the kinematic control's is, when ``control`` has it)."""
+    if data is not None:
+        return fill(experiment, values(data))
+    if control is not None and (control / experiment / f"{experiment}.json").exists():
+        return fill("pending_dynamic", {"experiment": experiment})
+    return fill("not_run", {"experiment": experiment})
+
+
+def _holding(out: Path, physics: str) -> str:
+    """Section 8 closes every grasp both ways: the kinematic control's folder points to the
+    default report's, where it is."""
+    data = load(out, "holding/holding.json")
+    if data is None and physics == "kinematic" and (out.parent / "holding").is_dir():
+        return fill("holding_elsewhere", {})
+    return _section("holding", data, holding_values)
 
 
 def _provenance(timing: dict[str, Any]) -> str:
@@ -169,26 +184,35 @@ def _truth_values(truth: dict[str, Any], link: Link) -> dict[str, str]:
 
 
 def _truth_shares(truth: dict[str, Any]) -> str:
-    """What share of each map is force closure, no contact, in collision, near Q*."""
+    """What share of each map is force closure, no contact, in collision, near Q*, how wide
+    Q* is, and (where it was scanned) what the approach procedure gives."""
+    present = [(o, truth["objects"][o]) for o in OBJECT_NAMES if o in truth["objects"]]
+    approach = any(t.get("approach") for _, t in present)
     rows = []
-    for o in OBJECT_NAMES:
-        t = truth["objects"].get(o)
-        if t is None or "approach" not in t:
-            continue
-        a = t["approach"]
-        rows.append(
-            [
-                o,
-                _percent(t["force_closure_fraction"], 1),
-                _percent(t["no_contact_fraction"], 1),
-                _percent(t["collision_fraction"], 2),
-                _percent(t["within_5_fraction"], 2),
-                _percent(t["within_20_fraction"], 2),
-                _percent(a["collision_fraction"], 2),
-                _percent(a["force_closure_fraction"], 1),
-                f"{a['max']:.4f}",
-            ]
-        )
+    for o, t in present:
+        ratio = t.get("max_neighbour_median_ratio")
+        row = [
+            o,
+            _percent(t["force_closure_fraction"], 1),
+            _percent(t["no_contact_fraction"], 1),
+            _percent(t["collision_fraction"], 2),
+            _percent(t["within_5_fraction"], 2),
+            _percent(t["within_20_fraction"], 2),
+            "—" if ratio is None else f"{ratio:.2f}",
+            _percent(t.get("failed_fraction", 0.0), 1),
+        ]
+        if approach:
+            a = t.get("approach")
+            row += (
+                ["—"] * 3
+                if a is None
+                else [
+                    _percent(a["collision_fraction"], 2),
+                    _percent(a["force_closure_fraction"], 1),
+                    f"{a['max']:.4f}",
+                ]
+            )
+        rows.append(row)
     headers = [
         "object",
         "force closure",
@@ -196,10 +220,11 @@ def _truth_shares(truth: dict[str, Any]) -> str:
         "start in collision",
         "within 5 % of Q*",
         "within 20 % of Q*",
-        "approach: collision",
-        "approach: force closure",
-        "approach: Q*",
+        "Q*'s neighbours / Q*",
+        "failed closings",
     ]
+    if approach:
+        headers += ["approach: collision", "approach: force closure", "approach: Q*"]
     return table(headers, rows)
 
 
@@ -566,6 +591,8 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
     budget = table1["max_trials"] if table1 else plan.table1_max_trials
     grid = truth["grid"] if truth else plan.truth_grid
     physics = truth.get("physics", LEGACY_PHYSICS) if truth else plan.physics
+    # The default grasper's folder keeps the kinematic control's results in kinematic/.
+    control = out / "kinematic" if physics == "dynamic" else None
     values = {
         "results_dir": link("."),
         **_grasper(physics),
@@ -578,16 +605,16 @@ def render_report(out: Path, doc: Path, plan: Plan) -> str:
         "noise_output": f"{NOISE.output:g}",
         "grid": str(grid),
         "non_positive": _non_positive(truth),
-        "truth": _section("truth", truth, lambda t: _truth_values(t, link)),
+        "truth": _section("truth", truth, lambda t: _truth_values(t, link), control),
         "scan1d": _section(
-            "scan1d", load(out, "scan1d/scan1d.json"), lambda s: _scan1d_values(s, link)
+            "scan1d", load(out, "scan1d/scan1d.json"), lambda s: _scan1d_values(s, link), control
         ),
-        "table1": _section("table1", table1, _table1_values),
-        "random": _section("random", random, lambda r: _random_values(r, link)),
-        "peers": _section("peers", peers, lambda p: _peers_values(p, link)),
-        "robust": _section("robust", robust, lambda r: robust_values(r, link)),
-        "highdim": _section("highdim", highdim, lambda h: highdim_values(h, link)),
-        "holding": _section("holding", load(out, "holding/holding.json"), holding_values),
+        "table1": _section("table1", table1, _table1_values, control),
+        "random": _section("random", random, lambda r: _random_values(r, link), control),
+        "peers": _section("peers", peers, lambda p: _peers_values(p, link), control),
+        "robust": _section("robust", robust, lambda r: robust_values(r, link), control),
+        "highdim": _section("highdim", highdim, lambda h: highdim_values(h, link), control),
+        "holding": _holding(out, physics),
     }
     return fill("report", values) + "\n"
 
