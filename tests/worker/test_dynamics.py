@@ -58,6 +58,19 @@ def test_a_link_that_only_lies_within_the_touch_tolerance_is_no_contact(
     assert pressing == _links(outcome)
 
 
+def test_a_palm_pressed_along_an_edge_has_a_contact_at_both_ends(sim: GraspSimulator) -> None:
+    # The star prism settles with one of its tips, a vertical edge, along the palm. The
+    # engine presses it at both ends; the mesh's closest point per triangle had one of them
+    # only, and this grasp scored -0.31 (no force closure) against 0.11 with both.
+    outcome = sim.evaluate(
+        "star_prism", {"distance_m": 0.0286, "offset_m": 0.0087}, physics="dynamic"
+    )
+    heights = sorted(c.point_m[2] for c in outcome.contacts if c.link == "palm")
+    assert len(heights) >= 2 and heights[-1] - heights[0] > 0.05
+    assert outcome.force_closure
+    assert all((c.normal_force_n or 0.0) > 0.0 for c in outcome.contacts)
+
+
 def test_the_rigid_coupling_holds_at_rest(sim: GraspSimulator) -> None:
     outcome = sim.evaluate("cylinder", {"distance_m": 0.01}, physics="dynamic")
     for f in FINGERS:

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from graspbo_common.errors import GraspboError
@@ -44,6 +45,7 @@ __all__ = [
     "DynamicWorld",
     "FreeObject",
     "LiftShake",
+    "Pressing",
     "Settled",
     "SimulationError",
     "lift_and_shake",
@@ -126,6 +128,15 @@ class DynamicHand:
     gears: dict[str, int]  # coupled joint -> its gear constraint
 
 
+class Pressing(NamedTuple):
+    """One of the engine's contact points at rest, in the object's frame at the start."""
+
+    link: str
+    point: Vector  # on the object
+    outward: Vector  # the contact normal, from the object towards the link
+    force_n: float  # the normal force it presses with
+
+
 @dataclass(frozen=True)
 class Settled:
     """Where the closing came to rest (object frame at the start = this world's frame)."""
@@ -134,7 +145,7 @@ class Settled:
     object_rotation: NDArray[np.float64]
     joints: dict[str, float]
     stops: dict[str, str]
-    forces: list[tuple[str, Vector, float]]  # (link, point on the object, normal force N)
+    forces: list[Pressing]
     simulated_s: float
     steps: int
     ejected: bool  # pushed out of the hand's reach before coming to rest
@@ -716,9 +727,11 @@ def _settled(
     for p in pb.getContactPoints(hand.body, obj.body, physicsClientId=c):
         link = int(p[3])
         touching.add(link)
-        # The point on the object, in its frame at the start (the hand's frame is fixed).
+        # The point on the object and the normal, in its frame at the start (the hand's
+        # frame is fixed); Bullet's normal on B points from the object (B) to the hand.
         on_object = rotation.T @ (np.asarray(p[6], dtype=float) - position)
-        forces.append((names.get(link, str(link)), on_object, float(p[9])))
+        outward = rotation.T @ np.asarray(p[7], dtype=float)
+        forces.append(Pressing(names.get(link, str(link)), on_object, outward, float(p[9])))
     self_touching: set[int] = set()
     for p in pb.getContactPoints(hand.body, hand.body, physicsClientId=c):
         self_touching |= {int(p[3]), int(p[4])}

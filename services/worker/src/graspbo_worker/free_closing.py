@@ -23,6 +23,7 @@ from graspbo_worker.decomposition import ConvexParts
 from graspbo_worker.dynamics import (
     DynamicWorld,
     LiftShake,
+    Pressing,
     Settled,
     free_fall,
     lift_and_shake,
@@ -44,7 +45,7 @@ class Rest:
     rotation: NDArray[np.float64]
     joints: dict[str, float]
     stops: dict[str, str]
-    forces: list[tuple[str, Vector, float]]  # (link, point on the object, normal force N)
+    forces: list[Pressing]  # the engine's contacts at rest
     displacement_m: float  # how far the object's centre of mass moved while closing
     rotation_rad: float  # and by how much it turned
     simulated_s: float

@@ -14,7 +14,8 @@ Contacts: every point of every hand link (palm and knuckles included) within ``t
 the object, its point on the object (``positionOnB``) and inward normal
 (``-contactNormalOnB``, smoothed on curved surfaces), merged and subsampled to at most 16
 (:mod:`graspbo_worker.contacts`); with ``physics=dynamic`` only those of the links that
-press on the object at rest (the engine's normal force above 0). All poses and contacts
+press on the object at rest (the engine's normal force above 0), with the engine's own
+contact points on them (``_settled_touches``). All poses and contacts
 are in the object frame (= world frame: the object sits at the origin, centre of mass
 there, +z up).
 
@@ -683,6 +684,34 @@ class GraspSimulator:
         each sample of its surface that are as near as the link's nearest point (within
         ``PATCH_TOLERANCE_M``): the extent of a face or line contact.
         """
+        found = GraspSimulator._touches(world, body, model, touch_m, hand)
+        if rest is not None:
+            found = _settled_touches(world, body, model, rest, found)
+        # A degenerate normal (deep overlap) gives no usable contact.
+        found = [f for f in found if float(np.linalg.norm(f.outward)) >= 0.5]
+        if not found:
+            return ()
+        keep = select_contacts(
+            np.array([f.point for f in found]), np.array([f.gap_m for f in found])
+        )
+        names = {i: n for n, i in body.link_index.items()}
+        contacts = [_contact(found[int(k)], model, names) for k in keep]
+        if rest is not None:
+            return _with_forces(contacts, rest)
+        return tuple(contacts)
+
+    @staticmethod
+    def _touches(
+        world: World, body: HandBody, model: ObjectModel, touch_m: float, hand: HandModel
+    ) -> list[_Touch]:
+        """The kinematic grasper's contacts: every hand point within ``touch_m`` of the object.
+
+        The engine answers one point per link and triangle, which samples a flat gripping
+        surface (a pad on a face, or along a cylinder's side) at arbitrary places; so a
+        touching link's :attr:`HandModel.contact_samples` add the closest object points of
+        each sample of its surface that are as near as the link's nearest point (within
+        ``PATCH_TOLERANCE_M``): the extent of a face or line contact.
+        """
         import pybullet as pb
 
         raw = pb.getClosestPoints(body.body, model.body, touch_m, physicsClientId=world.client)
@@ -695,8 +724,6 @@ class GraspSimulator:
             )
             for p in raw
         ]
-        if rest is not None:
-            found += _pressing(world, body, model, rest, found)
         for sampled, samples in hand.contact_samples.items():
             index = body.link_index[sampled]
             nearest = min((f.gap_m for f in found if f.link == index), default=None)
@@ -709,18 +736,7 @@ class GraspSimulator:
                     body.body, index, samples, model.body, within
                 )
             ]
-        # A degenerate normal (deep overlap) gives no usable contact.
-        found = [f for f in found if float(np.linalg.norm(f.outward)) >= 0.5]
-        if not found:
-            return ()
-        keep = select_contacts(
-            np.array([f.point for f in found]), np.array([f.gap_m for f in found])
-        )
-        names = {i: n for n, i in body.link_index.items()}
-        contacts = [_contact(found[int(k)], model, names) for k in keep]
-        if rest is not None:
-            return _loaded(_with_forces(contacts, rest))
-        return tuple(contacts)
+        return found
 
     @staticmethod
     def _link_poses(world: World, hand: HandBody) -> dict[str, Pose]:
@@ -743,34 +759,32 @@ class GraspSimulator:
 
 
 # A concave object moves as convex parts that bridge its concavities (decomposition.py): a
-# link pressing on a part may stand this far off the mesh itself and still be a contact.
+# point where a link presses on a part may stand this far off the mesh itself.
 PARTS_SLACK_M = 0.003
 
 
-def _pressing(
-    world: World, body: HandBody, model: ObjectModel, rest: Rest, found: list[_Touch]
+def _settled_touches(
+    world: World, body: HandBody, model: ObjectModel, rest: Rest, near: list[_Touch]
 ) -> list[_Touch]:
-    """The nearest mesh points of the links that press on the free object at rest but lie
-    beyond the touch tolerance of the mesh (only where the parts stand proud of it)."""
-    import pybullet as pb
+    """The dynamic closing's contacts: of every link that presses on the object at rest (the
+    engine's normal force above 0), its points ``near`` the mesh (within the touch
+    tolerance: the extent of a face contact) and the engine's own contact points, each
+    moved to the nearest point of the exact mesh (a concave object's convex parts may stand
+    proud of it), with the engine's normal (an object's edge on a flat link: the link's).
 
-    near = {f.link for f in found}
-    pressing = {body.link_index[link] for link, _, force in rest.forces if force > 0}
-    out = []
-    for link in sorted(pressing - near):
-        points = pb.getClosestPoints(
-            body.body, model.body, PARTS_SLACK_M, linkIndexA=link, physicsClientId=world.client
-        )
-        if points:
-            p = min(points, key=lambda q: q[DISTANCE])
-            out.append(
-                _Touch(
-                    link,
-                    np.asarray(p[POSITION_ON_B], dtype=float),
-                    np.asarray(p[NORMAL_ON_B], dtype=float),
-                    float(p[DISTANCE]),
-                )
-            )
+    A link that only lies within the tolerance carries nothing: the object settled against
+    the others (counted, two such distal links on the sphere made a 0.03 grasp a 0.27 one).
+    The mesh's closest point per triangle samples a long edge at one end only, where the
+    engine presses at both: the star prism's tip along the palm was one contact, its grasp
+    not force closure (-0.31); with both ends it is (0.11)."""
+    pressing = [p for p in rest.forces if p.force_n > 0.0]
+    loaded = {body.link_index[p.link] for p in pressing}
+    out = [t for t in near if t.link in loaded]
+    for p in pressing:
+        nearest = world.nearest_surface_point(p.point, model.body, PARTS_SLACK_M)
+        if nearest is not None:
+            on_mesh, _, gap = nearest
+            out.append(_Touch(body.link_index[p.link], on_mesh, p.outward, gap))
     return out
 
 
@@ -782,22 +796,12 @@ def _with_forces(contacts: list[Contact], rest: Rest) -> tuple[Contact, ...]:
     """Each contact with the normal force of the engine's contacts on its link nearest it
     (a link's force goes to its contacts; a link only within the tolerance presses with 0)."""
     forces = [0.0] * len(contacts)
-    for link, point, force in rest.forces:
-        mine = [k for k, c in enumerate(contacts) if c.link == link]
+    for pressing in rest.forces:
+        mine = [k for k, c in enumerate(contacts) if c.link == pressing.link]
         if mine:
-            k = min(mine, key=lambda i: _distance(contacts[i].point_m, point))
-            forces[k] += force
+            k = min(mine, key=lambda i: _distance(contacts[i].point_m, pressing.point))
+            forces[k] += pressing.force_n
     return tuple(replace(c, normal_force_n=f) for c, f in zip(contacts, forces, strict=True))
-
-
-def _loaded(contacts: tuple[Contact, ...]) -> tuple[Contact, ...]:
-    """The contacts of the links that press on the object at rest. A link that only lies
-    within the touch tolerance of a free object carries nothing: the object settled against
-    the others, and it would have to move before that link could push back (on a sphere
-    caged by three proximal links, two distal links 0.06 and 0.15 mm off made a 0.03
-    grasp a 0.27 one). A pressing link keeps all its samples: the extent of its patch."""
-    loaded = {c.link for c in contacts if (c.normal_force_n or 0.0) > 0.0}
-    return tuple(c for c in contacts if c.link in loaded)
 
 
 def _approach(

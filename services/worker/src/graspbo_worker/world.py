@@ -175,6 +175,8 @@ class HandBody:
 # The built-in objects' hulls have at most 224 vertices (the wine glass) and keep their
 # exact hull as the bound; a denser user mesh gets a bounding polytope.
 MAX_HULL_VERTICES = 256
+# The sphere that asks for the surface point nearest a point (nearest_surface_point).
+POINT_PROBE_RADIUS_M = 1e-4
 KDOP_DIRECTIONS = 128
 # The built-in meshes have at most 1856 triangles (the wine glass).
 FINE_MESH_FACES = 8000
@@ -422,6 +424,29 @@ class World:
                     )
                 )
         return out
+
+    def nearest_surface_point(
+        self, point: NDArray[np.float64], obstacle: int, within_m: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], float] | None:
+        """``(point on the obstacle, normal from it towards the point, distance)`` of the
+        obstacle's surface point nearest ``point`` (negative: ``point`` is inside), if it is
+        within ``within_m``; else None. Asked of a small sphere at ``point``."""
+        import pybullet as pb
+
+        c = self.client
+        probe = self._probe(0.0, POINT_PROBE_RADIUS_M)
+        pb.resetBasePositionAndOrientation(probe, point.tolist(), (0, 0, 0, 1), physicsClientId=c)
+        found = pb.getClosestPoints(
+            probe, obstacle, within_m + POINT_PROBE_RADIUS_M, physicsClientId=c
+        )
+        if not found:
+            return None
+        p = min(found, key=lambda q: q[DISTANCE])
+        return (
+            np.asarray(p[POSITION_ON_B], dtype=float),
+            np.asarray(p[NORMAL_ON_B], dtype=float),
+            float(p[DISTANCE]) + POINT_PROBE_RADIUS_M,
+        )
 
     def _probe(self, length_m: float, radius_m: float) -> int:
         """A collision-only capsule body (``length_m`` between its cap centres; a sphere for
