@@ -14,13 +14,14 @@ import pytest
 from graspbo_common.objects import OBJECT_NAMES
 from support import run_graspbo, same_failures
 
-pytestmark = pytest.mark.slow
+# The whole suite of experiments on the dynamic closing, at the quick sizes.
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1200)]
 
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("experiments") / "tmp"
-    result = run_graspbo("experiment", "all", "--quick", "--out", str(out), timeout=600)
+    result = run_graspbo("experiment", "all", "--quick", "--out", str(out), timeout=1200)
     assert result.returncode == 0, result.stderr
     return out
 

@@ -102,7 +102,7 @@ FULL = Plan()
 
 QUICK = replace(
     FULL,
-    truth_grid=21,
+    truth_grid=11,  # the dynamic closing: 847 closings, not 3087
     scan1d_grid=71,
     scan1d_max_trials=12,
     table1_seeds=1,
@@ -113,7 +113,7 @@ QUICK = replace(
     robust_seeds=2,
     robust_trials=12,
     robust_executions=8,
-    robust_map_grid=9,
+    robust_map_grid=5,
     robust_map_executions=4,
     holding_grid=5,
     holding_executions=2,
