@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from graspbo_common.grasping import LEGACY_PHYSICS
 from graspbo_common.hands import get_hand
 
 from graspbo.experiments.markdown import (
@@ -189,8 +190,14 @@ def render_hand_report(out: Path, doc: Path, plan: Plan) -> str:
     random = load(out, "random/random.json")
     hand = get_hand((truth or random or {}).get("hand", plan.hand))
     objects = list((truth or random or {"objects": {o: None for o in plan.objects}})["objects"])
-    physics = (truth or random or {}).get("physics", plan.physics)
-    grasper = "" if physics == "kinematic" else f", {physics} closing (docs/physics.md)"
+    made = truth or random
+    # A record without the grasper predates the dynamic closing: it was the kinematic one.
+    physics = made.get("physics", LEGACY_PHYSICS) if made else plan.physics
+    grasper = (
+        ", kinematic closing (the paper's, the control)"
+        if physics == "kinematic"
+        else f", {physics} closing (docs/physics.md)"
+    )
     lines = [
         f"# Results: the {hand.name} hand on {', '.join(objects)}{grasper}",
         "",
