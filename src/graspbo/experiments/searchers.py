@@ -15,6 +15,9 @@ the acquisition named where it is a choice:
 * ``optuna_tpe``: Optuna ``TPESampler`` (10 random start-up trials);
 * ``optuna_gp``: Optuna ``GPSampler`` (10 random start-up trials, log EI; needs PyTorch,
   ``bench/install-torch.sh``).
+
+A failed trial (NaN: a dynamic closing that did not come to rest) is Optuna's own failed
+trial; scikit-optimize, which has none, is told the worst loss so far.
 """
 
 from __future__ import annotations
@@ -95,8 +98,20 @@ def _graspbo(
 def _skopt(f: Objective, space: ParameterSpace, n_trials: int, seed: int) -> None:
     from skopt import gp_minimize
 
+    seen: list[float] = []
+
+    def loss(u: list[float]) -> float:
+        # gp_minimize takes no failed trial: one (NaN, a dynamic closing that did not come
+        # to rest) is told as the worst loss so far, the usual stand-in for a crash (SMAC's
+        # crash cost); it still counts as the trial it was, a NaN in the curves.
+        value = -f(space.from_unit(np.asarray(u, dtype=float)))
+        if math.isnan(value):
+            return max(seen, default=0.0)
+        seen.append(value)
+        return value
+
     gp_minimize(
-        lambda u: -f(space.from_unit(np.asarray(u, dtype=float))),
+        loss,
         [(0.0, 1.0)] * space.dim,
         acq_func="EI",
         n_calls=n_trials,
