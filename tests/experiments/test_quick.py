@@ -119,10 +119,15 @@ def test_robust_experiment_scores_every_reported_grasp(quick: Path):
                     key = f"{setting}/{method}/{name}"
                     mean, p10 = curves[f"{key}/robust_mean"], curves[f"{key}/robust_p10"]
                     assert mean.shape == p10.shape == (seeds, n)
-                    assert np.isfinite(mean).all() and (p10 <= mean + 1e-12).all()
-                    # After trial k the reported grasp is one of the first k+1 trials.
+                    # NaN: no grasp reported yet (every trial so far failed), or the
+                    # reported one's executions all failed: dynamic closings, rare.
+                    scored = np.isfinite(mean)
+                    assert scored.mean() > 0.8 and (p10[scored] <= mean[scored] + 1e-12).all()
+                    # After trial k the reported grasp is one of the first k+1 trials (-1:
+                    # none yet).
                     reported = curves[f"{key}/reported_trial"]
-                    assert ((reported >= 0) & (reported <= np.arange(n))).all()
+                    assert ((reported >= -1) & (reported <= np.arange(n))).all()
+                    assert (reported[scored] >= 0).all()
                     d = 3 if setting == "3d" else 2
                     assert curves[f"{key}/unit"].shape == (seeds, n, d)
                 # BO and its posterior-mean pick are the same runs, reported differently.

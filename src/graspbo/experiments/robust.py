@@ -152,7 +152,7 @@ def _run(run: RobustRun) -> tuple[RobustRun, dict[str, Array]]:
 def _scores(run: RobustRun, reported: dict[str, list[Any]]) -> dict[str, Array]:
     """The robust mean and 10th percentile of the grasp reported after each trial, by each
     rule (``""``: the method's own); a grasp reported again is not executed again."""
-    from graspbo_worker.simulator import PoseNoise
+    from graspbo_worker.simulator import EvaluationError, PoseNoise
 
     execution_noise = PoseNoise(NOISE.position_m, NOISE.rotation_rad, 0.0)
     scored: dict[int, tuple[float, float]] = {}
@@ -161,11 +161,15 @@ def _scores(run: RobustRun, reported: dict[str, list[Any]]) -> dict[str, Array]:
         if record is None:
             return float("nan"), float("nan")
         if record.trial not in scored:
-            r = simulator().robust_quality(
-                run.object_name, record.params, execution_noise, run.executions,
-                seed=ROBUST_SEED, physics=run.physics,
-            )  # fmt: skip
-            scored[record.trial] = (r.mean, r.p10)
+            try:
+                r = simulator().robust_quality(
+                    run.object_name, record.params, execution_noise, run.executions,
+                    seed=ROBUST_SEED, physics=run.physics,
+                )  # fmt: skip
+            except EvaluationError:  # its noise-free closing, or every execution, failed
+                scored[record.trial] = (float("nan"), float("nan"))
+            else:
+                scored[record.trial] = (r.mean, r.p10)
         return scored[record.trial]
 
     fields: dict[str, Array] = {}
@@ -275,22 +279,23 @@ def _map_matches(npz: Path, grid: int, settings: Any, physics: str) -> bool:
 
 
 def map_summary(data: dict[str, Any]) -> dict[str, Any]:
-    """The best robust grasp of a map and the robust value of the noise-free best."""
+    """The best robust grasp of a map and the robust value of the noise-free best (failed
+    cells, NaN, left out)."""
     axes = (data["axis_distance_m"], data["axis_offset_m"])
     quality, mean = data["quality"], data["robust_mean"]
-    best_clean = np.unravel_index(int(np.argmax(quality)), quality.shape)
-    best_robust = np.unravel_index(int(np.argmax(mean)), mean.shape)
+    best_clean = np.unravel_index(int(np.nanargmax(quality)), quality.shape)
+    best_robust = np.unravel_index(int(np.nanargmax(mean)), mean.shape)
 
     def at(index: tuple[Any, ...]) -> dict[str, float]:
         return {"distance_m": float(axes[0][index[0]]), "offset_m": float(axes[1][index[1]])}
 
     return {
-        "max_noise_free": float(quality.max()),
+        "max_noise_free": float(np.nanmax(quality)),
         "argmax_noise_free": at(best_clean),
         "robust_at_noise_free_max": float(mean[best_clean]),
-        "max_robust_mean": float(mean.max()),
+        "max_robust_mean": float(np.nanmax(mean)),
         "argmax_robust_mean": at(best_robust),
-        "max_robust_p10": float(data["robust_p10"].max()),
+        "max_robust_p10": float(np.nanmax(data["robust_p10"])),
         "noise_free_at_robust_max": float(quality[best_robust]),
     }
 
@@ -300,10 +305,10 @@ def _summarise(g: dict[str, Array]) -> dict[str, Any]:
     distance_zero = g["unit"][np.arange(len(final_mean)), g["reported_trial"][:, -1], 0] < 1e-3
     return {
         "seeds": len(final_mean),
-        "median_robust_mean": float(np.median(final_mean)),
-        "median_robust_p10": float(np.median(final_p10)),
-        "mean_robust_mean": float(final_mean.mean()),
-        "area_robust_mean": float(g["robust_mean"].mean()),
+        "median_robust_mean": float(np.nanmedian(final_mean)),
+        "median_robust_p10": float(np.nanmedian(final_p10)),
+        "mean_robust_mean": float(np.nanmean(final_mean)),
+        "area_robust_mean": float(np.nanmean(g["robust_mean"])),
         # Reported grasps commanded with the palm on the object (distance_m = 0).
         "reported_at_distance_zero": float(distance_zero.mean()),
         "run_seconds": float(g["seconds"].mean()),
