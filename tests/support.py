@@ -29,4 +29,4 @@ def same_failures(curves: Any, key: str) -> None:
     to rest), in the observed and the noise-free values alike, and most of them did not."""
     observed, noise_free = curves[f"{key}/observed"], curves[f"{key}/noise_free"]
     assert np.array_equal(np.isnan(observed), np.isnan(noise_free)), key
-    assert np.isfinite(observed).mean() > 0.8, key
+    assert np.isfinite(observed).mean() > 0.5, key

@@ -86,15 +86,22 @@ def summarise_method(C: Array, truth: dict[str, Any], percents: tuple[int, ...])
 def _test(a: Array, b: Array) -> dict[str, Any]:
     from scipy.stats import mannwhitneyu
 
-    if np.allclose(a, a[0]) and np.allclose(b, b[0]) and np.isclose(a[0], b[0]):
+    # A seed whose value is undefined (NaN: every closing it was scored by failed) is left
+    # out; with none left on a side there is nothing to tell apart.
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    same = a.size and b.size and np.allclose(a, a[0]) and np.allclose(b, b[0])
+    if a.size == 0 or b.size == 0 or (same and np.isclose(a[0], b[0])):
         p = 1.0
     else:
         p = float(mannwhitneyu(a, b, alternative="two-sided").pvalue)
+        p = 1.0 if np.isnan(p) else p
     if p < ALPHA:
         result = "better" if np.median(a) > np.median(b) else "worse"
     else:
         result = "no clear difference"
-    return {"p": p, "result": result, "a_mean": float(a.mean()), "b_mean": float(b.mean())}
+    a_mean = float(a.mean()) if a.size else float("nan")
+    b_mean = float(b.mean()) if b.size else float("nan")
+    return {"p": p, "result": result, "a_mean": a_mean, "b_mean": b_mean}
 
 
 def verdict(C_a: Array, C_b: Array) -> dict[str, Any]:
