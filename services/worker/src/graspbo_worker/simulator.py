@@ -675,15 +675,9 @@ class GraspSimulator:
         hand: HandModel,
         rest: Rest | None = None,
     ) -> tuple[Contact, ...]:
-        """Every hand point within ``touch_m`` of the object, merged and subsampled, with the
-        inward normal of the smooth surface there (of the contact itself on a crease).
-
-        The engine answers one point per link and triangle, which samples a flat gripping
-        surface (a pad on a face, or along a cylinder's side) at arbitrary places; so a
-        touching link's :attr:`HandModel.contact_samples` add the closest object points of
-        each sample of its surface that are as near as the link's nearest point (within
-        ``PATCH_TOLERANCE_M``): the extent of a face or line contact.
-        """
+        """The grasp's contacts (:meth:`_touches`; at rest, :func:`_settled_touches` of
+        them), merged and subsampled, with the inward normal of the smooth surface there (of
+        the contact itself on a crease)."""
         found = GraspSimulator._touches(world, body, model, touch_m, hand)
         if rest is not None:
             found = _settled_touches(world, body, model, rest, found)
@@ -794,7 +788,7 @@ def _distance(a: tuple[float, float, float], b: Vector) -> float:
 
 def _with_forces(contacts: list[Contact], rest: Rest) -> tuple[Contact, ...]:
     """Each contact with the normal force of the engine's contacts on its link nearest it
-    (a link's force goes to its contacts; a link only within the tolerance presses with 0)."""
+    (a link's force goes to its contacts)."""
     forces = [0.0] * len(contacts)
     for pressing in rest.forces:
         mine = [k for k, c in enumerate(contacts) if c.link == pressing.link]
