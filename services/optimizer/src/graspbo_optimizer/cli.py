@@ -146,6 +146,14 @@ def _model_arguments(g: Any) -> None:
         "with the best GP posterior mean",
     )
     g.add_argument(
+        "--failure-model",
+        choices=["pessimistic", "constrained", "none"],
+        default=None,
+        help="where trials fail, learnt by a GP classifier: EI x P(feasible) (constrained), "
+        "also believing the worst value at failed points (pessimistic, the default), or not "
+        "at all, only avoiding the failed points (none)",
+    )
+    g.add_argument(
         "--lengthscale-prior",
         default=None,
         metavar="MEDIAN,SD",
@@ -205,6 +213,7 @@ def bo_changes(args: argparse.Namespace) -> dict[str, Any]:
         ("stop_patience", "stop_patience"),
         ("hyperprior", "hyperprior"),
         ("incumbent", "incumbent"),
+        ("failure_model", "failure_model"),
     ]:
         if getattr(args, arg) is not None:
             changes[key] = getattr(args, arg)

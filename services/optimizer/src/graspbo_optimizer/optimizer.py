@@ -17,8 +17,11 @@ one random point; selectable). Strategy ``random``: uniform trials.
 Pending trials (asked, not yet told) are handled by the Kriging believer: the GP is
 conditioned on its own posterior mean at each pending point, which leaves the mean unchanged
 but collapses the variance there, so EI sends the next worker elsewhere. Failed trials (the
-objective raised, or returned NaN or inf) are recorded and never shown to the GP; proposals
-avoid their points and the pending ones.
+objective raised, or returned NaN or inf) are recorded and never shown to the GP; once there
+are failed and complete trials, a GP classifier of feasibility learns from both and the
+acquisition is EI x P(feasible) (:mod:`graspbo_optimizer.feasibility`; ``failure_model``
+``"pessimistic"`` also has the acquisition's GP believe the worst observed value at the failed
+points, ``"none"`` only avoids them). Proposals avoid the failed points and the pending ones.
 
 Stop rule (``stop_rule``): ``paper`` stops once at least ``min_trials`` trials are complete
 and the best EI it can find is below ``stop_ei`` times the GP's signal standard deviation
@@ -49,6 +52,11 @@ from graspbo_optimizer.expected_improvement import (
     expected_improvement,
     exploration_margin,
     log_expected_improvement,
+)
+from graspbo_optimizer.feasibility import (
+    FAILURE_MODELS,
+    FailureModel,
+    FeasibilityClassifier,
 )
 from graspbo_optimizer.gaussian_process import GaussianProcess, Hyperparameters
 from graspbo_optimizer.hyperprior import (
@@ -134,6 +142,9 @@ class BOConfig:
     ubo_alpha: float = 0.0
     min_distance: float = 1e-3
     blas_threads: int | None = 1
+    # Where trials fail: learnt by a GP classifier (EI x P(feasible)), or not ("none": the
+    # failed points are only avoided); bench/failure_model.py measures the three.
+    failure_model: FailureModel = "pessimistic"
 
     def __post_init__(self) -> None:
         if self.ard not in (True, False, "auto"):
@@ -173,6 +184,11 @@ class BOConfig:
             )
         if not (math.isfinite(self.ubo_alpha) and 0.0 <= self.ubo_alpha <= 1.0):
             raise OptimizerError(f"ubo_alpha must be in [0, 1], got {self.ubo_alpha}")
+        if self.failure_model not in FAILURE_MODELS:
+            raise OptimizerError(
+                f"unknown failure model {self.failure_model!r}: expected one of "
+                f"{', '.join(FAILURE_MODELS)}"
+            )
         if self.hyperprior not in HYPERPRIORS:
             raise OptimizerError(
                 f"unknown hyperprior {self.hyperprior!r}: expected one of {', '.join(HYPERPRIORS)}"
@@ -208,6 +224,8 @@ class Proposal:
     seconds: float
     hyperparameters: dict[str, Any] | None
     source: Literal["initial", "ei", "random"]
+    # P(feasible) at the point when the failure model was used (max_ei then includes it).
+    p_feasible: float | None = None
 
 
 @dataclass
@@ -238,6 +256,8 @@ class TrialRecord:
         if self.proposal is not None and self.proposal.source == "ei":
             out["max_ei"] = self.proposal.max_ei
             out["xi"] = self.proposal.xi
+            if self.proposal.p_feasible is not None:
+                out["p_feasible"] = self.proposal.p_feasible
         return out
 
 
@@ -292,6 +312,10 @@ class Optimizer:
         self._spent_asks = 0  # consecutive proposals with EI below the stop threshold
         self._counted: Proposal | None = None
         self.stop_detail: str | None = None
+        self._feasibility: FeasibilityClassifier | None = None
+        self._feasibility_at = 0  # trials (complete + failed) the classifier was fitted on
+        self._feasibility_grid_at = 0  # ... and the last time its grid was searched
+        self._feasibility_said = ""
 
     # ----------------------------------------------------------------- state
     @property
@@ -523,16 +547,28 @@ class Optimizer:
         for x in pending:
             mean, _ = believer.posterior(x.reshape(1, -1))
             believer = believer.with_observation(x, float(mean[0]))
+        feasibility = self.feasibility()
+        if feasibility is not None and self.config.failure_model == "pessimistic":
+            # Nothing will ever be learnt of f at a failed point: the acquisition's model
+            # believes the worst observed value there, so that neither the variance nor the
+            # mean of the unknown draws the next trial to it.
+            worst = float(gp.F.min())
+            for x in failed:
+                believer = believer.with_observation(x, worst)
 
         sigma, alpha = self._sigma, self.config.ubo_alpha
 
         def negative_log_ei(U: Array) -> Array:
             if sigma is not None:
-                return -unscented_log_expected_improvement(
+                log_ei = unscented_log_expected_improvement(
                     believer.posterior, U, f_max, xi, sigma, alpha
                 )
-            mean, var = believer.posterior(U)
-            return -log_expected_improvement(mean, var, f_max, xi)
+            else:
+                mean, var = believer.posterior(U)
+                log_ei = log_expected_improvement(mean, var, f_max, xi)
+            if feasibility is not None:
+                log_ei = log_ei + feasibility.log_probability(U)
+            return -log_ei
 
         minimise = direct_minimize if self.config.direct == "batch" else scipy_direct_minimize
         result = minimise(
@@ -549,6 +585,10 @@ class Optimizer:
         else:
             mean, var = believer.posterior(unit.reshape(1, -1))
             max_ei = float(expected_improvement(mean, var, f_max, xi)[0])
+        p_feasible = None
+        if feasibility is not None:
+            p_feasible = float(feasibility.probability(unit.reshape(1, -1))[0])
+            max_ei *= p_feasible
         return Proposal(
             unit=unit,
             max_ei=max_ei,
@@ -556,7 +596,46 @@ class Optimizer:
             seconds=time.perf_counter() - started,
             hyperparameters=self.hyperparameters.to_dict(),
             source="ei",
+            p_feasible=p_feasible,
         )
+
+    def feasibility(self) -> FeasibilityClassifier | None:
+        """The classifier of where trials fail, on every complete and failed trial; None
+        without failures (EI alone, as before), with ``failure_model="none"``, or when every
+        trial failed (nothing to contrast: proposals then avoid the failed points only)."""
+        if self.config.failure_model == "none":
+            return None
+        done = [r for r in self.trials if r.state != "pending"]
+        failed = sum(r.state == "failed" for r in done)
+        if failed == 0 or failed == len(done):
+            if failed:
+                self._say("every trial so far failed: no feasibility model, failed points avoided")
+            self._feasibility = None
+            return None
+        if self._feasibility is not None and self._feasibility_at == len(done):
+            return self._feasibility
+        cfg, n = self.config, len(done)
+        keep = None
+        if self._feasibility is not None and not (
+            n <= cfg.refit_until or n - self._feasibility_grid_at >= cfg.refit_every
+        ):
+            keep = self._feasibility.hyperparameters
+        X = np.array([r.unit for r in done])
+        ok = np.array([r.state == "complete" for r in done])
+        with blas_threads(cfg.blas_threads):
+            self._feasibility = FeasibilityClassifier(X, ok, keep)
+        self._feasibility_at = n
+        if keep is None:
+            self._feasibility_grid_at = n
+        self._say(f"feasibility model on {n - failed} complete and {failed} failed trials")
+        return self._feasibility
+
+    def _say(self, message: str) -> None:
+        """Log a change of the failure model's state once, not on every ask."""
+        kind = message.split(" on ", maxsplit=1)[0]
+        if kind != self._feasibility_said:
+            self._feasibility_said = kind
+            log.info("%s", message)
 
     def _choose(self, X: Array, f: Array, avoid: list[Array]) -> Array:
         """The best DIRECT centre not within ``min_distance`` of a pending or failed point."""

@@ -121,6 +121,8 @@ class RunSettings:
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> RunSettings:
         config = dict(data["bo_config"])
+        # A journal from before the failure model learnt from nothing: it resumes as it ran.
+        config.setdefault("failure_model", "none")
         config["bounds"] = HyperparameterBounds(
             **{k: tuple(v) for k, v in config.get("bounds", {}).items()}
         )
