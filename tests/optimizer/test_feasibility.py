@@ -117,3 +117,53 @@ def test_a_journal_from_before_the_failure_model_resumes_without_it() -> None:
     assert header["bo_config"]["failure_model"] == "pessimistic"
     del header["bo_config"]["failure_model"]
     assert RunSettings.from_json(header).bo_config.failure_model == "none"
+
+
+def constrained(x: float) -> dict[str, object]:
+    """A user's constraint: the value is measured everywhere, but x > 0.7 is not allowed."""
+    return {"value": -((x - 0.75) ** 2), "feasible": x <= 0.7}
+
+
+def test_an_infeasible_trial_teaches_the_gp_its_value_and_is_never_the_best() -> None:
+    from graspbo_common.objective import Objective
+
+    objective = Objective("constrained", lambda p: constrained(p["x"]), LINE)
+    opt = Optimizer(LINE, "bo", 0, BOConfig(stop_ei=0.0))
+    result = run_sequential(objective, opt, 14)
+    infeasible = [t for t in result.trials if not t.feasible]
+    assert infeasible and all(t.state == "complete" for t in infeasible)
+    assert opt.n_complete == 14  # every value is in the GP
+    assert result.best is not None and result.best.params["x"] <= 0.7
+    assert result.best.value == max(t.value for t in result.trials if t.feasible)
+    assert opt.incumbent("posterior_mean") in [t for t in result.trials if t.feasible]
+    assert all(t.to_dict()["feasible"] is False for t in infeasible)
+    # The best feasible point is at the constraint: approached from the feasible side, with
+    # next to no trial spent beyond it.
+    assert result.best.params["x"] > 0.6
+    assert sum(not t.feasible for t in result.trials[5:]) <= 1
+
+
+@pytest.mark.parametrize(
+    ("raw", "error"),
+    [
+        ({"value": 1.0, "feasible": "yes"}, "expected true or false"),
+        ({"value": 1.0, "ok": True}, "expected 'value'"),
+        ({"feasible": True}, "expected 'value'"),
+        ({"value": math.nan}, "finite"),
+    ],
+)
+def test_a_malformed_outcome_is_a_failed_trial_saying_why(raw: object, error: str) -> None:
+    from graspbo_common.objective import Objective
+
+    opt = Optimizer(LINE, "bo", 0)
+    result = run_sequential(Objective("bad", lambda p: raw, LINE), opt, 1)
+    assert result.trials[0].state == "failed"
+    assert error in (result.trials[0].error or "")
+
+
+def test_outcomes_read_numbers_and_mappings() -> None:
+    from graspbo_common.objective_types import Outcome, objective_outcome
+
+    assert objective_outcome(0.5) == Outcome(0.5, True)
+    assert objective_outcome({"value": 2}) == Outcome(2.0, True)
+    assert objective_outcome({"value": 2, "feasible": np.bool_(False)}) == Outcome(2.0, False)

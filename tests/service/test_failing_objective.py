@@ -21,6 +21,9 @@ RAISES = textwrap.dedent(
             raise RuntimeError("left half")
         return -abs(params["a"] - 0.7)
 
+    def limited(params):
+        return {"value": -abs(params["a"] - 0.8), "feasible": params["a"] <= 0.6}
+
     SPACE = {"parameters": [{"name": "a", "low": 0.0, "high": 1.0}]}
     """
 )
@@ -152,3 +155,31 @@ def test_a_worker_takes_no_string_and_no_huge_integer_for_a_quality(tmp_path: Pa
         journal = Path(summary["run_dir"], "trials.jsonl").read_text().splitlines()
         errors = {json.loads(x)["error"] for x in journal if '"event":"failed"' in x}
         assert errors == {f"{summary['run_id'][-40:].lstrip('-.')}-w0: {error}"}, errors
+
+
+def test_an_objective_that_reports_its_constraint_broken_is_learnt_and_never_the_best(
+    tmp_path: Path,
+) -> None:
+    """A real worker serves ``{"value": v, "feasible": False}``: the journal records the
+    trial as infeasible, the best grasp is a feasible one, and a resumed run reads it back."""
+    (tmp_path / "mod.py").write_text(RAISES)
+    out = run_graspbo(
+        "run", "--objective", "mod:limited", "--max-trials", "10", "--workers", "1",
+        "--stop-ei", "0", "--no-record", "--quiet", "--json", cwd=tmp_path, timeout=90,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    assert summary["best"]["params"]["a"] <= 0.6
+    journal = Path(summary["run_dir"], "trials.jsonl")
+    done = [json.loads(x) for x in journal.read_text().splitlines()]
+    done = [r for r in done if r["event"] == "completed"]
+    infeasible = [r for r in done if r.get("feasible") is False]
+    assert len(done) == 10 and infeasible, done
+    best_feasible = max(r["value"] for r in done if r.get("feasible", True))
+    assert summary["best"]["value"] == best_feasible
+    again = run_graspbo(
+        "run", "--resume", summary["run_dir"], "--max-trials", "11", "--stop-ei", "0",
+        "--no-record", "--quiet", "--json", cwd=tmp_path, timeout=90,
+    )  # fmt: skip
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout)["best"]["params"]["a"] <= 0.6

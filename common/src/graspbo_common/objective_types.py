@@ -9,14 +9,22 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 from graspbo_common.errors import GraspboError
 from graspbo_common.space import ParameterSpace
 
-__all__ = ["Objective", "ObjectiveError", "ObjectiveFunction", "objective_value"]
+__all__ = [
+    "Objective",
+    "ObjectiveError",
+    "ObjectiveFunction",
+    "Outcome",
+    "objective_outcome",
+    "objective_value",
+]
 
-ObjectiveFunction = Callable[[Mapping[str, float]], float]
+# It returns a number, or {"value": number, "feasible": bool} (objective_outcome).
+ObjectiveFunction = Callable[[Mapping[str, float]], Any]
 
 
 class ObjectiveError(GraspboError, ValueError):
@@ -34,7 +42,45 @@ class Objective:
     argmax: tuple[Mapping[str, float], ...] = ()
 
     def __call__(self, params: Mapping[str, float]) -> float:
-        return objective_value(self.function(self.space.validate(params)))
+        """The value alone (feasible or not: :meth:`outcome` says which)."""
+        return self.outcome(params).value
+
+    def outcome(self, params: Mapping[str, float]) -> Outcome:
+        return objective_outcome(self.function(self.space.validate(params)))
+
+
+class Outcome(NamedTuple):
+    """A trial's value, and whether the point met the user's constraints: an infeasible
+    trial still tells the GP its value, but it never becomes the best grasp, and it teaches
+    the failure model where the constraint bites."""
+
+    value: float
+    feasible: bool = True
+
+
+OUTCOME_KEYS = frozenset({"value", "feasible"})
+
+
+def objective_outcome(raw: Any) -> Outcome:
+    """What an objective returned: a number, or a mapping ``{"value": number, "feasible":
+    bool}`` (``feasible`` defaults to true), as an :class:`Outcome`; anything else is an
+    :class:`ObjectiveError` saying what it was."""
+    if not isinstance(raw, Mapping):
+        return Outcome(objective_value(raw))
+    unknown = sorted(str(k) for k in raw if k not in OUTCOME_KEYS)
+    if unknown or "value" not in raw:
+        raise ObjectiveError(
+            f"objective returned a mapping with keys {sorted(map(str, raw))}: expected "
+            "'value' (a number) and optionally 'feasible' (true or false)"
+        )
+    feasible = raw.get("feasible", True)
+    if not (
+        isinstance(feasible, bool) or getattr(getattr(feasible, "dtype", None), "kind", "") == "b"
+    ):
+        raise ObjectiveError(
+            f"objective returned feasible={_shown(feasible)}: expected true or false"
+        )
+    return Outcome(objective_value(raw["value"]), bool(feasible))
 
 
 def objective_value(raw: Any) -> float:

@@ -193,6 +193,8 @@ class TrialResult(msgspec.Struct, frozen=True, tag="trial_result"):
     diagnostics: dict[str, Any] = {}
     grasp: GraspData | None = None
     version: int = PROTOCOL_VERSION
+    # False: the objective met its value but broke the user's constraint (objective_outcome).
+    feasible: bool = True
 
 
 class TrialError(msgspec.Struct, frozen=True, tag="trial_error"):

@@ -137,6 +137,8 @@ def _shape_error(record: Any) -> str | None:
         value = record.get("value")
         if not _is_number(value) or not math.isfinite(value):
             return f"completed record of trial {trial} has no finite value"
+        if not isinstance(record.get("feasible", True), bool):
+            return f"completed record of trial {trial} has a feasible flag that is not true/false"
     return None
 
 
@@ -382,7 +384,7 @@ def replay(
                 history.state, history.value = "completed", r["value"]
                 history.result = {
                     key: r[key]
-                    for key in ("value_noise_free", "diagnostics", "worker", "seconds")
+                    for key in ("value_noise_free", "diagnostics", "worker", "seconds", "feasible")
                     if key in r
                 }
             elif event == "failed":

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from graspbo_common.objective import Objective
+from graspbo_common.objective_types import ObjectiveError, objective_outcome
 
 from graspbo_optimizer.optimizer import Optimizer, Trial, TrialRecord
 
@@ -44,6 +45,7 @@ class RunResult:
             "known_optimum": objective.optimum,
             "n_trials": len(self.trials),
             "n_failed": sum(t.state == "failed" for t in self.trials),
+            "n_infeasible": sum(not t.feasible for t in self.trials),
             "seconds": self.seconds,
             "hyperparameters": optimizer.hyperparameters.to_dict(),
             "trials": [t.to_dict() for t in self.trials],
@@ -97,7 +99,11 @@ def _evaluate(
     # with nothing printed. KeyboardInterrupt stays out: Ctrl-C must still stop the run.
     except (Exception, SystemExit) as exc:
         return optimizer.tell_failed(trial.trial, _raised(exc))
-    return optimizer.tell(trial.trial, value)
+    try:
+        outcome = objective_outcome(value)
+    except ObjectiveError as exc:
+        return optimizer.tell_failed(trial.trial, str(exc))
+    return optimizer.tell(trial.trial, outcome.value, outcome.feasible)
 
 
 def _raised(exc: BaseException) -> str:

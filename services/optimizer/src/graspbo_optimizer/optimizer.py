@@ -22,6 +22,9 @@ are failed and complete trials, a GP classifier of feasibility learns from both 
 acquisition is EI x P(feasible) (:mod:`graspbo_optimizer.feasibility`; ``failure_model``
 ``"pessimistic"`` also has the acquisition's GP believe the worst observed value at the failed
 points, ``"none"`` only avoids them). Proposals avoid the failed points and the pending ones.
+An objective may also return ``{"value": v, "feasible": False}`` (a user's constraint broken:
+a collision, a limit): the value goes to the GP, the point to the classifier as infeasible
+(and, pessimistic, the acquisition believes the worst value there too); it is never the best.
 
 Stop rule (``stop_rule``): ``paper`` stops once at least ``min_trials`` trials are complete
 and the best EI it can find is below ``stop_ei`` times the GP's signal standard deviation
@@ -238,6 +241,8 @@ class TrialRecord:
     error: str | None = None
     ask_seconds: float = 0.0
     proposal: Proposal | None = field(default=None, repr=False)
+    # A complete trial that broke the user's constraint: in the GP, never the best.
+    feasible: bool = True
 
     def as_best(self) -> dict[str, Any]:
         """The ``best`` entry of run outputs: ``{params, value, trial}``."""
@@ -253,6 +258,8 @@ class TrialRecord:
         }
         if self.error is not None:
             out["error"] = self.error
+        if not self.feasible:
+            out["feasible"] = False
         if self.proposal is not None and self.proposal.source == "ei":
             out["max_ei"] = self.proposal.max_ei
             out["xi"] = self.proposal.xi
@@ -340,7 +347,7 @@ class Optimizer:
 
     @property
     def best(self) -> TrialRecord | None:
-        """The complete trial with the highest observed value (first one on ties)."""
+        """The feasible complete trial with the highest observed value (first one on ties)."""
         return self._best
 
     def incumbent(self, rule: IncumbentRule | None = None) -> TrialRecord | None:
@@ -361,7 +368,10 @@ class Optimizer:
                 mean = unscented_mean(gp.posterior, X, self._sigma)
             else:
                 mean, _ = gp.posterior(X)
-        best = max(range(len(F)), key=lambda i: (float(mean[i]), -i))
+        feasible = [i for i, r in enumerate(self._told) if r.feasible]
+        if not feasible:
+            return None
+        best = max(feasible, key=lambda i: (float(mean[i]), -i))
         return self._told[best]
 
     @property
@@ -426,8 +436,10 @@ class Optimizer:
         )
         return Trial(trial=trial_id, params=params, unit=unit)
 
-    def tell(self, trial: int, value: float) -> TrialRecord:
-        """Report the quality of a trial; NaN or inf marks the trial failed."""
+    def tell(self, trial: int, value: float, feasible: bool = True) -> TrialRecord:
+        """Report the quality of a trial; NaN or inf marks the trial failed. ``feasible``
+        False: the point broke the user's constraint (the GP learns the value, the failure
+        model the constraint; it is never the best)."""
         record = self._pending_record(trial)
         try:
             value = objective_value(value)
@@ -435,8 +447,9 @@ class Optimizer:
             return self.tell_failed(trial, str(exc))
         record.state = "complete"
         record.value = value
+        record.feasible = bool(feasible)
         best = self._best
-        if best is None or (value, -trial) > (best.value, -best.trial):
+        if record.feasible and (best is None or (value, -trial) > (best.value, -best.trial)):
             self._best = record
         self._X.append(record.unit)
         self._y.append(value)
@@ -453,7 +466,11 @@ class Optimizer:
         return record
 
     def add_trial(
-        self, params: dict[str, float], value: float | None = None, error: str | None = None
+        self,
+        params: dict[str, float],
+        value: float | None = None,
+        error: str | None = None,
+        feasible: bool = True,
     ) -> TrialRecord:
         """Insert a trial that was run elsewhere (resuming a journal, warm-starting)."""
         unit = self.space.to_unit(params)
@@ -465,7 +482,7 @@ class Optimizer:
         if error is not None:
             return self.tell_failed(trial_id, error)
         if value is not None:
-            return self.tell(trial_id, value)
+            return self.tell(trial_id, value, feasible)
         self._proposal = None
         return self._records[trial_id]
 
@@ -540,51 +557,38 @@ class Optimizer:
         xi = exploration_margin(
             self.config.xi_mode, gp.quadratic_form(), gp.n, self.config.xi_fixed
         )
-        f_max = float(gp.F.max())
+        feasible_rows = [r.feasible for r in self._told]
+        # EI improves on the best feasible value (on the best of all before any is feasible:
+        # the failure model then has nothing feasible to contrast either).
+        f_max = float(gp.F[feasible_rows].max() if any(feasible_rows) else gp.F.max())
         pending = [r.unit for r in self.trials if r.state == "pending"]
         failed = [r.unit for r in self.trials if r.state == "failed"]
-        believer = gp
-        for x in pending:
-            mean, _ = believer.posterior(x.reshape(1, -1))
-            believer = believer.with_observation(x, float(mean[0]))
-        feasibility = self.feasibility()
-        if feasibility is not None and self.config.failure_model == "pessimistic":
-            # Nothing will ever be learnt of f at a failed point: the acquisition's model
-            # believes the worst observed value there, so that neither the variance nor the
-            # mean of the unknown draws the next trial to it.
-            worst = float(gp.F.min())
-            for x in failed:
-                believer = believer.with_observation(x, worst)
-
+        infeasible = [r.unit for r in self._told if not r.feasible]
+        believer, feasibility = self._acquisition_model(gp, pending, failed + infeasible)
         sigma, alpha = self._sigma, self.config.ubo_alpha
 
-        def negative_log_ei(U: Array) -> Array:
+        def log_ei(U: Array) -> Array:
             if sigma is not None:
-                log_ei = unscented_log_expected_improvement(
+                return unscented_log_expected_improvement(
                     believer.posterior, U, f_max, xi, sigma, alpha
                 )
-            else:
-                mean, var = believer.posterior(U)
-                log_ei = log_expected_improvement(mean, var, f_max, xi)
+            mean, var = believer.posterior(U)
+            return log_expected_improvement(mean, var, f_max, xi)
+
+        def negative_log_acquisition(U: Array) -> Array:
+            value = log_ei(U)
             if feasibility is not None:
-                log_ei = log_ei + feasibility.log_probability(U)
-            return -log_ei
+                value = value + feasibility.log_probability(U)
+            return -value
 
         minimise = direct_minimize if self.config.direct == "batch" else scipy_direct_minimize
         result = minimise(
-            negative_log_ei,
+            negative_log_acquisition,
             self.space.dim,
             maxfun=self.config.direct_maxfun_per_dim * self.space.dim,
         )
         unit = self._choose(result.X, result.f, pending + failed)
-        if sigma is not None:
-            ueis = unscented_expected_improvement(
-                believer.posterior, unit.reshape(1, -1), f_max, xi, sigma, alpha
-            )
-            max_ei = float(ueis[0])
-        else:
-            mean, var = believer.posterior(unit.reshape(1, -1))
-            max_ei = float(expected_improvement(mean, var, f_max, xi)[0])
+        max_ei = self._ei_at(unit, believer, f_max, xi)
         p_feasible = None
         if feasibility is not None:
             p_feasible = float(feasibility.probability(unit.reshape(1, -1))[0])
@@ -599,6 +603,40 @@ class Optimizer:
             p_feasible=p_feasible,
         )
 
+    def _ei_at(self, unit: Array, believer: GaussianProcess, f_max: float, xi: float) -> float:
+        """EI (UBO: unscented EI) at one point."""
+        U = unit.reshape(1, -1)
+        if self._sigma is not None:
+            return float(
+                unscented_expected_improvement(
+                    believer.posterior, U, f_max, xi, self._sigma, self.config.ubo_alpha
+                )[0]
+            )
+        mean, var = believer.posterior(U)
+        return float(expected_improvement(mean, var, f_max, xi)[0])
+
+    def _acquisition_model(
+        self, gp: GaussianProcess, pending: list[Array], failed: list[Array]
+    ) -> tuple[GaussianProcess, FeasibilityClassifier | None]:
+        """The GP the acquisition reads (the Kriging believer at the pending points; with the
+        pessimistic failure model, the worst value at the ``failed`` ones) and the feasibility
+        classifier, if there is one."""
+        believer = gp
+        for x in pending:
+            mean, _ = believer.posterior(x.reshape(1, -1))
+            believer = believer.with_observation(x, float(mean[0]))
+        feasibility = self.feasibility()
+        if feasibility is not None and self.config.failure_model == "pessimistic":
+            # Nothing will ever be learnt of f at a failed point, and an infeasible one is no
+            # answer whatever its value: the acquisition's model believes the worst observed
+            # value there, so that neither the variance nor the mean draws the next trial to
+            # it (measured: bench/failure_model.py; the classifier alone is too soft to stop
+            # EI from probing past a sharp boundary).
+            worst = float(gp.F.min())
+            for x in failed:
+                believer = believer.with_observation(x, worst)
+        return believer, feasibility
+
     def feasibility(self) -> FeasibilityClassifier | None:
         """The classifier of where trials fail, on every complete and failed trial; None
         without failures (EI alone, as before), with ``failure_model="none"``, or when every
@@ -606,10 +644,14 @@ class Optimizer:
         if self.config.failure_model == "none":
             return None
         done = [r for r in self.trials if r.state != "pending"]
-        failed = sum(r.state == "failed" for r in done)
+        ok = np.array([r.state == "complete" and r.feasible for r in done])
+        failed = len(done) - int(ok.sum())
         if failed == 0 or failed == len(done):
             if failed:
-                self._say("every trial so far failed: no feasibility model, failed points avoided")
+                self._say(
+                    "every trial so far failed or was infeasible: no feasibility model, "
+                    "failed points avoided"
+                )
             self._feasibility = None
             return None
         if self._feasibility is not None and self._feasibility_at == len(done):
@@ -621,13 +663,14 @@ class Optimizer:
         ):
             keep = self._feasibility.hyperparameters
         X = np.array([r.unit for r in done])
-        ok = np.array([r.state == "complete" for r in done])
         with blas_threads(cfg.blas_threads):
             self._feasibility = FeasibilityClassifier(X, ok, keep)
         self._feasibility_at = n
         if keep is None:
             self._feasibility_grid_at = n
-        self._say(f"feasibility model on {n - failed} complete and {failed} failed trials")
+        self._say(
+            f"feasibility model on {n - failed} feasible and {failed} failed or infeasible trials"
+        )
         return self._feasibility
 
     def _say(self, message: str) -> None:

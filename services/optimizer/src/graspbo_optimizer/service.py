@@ -376,7 +376,9 @@ class OptimizerService:
             if k != len(opt.trials):
                 raise JournalError(f"journal skips trial {len(opt.trials)}: cannot resume")
             if history.state == "completed":
-                opt.add_trial(history.params, history.value)
+                opt.add_trial(
+                    history.params, history.value, feasible=history.result.get("feasible", True)
+                )
                 service.counts["complete"] += 1
             elif history.state == "failed":
                 opt.add_trial(history.params, error=history.error or "failed")
@@ -560,8 +562,9 @@ class OptimizerService:
             seconds=result.seconds,
             diagnostics=result.diagnostics,
             round_trip_s=time.monotonic() - flight.sent,
+            **({} if result.feasible else {"feasible": False}),
         )
-        self.optimizer.tell(trial, value)
+        self.optimizer.tell(trial, value, result.feasible)
         self.counts["complete"] += 1
         self._notify(lambda o: o.trial_completed(trial, result, self.optimizer))
 

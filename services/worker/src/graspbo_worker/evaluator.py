@@ -26,7 +26,7 @@ from typing import Any
 from graspbo_common.errors import GraspboError
 from graspbo_common.mesh_object import MeshObject
 from graspbo_common.objective import Objective, load_objective
-from graspbo_common.objective_types import objective_value
+from graspbo_common.objective_types import objective_outcome
 from graspbo_common.protocol import (
     MAX_EXECUTIONS,
     GraspData,
@@ -51,6 +51,7 @@ class Evaluation:
     value_noise_free: float | None = None
     diagnostics: dict[str, Any] = field(default_factory=dict)
     grasp: GraspData | None = None
+    feasible: bool = True
 
 
 def _pose_list(pose: dict[str, list[float]]) -> list[float]:
@@ -101,8 +102,12 @@ class TrialEvaluator:
             self._objectives[key] = objective
         values = objective.space.validate(params)
         started = time.perf_counter()
-        value = objective_value(objective.function(values))
-        return Evaluation(value=value, seconds=time.perf_counter() - started)
+        outcome = objective_outcome(objective.function(values))
+        return Evaluation(
+            value=outcome.value,
+            seconds=time.perf_counter() - started,
+            feasible=outcome.feasible,
+        )
 
     def simulator(self) -> Any:
         if self._simulator is None:

@@ -255,6 +255,7 @@ class WorkerService:
             value_noise_free=evaluation.value_noise_free,
             diagnostics=evaluation.diagnostics,
             grasp=evaluation.grasp,
+            feasible=evaluation.feasible,
         )
 
 
