@@ -283,7 +283,7 @@ def register(sub: Any) -> None:
 
 # --------------------------------------------------------------------- settings
 def settings_from(args: argparse.Namespace) -> Any:
-    from graspbo_common.objective import load_objective
+    from graspbo_common.objective import objective_space
     from graspbo_common.protocol import ObjectiveSpec
     from graspbo_common.space import ParameterError, ParameterSpace
     from graspbo_optimizer.cli import bo_config_from
@@ -307,7 +307,7 @@ def settings_from(args: argparse.Namespace) -> Any:
     else:
         # Read here, on the operator's host; the workers get the space itself in each request.
         given = None if args.space is None else ParameterSpace.from_toml(args.space)
-        space = load_objective(args.objective, given).space
+        space = objective_space(args.objective, given)
         try:
             objective = ObjectiveSpec(
                 args.objective, space=None if given is None else ObjectiveSpec.inline(given)

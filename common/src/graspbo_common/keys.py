@@ -8,6 +8,9 @@ key expression                                         what lives there
                                                         :class:`~graspbo_common.protocol.TrialRequest`
                                                         payload is answered by one ``TrialResult``
                                                         or ``TrialError``
+``graspbo/v1/worker/<worker_id>/serves``                queryable of that worker: answered by one
+                                                        :class:`~graspbo_common.protocol.WorkerInfo`
+                                                        (the objectives it evaluates)
 ``graspbo/v1/run/<run_id>/event``                       the optimiser publishes every trial state
                                                         change of a run (``TrialEvent``)
 ``graspbo/v1/optimizer/<run_id>/alive``                 liveliness token of a run's optimiser
@@ -37,6 +40,7 @@ __all__ = [
     "valid_id",
     "worker_alive",
     "worker_id_from_key",
+    "worker_serves",
     "worker_trial",
 ]
 
@@ -68,6 +72,10 @@ def worker_alive(worker_id: str) -> str:
 
 def worker_trial(worker_id: str) -> str:
     return f"{PREFIX}/worker/{valid_id(worker_id)}/trial"
+
+
+def worker_serves(worker_id: str) -> str:
+    return f"{PREFIX}/worker/{valid_id(worker_id)}/serves"
 
 
 def run_event(run_id: str) -> str:

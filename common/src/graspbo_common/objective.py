@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import importlib
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from types import ModuleType
 from typing import Any
 
@@ -17,24 +17,19 @@ from graspbo_common.objective_types import Objective, ObjectiveError
 from graspbo_common.space import ParameterError, ParameterSpace
 from graspbo_common.synthetic import SYNTHETIC
 
-__all__ = ["Objective", "ObjectiveError", "load_objective"]
+__all__ = [
+    "Objective",
+    "ObjectiveError",
+    "import_function",
+    "load_objective",
+    "objective_space",
+    "split_spec",
+]
 
 
 def _working_directory_on_path() -> None:
     if "" not in sys.path and "." not in sys.path:
         sys.path.insert(0, "")
-
-
-def objective_module_found(module_name: str) -> bool:
-    """Whether a user's objective module can be imported (found where :func:`_import` looks,
-    without running it)."""
-    import importlib.util
-
-    _working_directory_on_path()
-    try:
-        return importlib.util.find_spec(module_name) is not None
-    except (ImportError, ValueError):  # a parent package that does not exist
-        return False
 
 
 def _import(module_name: str) -> ModuleType:
@@ -69,6 +64,38 @@ def _space_next_to(module: Any, function: Any, attr: str) -> ParameterSpace | No
     return None
 
 
+def split_spec(spec: str) -> tuple[str, str]:
+    """``package.module:function`` as (module, function), checked for its form only: nothing
+    is imported (the optimiser of a robot's run never imports the robot's module)."""
+    module_name, _, attr = spec.partition(":")
+    if not all(part.isidentifier() for part in module_name.split(".")) or not attr.isidentifier():
+        raise ObjectiveError(f"objective {spec!r} is not of the form package.module:function")
+    return module_name, attr
+
+
+def import_function(spec: str) -> Callable[..., Any]:
+    """Import ``package.module:function`` (or a class) and return it, or raise one line
+    saying why it cannot be: the module does not import, or has no such callable."""
+    module_name, attr = split_spec(spec)
+    module = _import(module_name)
+    function = getattr(module, attr, None)
+    if not callable(function):
+        raise ObjectiveError(f"{module_name} has no function {attr!r}")
+    return function
+
+
+def objective_space(spec: str, space: ParameterSpace | None = None) -> ParameterSpace:
+    """The space of the objective ``spec``: ``space`` when given (a user function's module
+    is then not imported: it may need a robot's drivers that only its workers have), else
+    the one :func:`load_objective` finds."""
+    if space is not None:
+        if ":" in spec:
+            split_spec(spec)
+            return space
+        return load_objective(spec, space).space
+    return load_objective(spec).space
+
+
 def load_objective(spec: str, space: ParameterSpace | None = None) -> Objective:
     """Resolve ``spec``: a built-in synthetic name or ``package.module:function``.
 
@@ -87,13 +114,9 @@ def load_objective(spec: str, space: ParameterSpace | None = None) -> Objective:
             f"unknown objective {spec!r}: expected one of {', '.join(sorted(SYNTHETIC))} "
             "or package.module:function"
         )
-    module_name, _, attr = spec.partition(":")
-    if not module_name or not attr.isidentifier():
-        raise ObjectiveError(f"objective {spec!r} is not of the form package.module:function")
-    module = _import(module_name)
-    function = getattr(module, attr, None)
-    if not callable(function):
-        raise ObjectiveError(f"{module_name} has no function {attr!r}")
+    module_name, attr = split_spec(spec)
+    function = import_function(spec)
+    module = sys.modules[module_name]
     if space is None:
         try:
             space = _space_next_to(module, function, attr)

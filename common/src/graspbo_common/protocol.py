@@ -40,8 +40,10 @@ __all__ = [
     "TrialEventKind",
     "TrialRequest",
     "TrialResult",
+    "WorkerInfo",
     "decode_reply",
     "decode_request",
+    "decode_worker_info",
     "encode",
     "non_finite_field",
 ]
@@ -223,6 +225,24 @@ class TrialEvent(msgspec.Struct, frozen=True, tag="trial_event"):
     version: int = PROTOCOL_VERSION
 
 
+MAX_SERVED = 1024
+
+
+class WorkerInfo(msgspec.Struct, frozen=True, tag="worker_info", forbid_unknown_fields=True):
+    """What a worker answers on ``graspbo/v1/worker/<id>/serves``: the objectives it
+    evaluates (``grasp``, the synthetic ones, each ``--allow`` entry), so that an optimiser
+    can tell before its first trial whether any live worker serves its objective."""
+
+    worker_id: str
+    serves: tuple[str, ...]
+    evaluator: str = "graspbo_worker.evaluator:TrialEvaluator"
+    version: int = PROTOCOL_VERSION
+
+    def __post_init__(self) -> None:
+        if len(self.serves) > MAX_SERVED:
+            raise msgspec.ValidationError(f"a worker serves at most {MAX_SERVED} objectives")
+
+
 def _enc_hook(obj: Any) -> Any:
     # NumPy scalars and arrays reach the protocol from the simulator and user objectives.
     if hasattr(obj, "tolist"):
@@ -233,6 +253,7 @@ def _enc_hook(obj: Any) -> Any:
 _encoder = msgspec.json.Encoder(enc_hook=_enc_hook)
 _request_decoder = msgspec.json.Decoder(TrialRequest)
 _reply_decoder = msgspec.json.Decoder(TrialResult | TrialError)
+_info_decoder = msgspec.json.Decoder(WorkerInfo)
 
 
 def encode(message: msgspec.Struct) -> bytes:
@@ -269,6 +290,13 @@ def decode_request(payload: bytes) -> TrialRequest:
         return _check_version(_request_decoder.decode(payload))
     except (msgspec.DecodeError, msgspec.ValidationError) as exc:
         raise ProtocolError(f"not a trial request: {exc}") from None
+
+
+def decode_worker_info(payload: bytes) -> WorkerInfo:
+    try:
+        return _check_version(_info_decoder.decode(payload))
+    except (msgspec.DecodeError, msgspec.ValidationError) as exc:
+        raise ProtocolError(f"not a worker's info: {exc}") from None
 
 
 def decode_reply(payload: bytes) -> TrialResult | TrialError:

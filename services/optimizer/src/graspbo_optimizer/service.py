@@ -54,6 +54,7 @@ from graspbo_common.protocol import (
     TrialRequest,
     TrialResult,
     decode_reply,
+    decode_worker_info,
     encode,
 )
 from graspbo_common.space import ParameterSpace
@@ -71,6 +72,9 @@ __all__ = ["OptimizerService", "RunSettings", "ServiceError"]
 JOURNAL_FAILED = "journal write failed"
 QUARANTINE_STRIKES = 3
 QUARANTINE_S = 30.0
+# How long a joining worker has to say what it serves; one that does not (an older worker) is
+# used for every objective, as before.
+SERVES_TIMEOUT_S = 5.0
 
 log = logging.getLogger("graspbo.optimizer")
 
@@ -214,7 +218,15 @@ class _Done:
     worker: str
 
 
-_LoopEvent = _Joined | _Left | _Reply | _Done
+@dataclass(frozen=True)
+class _Serves:
+    """What a joining worker said it serves (None: it did not answer)."""
+
+    worker: str
+    serves: tuple[str, ...] | None
+
+
+_LoopEvent = _Joined | _Left | _Reply | _Done | _Serves
 
 
 class _ReplyThreads:
@@ -307,6 +319,10 @@ class OptimizerService:
         self._quarantine: dict[str, float] = {}
         self._stopped_by: str | None = None
         self._workers_seen: set[str] = set()
+        # Joined workers until they say what they serve (then usable, or not for this run).
+        self._unsure: set[str] = set()
+        self._not_serving: dict[str, tuple[str, ...]] = {}
+        self._serving_seen = False
         self.counts = collections.Counter[str]()
         self.started = time.time()
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -578,15 +594,56 @@ class OptimizerService:
                 self._on_reply(event)
             case _Done(trial=trial, attempt=attempt, worker=worker):
                 self._on_done(trial, attempt, worker)
+            case _Serves(worker=worker, serves=serves):
+                self._on_serves(worker, serves)
 
     def _on_joined(self, worker: str) -> None:
         if worker not in self._workers:
             self._workers[worker] = None
             self._workers_seen.add(worker)
+            self._ask_what_it_serves(worker)
             log.info("worker %s joined (%d live)", worker, len(self._workers))
             self._notify(lambda o: o.worker_joined(worker))
 
+    def _ask_what_it_serves(self, worker: str) -> None:
+        """Ask a joining worker what it serves, on a thread of its own; the answer comes to
+        the loop as a ``_Serves`` event."""
+        self._unsure.add(worker)
+
+        def ask() -> None:
+            serves = None
+            try:
+                for reply in self.session.get(keys.worker_serves(worker), timeout=SERVES_TIMEOUT_S):
+                    if reply.ok is not None:
+                        serves = decode_worker_info(reply.ok.payload.to_bytes()).serves
+                        break
+            except Exception as exc:  # malformed, or the session closed under the query
+                log.info("worker %s did not say what it serves: %s", worker, exc)
+            self._events.put(_Serves(worker, serves))
+
+        threading.Thread(target=ask, name=f"serves-{worker}", daemon=True).start()
+
+    def _on_serves(self, worker: str, serves: tuple[str, ...] | None) -> None:
+        if worker not in self._unsure:
+            return  # it left meanwhile
+        self._unsure.discard(worker)
+        name = self.settings.objective.name
+        if serves is None:
+            log.info("worker %s did not say what it serves: used for %s as it is", worker, name)
+        elif name not in serves:
+            self._not_serving[worker] = serves
+            log.warning(
+                "worker %s does not serve %s (it serves %s): not used by this run",
+                worker,
+                name,
+                ", ".join(serves) or "nothing",
+            )
+            return
+        self._serving_seen = True
+
     def _on_left(self, worker: str) -> None:
+        self._unsure.discard(worker)
+        self._not_serving.pop(worker, None)
         busy = self._workers.pop(worker, None)
         log.info("worker %s left (%d live)", worker, len(self._workers))
         self._notify(lambda o: o.worker_lost(worker, None if busy is None else busy[0]))
@@ -660,7 +717,10 @@ class OptimizerService:
         idle = sorted(
             w
             for w, busy in self._workers.items()
-            if busy is None and self._quarantine.get(w, 0.0) <= now
+            if busy is None
+            and self._quarantine.get(w, 0.0) <= now
+            and w not in self._unsure
+            and w not in self._not_serving
         )
         for worker in idle:
             reissue = self._take_reissue(worker)
@@ -764,19 +824,35 @@ class OptimizerService:
                     self._handle(self._events.get_nowait())
             except queue.Empty:
                 pass
-            if not self._workers_seen and (
-                time.monotonic() - started > self.settings.wait_for_workers_s
-            ):
-                raise ServiceError(
-                    f"no worker joined within {self.settings.wait_for_workers_s:g} s: start "
-                    "workers with `graspbo worker --connect ENDPOINT`"
-                )
+            if time.monotonic() - started > self.settings.wait_for_workers_s:
+                self._check_some_worker_serves()
             self._check_deadlines()
             self._dispatch()
             self._progress()
             if self._stopped_by is not None and not self._in_flight and not self._reissue:
                 return self._stopped_by
         return "interrupted"
+
+    def _check_some_worker_serves(self) -> None:
+        """Past ``--wait-for-workers``: one line if no worker that serves the objective has
+        joined (before any trial is sent to one that does not)."""
+        wait = self.settings.wait_for_workers_s
+        if not self._workers_seen:
+            raise ServiceError(
+                f"no worker joined within {wait:g} s: start workers with `graspbo worker "
+                "--connect ENDPOINT`"
+            )
+        if self._serving_seen or not self._not_serving or self._unsure:
+            return
+        name = self.settings.objective.name
+        served = sorted({s for serves in self._not_serving.values() for s in serves})
+        how = "graspbo worker" + ("" if name == "grasp" else f" --allow {name}")
+        n = len(self._not_serving)
+        live = "the live worker serves" if n == 1 else f"the {n} live workers serve"
+        raise ServiceError(
+            f"no worker that serves {name} joined within {wait:g} s: {live} "
+            f"{', '.join(served) or 'nothing'}; start one with `{how}`"
+        )
 
     def _finish(self, reason: str) -> dict[str, Any]:
         """Journal the stop, write summary.json and close the observers, however it ended."""

@@ -75,6 +75,14 @@ class TrialEvaluator:
         self._simulator: Any = None
         self._objectives: dict[tuple[str, tuple[ParameterSpec, ...] | None], Objective] = {}
 
+    def serves(self) -> tuple[str, ...]:
+        """The objectives this evaluator answers, as a worker announces them: the grasp
+        simulator, the synthetic benchmarks and every ``--allow`` entry. A robot's subclass
+        that serves ``grasp`` only can say so by overriding this."""
+        from graspbo_common.synthetic import SYNTHETIC
+
+        return ("grasp", *sorted(SYNTHETIC), *sorted(self.allowed))
+
     def evaluate(self, request: TrialRequest) -> Evaluation:
         spec = request.objective
         if request.executions:

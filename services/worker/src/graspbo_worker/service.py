@@ -36,6 +36,7 @@ from graspbo_common.protocol import (
     ProtocolError,
     TrialError,
     TrialResult,
+    WorkerInfo,
     decode_request,
     encode,
     non_finite_field,
@@ -138,6 +139,22 @@ class WorkerService:
     def _on_query(self, query: zenoh.Query) -> None:
         self._queries.put(query)
 
+    def _on_serves(self, query: zenoh.Query) -> None:
+        """Say what this worker evaluates (answered at once, beside a trial in progress)."""
+        try:
+            kind = type(self.evaluator)
+            info = WorkerInfo(
+                worker_id=self.worker_id,
+                serves=tuple(self.evaluator.serves()),
+                evaluator=f"{kind.__module__}:{kind.__qualname__}",
+            )
+            query.reply(query.key_expr, encode(info))
+        except Exception:
+            log.exception("could not say what worker %s serves", self.worker_id)
+        finally:
+            with contextlib.suppress(Exception):
+                query.drop()
+
     def _refuse_a_taken_id(self, session: zenoh.Session) -> None:
         # Two workers on one key would both be asked, and both compute, every trial.
         replies = session.liveliness().get(keys.worker_alive(self.worker_id), timeout=2.0)
@@ -166,6 +183,7 @@ class WorkerService:
             try:
                 with (
                     session.declare_queryable(keys.worker_trial(self.worker_id), self._on_query),
+                    session.declare_queryable(keys.worker_serves(self.worker_id), self._on_serves),
                     session.liveliness().declare_token(keys.worker_alive(self.worker_id)),
                 ):
                     log.info(
@@ -312,7 +330,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="MODULE:FUNCTION",
-        help="a user objective this worker may import and call (repeatable)",
+        help="a user objective this worker may import and call (repeatable; imported at "
+        "start, and the simulator is then not built until a grasp is asked for)",
+    )
+    parser.add_argument(
+        "--evaluator",
+        default=None,
+        metavar="MODULE:CLASS",
+        help="serve trials with this graspbo_worker.evaluator.TrialEvaluator subclass (a "
+        "robot's: it overrides evaluate_grasp) in place of the simulator",
     )
     add_zenoh_config_argument(parser)
     parser.add_argument("--parent-pid", type=int_in(1, 2**22), default=None, help=argparse.SUPPRESS)
@@ -326,17 +352,42 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _allowed(names: list[str]) -> list[str]:
-    """``--allow``'s objectives, each checked to name a module this worker can import (found,
-    not run: importing user code waits for a request that names it)."""
-    from graspbo_common.objective import objective_module_found
+    """``--allow``'s objectives, each imported now: a typo or a module that fails to import
+    stops the worker before it announces itself, not at the first trial."""
+    from graspbo_common.objective import import_function
 
     for name in names:
-        module, sep, function = name.partition(":")
-        if not (sep and module and function.isidentifier()):
+        if ":" not in name:
             raise GraspboError(f"--allow {name!r}: expected MODULE:FUNCTION, e.g. mypkg.cost:f")
-        if not objective_module_found(module):
-            raise GraspboError(f"--allow {name!r}: no module {module!r} on this worker's path")
+        try:
+            import_function(name)
+        except GraspboError as exc:
+            raise GraspboError(f"--allow {name!r}: {exc}") from None
     return names
+
+
+def _evaluator(args: argparse.Namespace) -> TrialEvaluator:
+    """The worker's evaluator: ``--evaluator MODULE:CLASS`` (a :class:`TrialEvaluator`
+    subclass, e.g. a robot's), else the simulator's."""
+    kind: type[TrialEvaluator] = TrialEvaluator
+    if args.evaluator is not None:
+        from graspbo_common.objective import import_function
+
+        try:
+            found = import_function(args.evaluator)
+        except GraspboError as exc:
+            raise GraspboError(f"--evaluator {args.evaluator!r}: {exc}") from None
+        if not (isinstance(found, type) and issubclass(found, TrialEvaluator)):
+            raise GraspboError(
+                f"--evaluator {args.evaluator!r} is a {type(found).__name__}, not a subclass of "
+                "graspbo_worker.evaluator.TrialEvaluator"
+            )
+        kind = found
+    return kind(
+        assets_dir=args.assets,
+        allowed=frozenset(_allowed(args.allow)),
+        meshes=MeshCache(args.asset_cache),
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -344,17 +395,20 @@ def run(args: argparse.Namespace) -> int:
     if args.parent_pid is not None:
         _die_with_parent(args.parent_pid)
     worker_id = args.id or f"{socket.gethostname()}-{os.getpid()}"
+    try:
+        evaluator = _evaluator(args)
+    except GraspboError as exc:
+        print(f"graspbo worker: error: {exc}", file=sys.stderr)
+        return 2
     service = WorkerService(
         worker_id,
         args.connect or (None if args.zenoh_config else [DEFAULT_ENDPOINT]),
         args.lease_ms,
-        TrialEvaluator(
-            assets_dir=args.assets,
-            allowed=frozenset(_allowed(args.allow)),
-            meshes=MeshCache(args.asset_cache),
-        ),
+        evaluator,
         args.parent_pid,
-        warmup=not args.no_warmup,
+        # The simulator is built before announcing only for a worker meant for grasps: one
+        # that serves a robot's function or evaluator never loads PyBullet unless asked to.
+        warmup=not (args.no_warmup or args.allow or args.evaluator),
         config_file=args.zenoh_config,
         asset_timeout_s=args.asset_timeout,
     )
