@@ -45,6 +45,7 @@ def test_evaluate_prints_one_json_object() -> None:
     )
     assert run.returncode == 0, run.stderr
     data = json.loads(run.stdout)  # nothing else on stdout (no PyBullet banner)
+    assert "pybullet build time" not in run.stderr  # nor on stderr
     for key in ("quality", "force_closure", "contacts", "collision", "backoff_m", "seconds"):
         assert key in data
     assert isinstance(data["contacts"], int)

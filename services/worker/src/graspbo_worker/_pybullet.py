@@ -1,8 +1,9 @@
 """Import PyBullet without its build banner on standard output.
 
-PyBullet's C extension prints "pybullet build time: ..." with printf when it loads; on
-stdout that would corrupt the JSON that ``graspbo evaluate --json`` prints. The banner goes
-to /dev/null instead (C's stdio buffer is flushed before stdout is restored).
+PyBullet's C extension prints "pybullet build time: ..." when it loads; on stdout that would
+corrupt the JSON that ``graspbo evaluate --json`` prints, and on stderr it is noise in every
+worker's log. The banner goes to /dev/null instead (C's stdio buffers are flushed before the
+streams are restored).
 """
 
 from __future__ import annotations
@@ -39,18 +40,22 @@ def pybullet() -> ModuleType:
     loaded = sys.modules.get("pybullet")
     if loaded is not None:
         return loaded
+    # Both streams: PyBullet 3.2.7 prints its banner on stderr, earlier builds on stdout.
     sys.stdout.flush()
+    sys.stderr.flush()
     try:
-        saved = os.dup(1)
-    except OSError:  # no usable stdout: nothing to protect
+        saved = [os.dup(1), os.dup(2)]
+    except OSError:  # no usable stdout or stderr: nothing to protect
         return importlib.import_module("pybullet")
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
         os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
         module = importlib.import_module("pybullet")
         ctypes.CDLL(None).fflush(None)
     finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+        for fd, copy in zip((1, 2), saved, strict=True):
+            os.dup2(copy, fd)
+            os.close(copy)
         os.close(devnull)
     return module
