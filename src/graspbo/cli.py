@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="graspbo",
         description="Find good robot grasps by Bayesian optimisation (GP + EI + DIRECT).",
     )
+    parser.add_argument("--version", action="version", version=f"graspbo {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     graspbo_optimizer.cli.register(sub)
     graspbo_optimizer.journal_cli.register(sub)
@@ -33,6 +34,15 @@ def build_parser() -> argparse.ArgumentParser:
     launch.register(sub)
     experiments.register(sub)
     return parser
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("graspbo")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown"
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -36,6 +36,23 @@ def test_out_of_bounds_value_names_the_parameter_and_its_bounds() -> None:
         grasp_space().validate({"distance_m": 0.0, "offset_m": 0.2})
 
 
+def test_a_value_a_rounding_error_past_a_bound_is_that_bound() -> None:
+    import math
+
+    space = ParameterSpace.of([Parameter("distance_m", 0.0, 0.11), Parameter("b", -1.0, 1.0)])
+    high = 0.0 + (0.11 - 0.0) * 1.0000000000000002  # what arithmetic gives for the bound
+    assert high > 0.11
+    assert space.validate({"distance_m": 0.11000000000000001, "b": -1.0 - 2e-16}) == {
+        "distance_m": 0.11,
+        "b": -1.0,
+    }
+    assert space.validate({"distance_m": high, "b": 0.0})["distance_m"] == 0.11
+    with pytest.raises(ParameterError, match="outside its bounds"):
+        space.validate({"distance_m": 0.11 + 8 * math.ulp(0.11), "b": 0.0})
+    with pytest.raises(ParameterError, match="outside its bounds"):
+        space.validate({"distance_m": 0.1100001, "b": 0.0})
+
+
 def test_missing_and_unknown_parameters_are_reported() -> None:
     with pytest.raises(ParameterError, match="missing offset_m; unknown roll_rad"):
         grasp_space().validate({"distance_m": 0.0, "roll_rad": 0.1})

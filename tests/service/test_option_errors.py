@@ -244,3 +244,11 @@ def test_a_hand_or_a_parameter_it_lacks_is_one_line_before_anything_starts(
     assert one_error_line(out, command).endswith(message)
     assert not list(tmp_path.iterdir())  # nothing created
     assert time.monotonic() - started < 15  # no router, no workers were waited for
+
+
+def test_version_is_the_installed_packages() -> None:
+    from importlib.metadata import version
+
+    out = run_graspbo("--version", timeout=60)
+    assert out.returncode == 0
+    assert out.stdout.strip() == f"graspbo {version('graspbo')}"

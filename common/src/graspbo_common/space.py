@@ -135,6 +135,7 @@ class ParameterSpace:
                 raise ParameterError(
                     f"parameter {p.name!r} must be a number, got {params[p.name]!r}"
                 ) from None
+            value = _onto_bounds(value, p.low, p.high)
             if not math.isfinite(value) or not (p.low <= value <= p.high):
                 unit = f" {p.unit}" if p.unit else ""
                 raise ParameterError(
@@ -254,6 +255,20 @@ class ParameterSpace:
             return cls.from_dict(data)
         except ParameterError as exc:
             raise ParameterError(f"space file {path}: {exc}") from None
+
+
+# A value this many ulps past a bound is that bound: what ``low + (high - low) * 1.0`` and
+# other rounding give for the bound itself. Anything farther is out of bounds.
+BOUND_ULPS = 4
+
+
+def _onto_bounds(value: float, low: float, high: float) -> float:
+    """``value`` clamped to [low, high] if it is within BOUND_ULPS ulps outside them."""
+    if value < low and low - value <= BOUND_ULPS * max(math.ulp(low), math.ulp(high - low)):
+        return low
+    if value > high and value - high <= BOUND_ULPS * max(math.ulp(high), math.ulp(high - low)):
+        return high
+    return value
 
 
 def _read_at_most(fd: int, limit: int) -> bytes:
