@@ -192,3 +192,24 @@ def test_scan_records_the_hand(tmp_path: Path) -> None:
     assert str(data["hand"]) == "parallel"
     assert data["axis_distance_m"][-1] == 0.0519
     assert data["force_closure"].any()
+
+
+def test_a_closed_pipe_ends_the_command_quietly() -> None:
+    """`graspbo objects --json | head -1`: the reader is gone before the output is written."""
+    import os
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        run = subprocess.run(
+            [sys.executable, "-m", "graspbo.cli", "objects", "--json"],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+            check=False,
+        )
+    finally:
+        os.close(write_end)
+    assert run.returncode == 141
+    assert run.stderr == ""
