@@ -67,14 +67,18 @@ class PoseNoiseSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     output_sigma: float = 0.0
 
 
-class ParameterSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+class ParameterSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True, omit_defaults=True):
     """One parameter of a space a request carries: ``low <= value <= high``, ``name`` an
     identifier, both bounds finite (checked as :class:`~graspbo_common.space.Parameter`
-    checks them, also when a payload is decoded)."""
+    checks them, also when a payload is decoded). ``type`` and ``log`` are sent only when
+    they are not the defaults (a float on a linear scale), so such a space's requests read
+    as they did before integers."""
 
     name: Annotated[str, msgspec.Meta(min_length=1, max_length=MAX_PARAMETER_NAME)]
     low: float
     high: float
+    kind: str = msgspec.field(default="float", name="type")
+    log: bool = False
 
     def __post_init__(self) -> None:
         # Raised while decoding, a ValueError is the payload's validation error, with its path.
@@ -85,7 +89,7 @@ class ParameterSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
                 f"parameter name {self.name[:16]!r}... has {len(self.name)} characters: "
                 f"expected at most {MAX_PARAMETER_NAME}"
             )
-        Parameter(self.name, self.low, self.high)
+        Parameter(self.name, self.low, self.high, kind=self.kind, log=self.log)
 
 
 _InlineSpace = Annotated[
@@ -138,12 +142,16 @@ class ObjectiveSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
         """The space the request carries, or None for the objective's own."""
         if self.space is None:
             return None
-        return ParameterSpace(tuple(Parameter(p.name, p.low, p.high) for p in self.space))
+        return ParameterSpace(
+            tuple(Parameter(p.name, p.low, p.high, kind=p.kind, log=p.log) for p in self.space)
+        )
 
     @staticmethod
     def inline(space: ParameterSpace) -> tuple[ParameterSpec, ...]:
         """``space`` as a request carries it (names and bounds; units stay with the run)."""
-        return tuple(ParameterSpec(p.name, p.low, p.high) for p in space.parameters)
+        return tuple(
+            ParameterSpec(p.name, p.low, p.high, kind=p.kind, log=p.log) for p in space.parameters
+        )
 
 
 MAX_EXECUTIONS = 1024

@@ -1,8 +1,14 @@
-"""Parameter spaces: named, bounded, continuous grasp parameters and the unit cube.
+"""Parameter spaces: named, bounded grasp parameters and the unit cube.
 
 The optimiser works in the unit hypercube (the paper's eq. 20); the objective, the wire
 protocol and the user work in physical units (``distance_m``, ``offset_m``, ``angle_rad``).
 A :class:`ParameterSpace` is the one place that maps between the two.
+
+A parameter is continuous (``kind="float"``) or an integer (``kind="int"``), on a linear or a
+log scale (``log=True``, ``low > 0``: the unit axis is linear in ``log(value)``). An integer
+owns an equal share of its axis (``[low - 1/2, high + 1/2]`` cut into unit cells, on the log
+scale too) and the model sees each value at its cell, as Optuna and BoTorch round integers at
+the boundary of the model: the GP is continuous, the objective gets the integer.
 
 Notation: ``d`` = number of parameters; ``u`` = a point of ``[0, 1]^d``; ``params`` = a
 mapping ``name -> value`` in physical units.
@@ -35,15 +41,21 @@ class ParameterError(GraspboError, ValueError):
     """A parameter space or a parameter value is not what it must be."""
 
 
+KINDS = ("float", "int")
+
+
 @dataclass(frozen=True)
 class Parameter:
-    """One continuous parameter ``low <= value <= high`` with its unit."""
+    """One parameter ``low <= value <= high`` with its unit: a float or an integer, on a linear
+    or a log scale."""
 
     name: str
     low: float
     high: float
     unit: str = ""
     description: str = ""
+    kind: str = "float"
+    log: bool = False
 
     def __post_init__(self) -> None:
         if not self.name.isidentifier():
@@ -58,15 +70,57 @@ class Parameter:
             raise ParameterError(
                 f"parameter {self.name!r}: low must be < high, got low={self.low} high={self.high}"
             )
+        if self.kind not in KINDS:
+            raise ParameterError(
+                f"parameter {self.name!r}: unknown type {self.kind!r}: expected float or int"
+            )
+        if self.kind == "int" and not (
+            float(self.low).is_integer() and float(self.high).is_integer()
+        ):
+            raise ParameterError(
+                f"parameter {self.name!r}: an int parameter needs integer bounds, got "
+                f"low={self.low} high={self.high}"
+            )
+        if self.log and self.low <= 0:
+            raise ParameterError(
+                f"parameter {self.name!r}: a log-scale parameter needs low > 0, got {self.low}"
+            )
+
+    @property
+    def plain(self) -> bool:
+        """A continuous parameter on a linear scale (the unit map is the plain affine one)."""
+        return self.kind == "float" and not self.log
+
+    def _axis(self) -> tuple[float, float]:
+        """The ends of the unit axis in the model's coordinate (value, or log of it)."""
+        lo, hi = (self.low - 0.5, self.high + 0.5) if self.kind == "int" else (self.low, self.high)
+        return (math.log(lo), math.log(hi)) if self.log else (lo, hi)
+
+    def to_unit(self, value: float) -> float:
+        lo, hi = self._axis()
+        return ((math.log(value) if self.log else value) - lo) / (hi - lo)
+
+    def from_unit(self, u: float) -> float | int:
+        lo, hi = self._axis()
+        t = lo + min(max(u, 0.0), 1.0) * (hi - lo)
+        x = math.exp(t) if self.log else t
+        if self.kind == "int":
+            return int(min(max(round(x), self.low), self.high))
+        return min(max(x, self.low), self.high)
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "name": self.name,
             "low": self.low,
             "high": self.high,
             "unit": self.unit,
             "description": self.description,
         }
+        if self.kind != "float":
+            out["type"] = self.kind
+        if self.log:
+            out["log"] = True
+        return out
 
 
 @dataclass(frozen=True)
@@ -105,6 +159,11 @@ class ParameterSpace:
     def highs(self) -> NDArray[np.float64]:
         return np.array([p.high for p in self.parameters], dtype=float)
 
+    @property
+    def plain(self) -> bool:
+        """Every parameter continuous and linear (the unit map is the affine one)."""
+        return all(p.plain for p in self.parameters)
+
     def __getitem__(self, name: str) -> Parameter:
         try:
             return self.parameters[self._index[name]]
@@ -142,12 +201,19 @@ class ParameterSpace:
                     f"parameter {p.name!r}={value}{unit} is outside its bounds "
                     f"[{p.low}, {p.high}]{unit}"
                 )
+            if p.kind == "int":
+                if not value.is_integer():
+                    raise ParameterError(f"parameter {p.name!r}={value} is not an integer")
+                out[p.name] = int(value)
+                continue
             out[p.name] = value
         return out
 
     def to_unit(self, params: Mapping[str, float]) -> NDArray[np.float64]:
         """Physical values -> a point of the unit cube (validated)."""
         values = self.validate(params)
+        if not self.plain:
+            return np.array([p.to_unit(values[p.name]) for p in self.parameters], dtype=float)
         x = np.array([values[n] for n in self.names], dtype=float)
         return (x - self.lows) / (self.highs - self.lows)
 
@@ -158,6 +224,10 @@ class ParameterSpace:
             raise ParameterError(
                 f"expected a point with {self.dim} coordinates, got {unit.shape[0]}"
             )
+        if not self.plain:
+            return {
+                p.name: p.from_unit(float(v)) for p, v in zip(self.parameters, unit, strict=True)
+            }
         x = self.lows + unit * (self.highs - self.lows)
         return {n: float(v) for n, v in zip(self.names, x, strict=True)}
 
@@ -181,15 +251,7 @@ class ParameterSpace:
         params = []
         for item in items:
             try:
-                params.append(
-                    Parameter(
-                        name=str(item["name"]),
-                        low=float(item["low"]),
-                        high=float(item["high"]),
-                        unit=str(item.get("unit", "")),
-                        description=str(item.get("description", "")),
-                    )
-                )
+                params.append(_parameter_of(item))
             except KeyError as exc:
                 raise ParameterError(
                     f"parameter {item.get('name', '?')!r} lacks {exc.args[0]!r}: "
@@ -255,6 +317,29 @@ class ParameterSpace:
             return cls.from_dict(data)
         except ParameterError as exc:
             raise ParameterError(f"space file {path}: {exc}") from None
+
+
+def _parameter_of(item: Mapping[str, Any]) -> Parameter:
+    """A :class:`Parameter` from one entry of a space file or dict."""
+    known = {"name", "low", "high", "unit", "description", "type", "log"}
+    unknown = sorted(set(item) - known)
+    if unknown:
+        raise ParameterError(
+            f"parameter {item.get('name', '?')!r}: unknown key {unknown[0]!r}: expected "
+            f"{', '.join(sorted(known))}"
+        )
+    log = item.get("log", False)
+    if not isinstance(log, bool):
+        raise ParameterError(f"parameter {item.get('name', '?')!r}: log must be true or false")
+    return Parameter(
+        name=str(item["name"]),
+        low=float(item["low"]),
+        high=float(item["high"]),
+        unit=str(item.get("unit", "")),
+        description=str(item.get("description", "")),
+        kind=str(item.get("type", "float")),
+        log=log,
+    )
 
 
 # A value this many ulps past a bound is that bound: what ``low + (high - low) * 1.0`` and

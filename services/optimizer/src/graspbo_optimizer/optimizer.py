@@ -40,6 +40,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -84,6 +85,7 @@ __all__ = ["BOConfig", "Optimizer", "OptimizerError", "Proposal", "Trial", "Tria
 Array = NDArray[np.float64]
 log = logging.getLogger(__name__)
 Strategy = Literal["bo", "ubo", "random"]
+Direction = Literal["maximize", "minimize"]
 TrialState = Literal["pending", "complete", "failed"]
 StopReason = Literal["ei", "budget"]
 IncumbentRule = Literal["observed", "posterior_mean", "unscented_mean"]
@@ -277,9 +279,16 @@ class Optimizer:
         strategy: Strategy = "bo",
         seed: int | None = None,
         config: BOConfig | None = None,
+        direction: Direction = "maximize",
     ) -> None:
         if strategy not in ("bo", "ubo", "random"):
             raise OptimizerError(f"unknown strategy {strategy!r}: expected bo, ubo or random")
+        if direction not in ("maximize", "minimize"):
+            raise OptimizerError(f"unknown direction {direction!r}: expected maximize or minimize")
+        self.direction: Direction = direction
+        # The model maximises; a minimised objective reaches it negated (values are kept and
+        # reported as told).
+        self._sign = 1.0 if direction == "maximize" else -1.0
         self.space = space
         self.strategy: Strategy = strategy
         self.config = config or BOConfig()
@@ -347,7 +356,8 @@ class Optimizer:
 
     @property
     def best(self) -> TrialRecord | None:
-        """The feasible complete trial with the highest observed value (first one on ties)."""
+        """The feasible complete trial with the best observed value (the highest, or the
+        lowest when minimising; the first one on ties)."""
         return self._best
 
     def incumbent(self, rule: IncumbentRule | None = None) -> TrialRecord | None:
@@ -420,6 +430,33 @@ class Optimizer:
             return None
         return {**chosen.as_best(), "rule": self.incumbent_rule}
 
+    # ------------------------------------------------------------ on disk
+    def save(self, path: str | Path) -> Path:
+        """Write the study (every trial and the settings) to ``path``:
+        :mod:`graspbo_optimizer.study`."""
+        from graspbo_optimizer.study import save_study
+
+        return save_study(self, path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Optimizer:
+        """The optimiser a :meth:`save` wrote, its trials told again."""
+        from graspbo_optimizer.study import load_study
+
+        return load_study(path)
+
+    def to_csv(self, path: str | Path | None = None) -> str:
+        """The trials as CSV text (also written to ``path`` if given); no pandas needed."""
+        from graspbo_optimizer.study import write_csv
+
+        return write_csv(self, path)
+
+    def trials_dataframe(self) -> Any:
+        """The trials as a pandas DataFrame (needs pandas)."""
+        from graspbo_optimizer.study import trials_dataframe
+
+        return trials_dataframe(self)
+
     # --------------------------------------------------------------- ask/tell
     def ask(self) -> Trial:
         """The next trial to run; accounts for every pending trial."""
@@ -430,6 +467,9 @@ class Optimizer:
         self._next_id += 1
         unit = np.clip(proposal.unit, 0.0, 1.0)
         params = self.space.from_unit(unit)
+        if not self.space.plain:
+            # The model sees the point the objective gets: an integer at its cell.
+            unit = self.space.to_unit(params)
         ask_seconds = proposal.seconds + (time.perf_counter() - started)
         self._records[trial_id] = TrialRecord(
             trial=trial_id, params=params, unit=unit, ask_seconds=ask_seconds, proposal=proposal
@@ -448,11 +488,13 @@ class Optimizer:
         record.state = "complete"
         record.value = value
         record.feasible = bool(feasible)
-        best = self._best
-        if record.feasible and (best is None or (value, -trial) > (best.value, -best.trial)):
+        best, score = self._best, self._sign * value
+        if record.feasible and (
+            best is None or (score, -trial) > (self._sign * (best.value or 0.0), -best.trial)
+        ):
             self._best = record
         self._X.append(record.unit)
-        self._y.append(value)
+        self._y.append(score)
         self._told.append(record)
         self._proposal = None
         return record

@@ -62,10 +62,10 @@ from graspbo_common.writable import write_atomically
 
 from graspbo_optimizer import object_asset
 from graspbo_optimizer.journal import Journal, JournalError, JournalWriteError, replay
-from graspbo_optimizer.marginal_likelihood import HyperparameterBounds
 from graspbo_optimizer.observer import RunObserver
 from graspbo_optimizer.optimizer import BOConfig, Optimizer, Strategy
 from graspbo_optimizer.robustness import DEFAULT_EXECUTIONS, report_robustness
+from graspbo_optimizer.study import bo_config_from_dict
 
 __all__ = ["OptimizerService", "RunSettings", "ServiceError"]
 
@@ -127,9 +127,6 @@ class RunSettings:
         config = dict(data["bo_config"])
         # A journal from before the failure model learnt from nothing: it resumes as it ran.
         config.setdefault("failure_model", "none")
-        config["bounds"] = HyperparameterBounds(
-            **{k: tuple(v) for k, v in config.get("bounds", {}).items()}
-        )
         space = ParameterSpace.from_dict(data["space"])
         return cls(
             run_id=data["run_id"],
@@ -137,7 +134,7 @@ class RunSettings:
             space=space,
             strategy=data["strategy"],
             seed=data["seed"],
-            bo_config=BOConfig(**config),
+            bo_config=bo_config_from_dict(config),
             max_trials=data["max_trials"],
             trial_timeout_s=data["trial_timeout_s"],
             max_attempts=data["max_attempts"],
