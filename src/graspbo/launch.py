@@ -102,10 +102,12 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("run")
     g.add_argument(
         "--max-trials",
+        "--trials",
+        dest="max_trials",
         type=TRIALS,
         default=None,
         help=f"trial budget (default {DEFAULT_MAX_TRIALS}, at most 10^6; with --resume: the run's "
-        "own)",
+        "own; --trials is the same option)",
     )
     g.add_argument("--out", type=Path, default=None, help="runs folder (default runs/)")
     g.add_argument("--run-id", default=None, help="default: date-time-object-seed-random")
@@ -232,6 +234,7 @@ def _recorders(
 
 
 def register(sub: Any) -> None:
+    from graspbo_common.cli_types import add_log_level_argument
     from graspbo_common.zenoh_config import add_zenoh_config_argument
     from graspbo_worker.service import add_arguments as add_worker_arguments
 
@@ -256,6 +259,7 @@ def register(sub: Any) -> None:
         metavar="RUN_DIR",
         help="continue runs/<run-id> from its journal",
     )
+    add_log_level_argument(run, "WARNING")
     run.set_defaults(handler=cmd_run)
 
     opt = sub.add_parser("optimizer", help="run an optimisation against a running router")
@@ -263,6 +267,7 @@ def register(sub: Any) -> None:
     opt.add_argument("--connect", action="append", default=None, metavar="ENDPOINT")
     opt.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR")
     add_zenoh_config_argument(opt)
+    add_log_level_argument(opt, "INFO")
     opt.set_defaults(handler=cmd_optimizer)
 
     router = sub.add_parser("router", help="a Zenoh router for optimiser and workers")
@@ -274,6 +279,7 @@ def register(sub: Any) -> None:
         help="default tcp/127.0.0.1:7447 (or the file's); tcp/0.0.0.0:7447 for other hosts",
     )
     add_zenoh_config_argument(router)
+    add_log_level_argument(router, "WARNING")
     router.set_defaults(handler=cmd_router)
 
     worker = sub.add_parser("worker", help="a grasp worker serving trials until stopped")
@@ -666,7 +672,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     import zenoh
     from graspbo_common.zenoh_config import session_config
 
-    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     if args.workers < 1:
         raise GraspboError(f"--workers must be >= 1, got {args.workers}")
     cores = os.cpu_count() or 1
@@ -812,7 +818,7 @@ def _open_service(
 def cmd_optimizer(args: argparse.Namespace) -> int:
     from graspbo_common.zenoh_config import DEFAULT_ENDPOINT, open_session, session_config
 
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     progress = ProgressLine(args.quiet or args.json)
     plan, settings = _plan(args)
     if plan is not None and plan.finished:
@@ -832,6 +838,7 @@ def cmd_router(args: argparse.Namespace) -> int:
         session_config,
     )
 
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     listen = args.listen or (None if args.zenoh_config else [DEFAULT_ENDPOINT])
     config = session_config("router", listen=listen, config_file=args.zenoh_config)
     stop = threading.Event()

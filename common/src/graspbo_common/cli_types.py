@@ -174,6 +174,17 @@ def log_level(text: str) -> int:
     return int(logging.getLevelName(text.upper()))
 
 
+def add_log_level_argument(parser: Any, default: str) -> None:
+    """``--log-level`` of a long-running command, with its choices."""
+    parser.add_argument(
+        "--log-level",
+        type=log_level,
+        default=int(logging.getLevelName(default)),
+        metavar="LEVEL",
+        help=f"{', '.join(LOG_LEVELS)} (default {default})",
+    )
+
+
 def add_noise_arguments(g: Any, output: bool = True) -> None:
     """The pose noise (and the quality's) of every command that executes grasps."""
     g.add_argument(

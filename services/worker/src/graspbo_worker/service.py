@@ -30,7 +30,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from graspbo_common import keys
-from graspbo_common.cli_types import TIMEOUT_S, OneLineParser, int_in, log_level
+from graspbo_common.cli_types import (
+    TIMEOUT_S,
+    OneLineParser,
+    add_log_level_argument,
+    int_in,
+)
 from graspbo_common.errors import GraspboError
 from graspbo_common.protocol import (
     ProtocolError,
@@ -342,13 +347,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_zenoh_config_argument(parser)
     parser.add_argument("--parent-pid", type=int_in(1, 2**22), default=None, help=argparse.SUPPRESS)
-    parser.add_argument(
-        "--log-level",
-        type=log_level,
-        default="INFO",
-        metavar="LEVEL",
-        help="DEBUG, INFO (default), WARNING, ERROR or CRITICAL",
-    )
+    add_log_level_argument(parser, "INFO")
 
 
 def _allowed(names: list[str]) -> list[str]:
