@@ -46,10 +46,39 @@ def _version() -> str:
         return "unknown"
 
 
+def _with_config(
+    parser: argparse.ArgumentParser, argv: list[str], args: argparse.Namespace
+) -> argparse.Namespace:
+    """Parse again with ``--config``'s options placed before the command line's (which
+    override them); ``args.command_line`` keeps the options as given, for config.toml."""
+    command = args.command
+    at = argv.index(command) + 1
+    given = argv[at:]
+    sub = _subparser(parser, command)
+    args.command_line, args.parser_of_command = given, sub
+    if getattr(args, "config", None) is None:
+        return args
+    from graspbo_common.config_file import config_arguments
+
+    tokens = config_arguments(sub, args.config, given)
+    again = parser.parse_args([*argv[:at], *tokens, *given])
+    again.command_line, again.parser_of_command = [*tokens, *given], sub
+    return again
+
+
+def _subparser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return action.choices[command]  # type: ignore[no-any-return]
+    raise KeyError(command)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     try:
+        args = _with_config(parser, argv, args)
         return int(args.handler(args) or 0)
     except GraspboError as exc:
         print(f"graspbo {args.command}: error: {exc}", file=sys.stderr)

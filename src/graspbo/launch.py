@@ -101,6 +101,14 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     add_bo_arguments(p)
     g = p.add_argument_group("run")
     g.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE.toml",
+        help="options from a file (option = value, as runs/<id>/config.toml holds them); "
+        "the command line overrides it",
+    )
+    g.add_argument(
         "--max-trials",
         "--trials",
         dest="max_trials",
@@ -812,7 +820,22 @@ def _open_service(
         observers=_recorders(args, run_dir, processes),
     )
     service.start_new()
+    _write_config(args, run_dir)
     return service
+
+
+def _write_config(args: argparse.Namespace, run_dir: Path) -> None:
+    """``runs/<id>/config.toml``: the run's options, for ``--config`` to repeat the run."""
+    from graspbo_common.config_file import config_text
+    from graspbo_common.writable import write_atomically
+
+    parser = getattr(args, "parser_of_command", None)
+    tokens = getattr(args, "command_line", None)
+    if parser is None or tokens is None:
+        return  # started from Python, not from the command line
+    failure = write_atomically(run_dir / "config.toml", config_text(parser, tokens).encode())
+    if failure is not None:
+        log.warning("%s could not be written: %s", run_dir / "config.toml", failure)
 
 
 def cmd_optimizer(args: argparse.Namespace) -> int:

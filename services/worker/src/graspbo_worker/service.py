@@ -348,6 +348,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_zenoh_config_argument(parser)
     parser.add_argument("--parent-pid", type=int_in(1, 2**22), default=None, help=argparse.SUPPRESS)
     add_log_level_argument(parser, "INFO")
+    parser.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE.toml",
+        help="options from a file (option = value); the command line overrides it",
+    )
 
 
 def _allowed(names: list[str]) -> list[str]:
@@ -441,7 +448,17 @@ def main(argv: list[str] | None = None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_arguments(parser)
-    return run(parser.parse_args(argv))
+    given = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(given)
+    if args.config is not None:
+        from graspbo_common.config_file import config_arguments
+
+        try:
+            args = parser.parse_args([*config_arguments(parser, args.config, given), *given])
+        except GraspboError as exc:
+            print(f"graspbo-worker: error: {exc}", file=sys.stderr)
+            return 2
+    return run(args)
 
 
 if __name__ == "__main__":
