@@ -410,37 +410,29 @@ def default_run_id(label: str, seed: int) -> str:
 
 
 class ProgressLine:
-    """One status line on stderr: redrawn in place on a terminal, every 10 % otherwise."""
+    """The run's status line on stderr (trials, rate, ETA, best, workers):
+    :class:`graspbo_common.progress.ProgressMeter`."""
 
     def __init__(self, quiet: bool) -> None:
         self.quiet = quiet
-        self.tty = sys.stderr.isatty()
-        self._last = ""
-        self._printed_decile = -1
+        self._meter: Any = None
 
     def __call__(self, p: Any) -> None:
         if self.quiet:
             return
+        if self._meter is None:
+            from graspbo_common.progress import ProgressMeter
+
+            self._meter = ProgressMeter(p.max_trials, "run")
         best = "-" if p.best is None else f"{p.best:.5g}"
-        line = (
-            f"trials {p.complete + p.failed}/{p.max_trials}  best {best}  "
-            f"in flight {p.in_flight}  live workers {p.workers}"
+        self._meter.update(
+            p.complete + p.failed,
+            f"best {best}  in flight {p.in_flight}  live workers {p.workers}",
         )
-        if line == self._last:
-            return
-        self._last = line
-        if self.tty:
-            sys.stderr.write("\r" + line.ljust(78))
-            sys.stderr.flush()
-        else:
-            decile = (10 * (p.complete + p.failed)) // max(p.max_trials, 1)
-            if decile > self._printed_decile:
-                self._printed_decile = decile
-                print(line, file=sys.stderr, flush=True)
 
     def close(self) -> None:
-        if self.tty and not self.quiet and self._last:
-            sys.stderr.write("\n")
+        if self._meter is not None:
+            self._meter.close()
 
 
 def _print_summary(summary: dict[str, Any], run_dir: Path, as_json: bool) -> None:

@@ -103,7 +103,7 @@ _COST = {
 def run_curves(runs: Sequence[CurveRun], processes: int) -> dict[str, Any]:
     """Every run's observed and noise-free values, grouped by ``method/object``."""
     ordered = sorted(runs, key=lambda r: (_COST.get(r.method, 0), r.object_name, r.seed))
-    results = map_runs(_run, ordered, processes)
+    results = map_runs(_run, ordered, processes, what="runs")
     grouped: dict[str, Any] = {}
     for run, observed, noise_free, unit, pick, seconds in sorted(results, key=lambda r: r[0].seed):
         g = grouped.setdefault(

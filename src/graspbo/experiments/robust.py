@@ -193,7 +193,7 @@ _COST = {"ubo": 0, "bo": 1, "random": 2}
 def run_robust_runs(runs: Sequence[RobustRun], processes: int) -> dict[str, dict[str, Array]]:
     """Every run's fields stacked over seeds, keyed ``<setting>/<method>/<object>``."""
     ordered = sorted(runs, key=lambda r: (_COST[r.strategy], r.setting, r.object_name, r.seed))
-    results = map_runs(_run, ordered, processes)
+    results = map_runs(_run, ordered, processes, what="robust runs")
     grouped: dict[str, dict[str, list[Array]]] = {}
     for run, fields in sorted(results, key=lambda r: r[0].seed):
         for method, prefix in _methods_of(run.strategy):

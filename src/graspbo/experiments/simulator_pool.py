@@ -34,16 +34,37 @@ def simulator() -> Any:
 
 
 def map_runs(
-    run: Callable[[T], R], tasks: Iterable[T], processes: int, ordered: bool = False
+    run: Callable[[T], R],
+    tasks: Iterable[T],
+    processes: int,
+    ordered: bool = False,
+    what: str | None = None,
 ) -> list[R]:
     """``run`` on every task, in this process (``processes`` <= 1) or on a spawned pool; the
-    results in the order they finish, or with ``ordered`` in the tasks' order."""
+    results in the order they finish, or with ``ordered`` in the tasks' order. ``what``
+    names the stage on a progress line (runs done, rate, ETA)."""
+    from graspbo_common.progress import ProgressMeter
+
     tasks = list(tasks)
+    meter = ProgressMeter(len(tasks), what or "", unit="runs", quiet=what is None)
+    out: list[R] = []
     if processes <= 1:
         if _SIMULATOR is None:
             _init()
-        return [run(t) for t in tasks]
+        results: Iterable[R] = (run(t) for t in tasks)
+        for r in results:
+            out.append(r)
+            meter.update(len(out))
+        meter.close()
+        return out
     with mp.get_context("spawn").Pool(processes, initializer=_init) as pool:
-        if ordered:
-            return pool.map(run, tasks, chunksize=1)
-        return list(pool.imap_unordered(run, tasks, chunksize=1))
+        results = (
+            pool.imap(run, tasks, chunksize=1)
+            if ordered
+            else pool.imap_unordered(run, tasks, chunksize=1)
+        )
+        for r in results:
+            out.append(r)
+            meter.update(len(out))
+    meter.close()
+    return out

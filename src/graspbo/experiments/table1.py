@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from graspbo_common.errors import GraspboError
 from graspbo_common.objects import OBJECT_NAMES, grasp_space
+from graspbo_common.progress import ProgressMeter
 
 from graspbo.experiments.comparison import boundary_share
 from graspbo.experiments.files import write_json
@@ -162,8 +163,13 @@ def run_table1(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     folder.mkdir(parents=True, exist_ok=True)
     runs_dir = out / "raw" / TABLE1_DIR
     jobs = [(o, s) for o in OBJECT_NAMES for s in range(plan.table1_seeds)]
+    meter = ProgressMeter(len(jobs), "table1", unit="runs")
     with ThreadPoolExecutor(max_workers=plan.table1_parallel_runs) as pool:
-        finished = list(pool.map(lambda job: _run_one(job[0], job[1], plan, runs_dir), jobs))
+        finished = []
+        for done in pool.map(lambda job: _run_one(job[0], job[1], plan, runs_dir), jobs):
+            finished.append(done)
+            meter.update(len(finished))
+    meter.close()
     rows: list[dict[str, Any]] = []
     curves: dict[str, Any] = {}  # numpy's stub would match ndarray values to allow_pickle
     for (object_name, seed), done in zip(jobs, finished, strict=True):

@@ -99,6 +99,7 @@ def _workers(grid: int) -> int:
 
 
 def run_truth(out: Path, plan: Plan, command: str) -> dict[str, Any]:
+    from graspbo_common.progress import ProgressMeter
     from graspbo_worker.scan import plot_scan, scan
 
     folder = out / TRUTH_DIR
@@ -106,10 +107,12 @@ def run_truth(out: Path, plan: Plan, command: str) -> dict[str, Any]:
     objects: dict[str, Any] = {}
     for name in plan.objects:
         target = plan.target(name)
+        meter = ProgressMeter(plan.truth_grid**2, f"truth {name}", unit="grasps")
         result = scan(
             target, grid=plan.truth_grid, dims=2, workers=_workers(plan.truth_grid),
-            hand=plan.hand, physics=plan.physics,
+            hand=plan.hand, physics=plan.physics, progress=meter.update,
         )  # fmt: skip
+        meter.close()
         npz = folder / f"{name}.npz"
         result.save(npz)
         # The worker's format plus the command, so the file says how it was made.

@@ -72,6 +72,7 @@ def _register_scan(sub: Any) -> None:
     scan.add_argument("--dims", type=int, choices=(1, 2), default=2)
     scan.add_argument("--out", type=Path, required=True, help="output .npz")
     scan.add_argument("--png", type=Path, default=None, help="heat map (2-D) or curve (1-D)")
+    scan.add_argument("--quiet", action="store_true", help="no progress line (rate, ETA)")
     scan.add_argument(
         "--workers",
         type=worker_count,
@@ -326,6 +327,9 @@ def _scan(args: argparse.Namespace) -> int:
         robust = RobustSettings(
             args.robust, args.noise_position_m, args.noise_rotation_rad, args.seed
         )
+    from graspbo_common.progress import ProgressMeter
+
+    meter = ProgressMeter(args.grid**args.dims, "scan", unit="grasps", quiet=args.quiet)
     result = scan(
         obj,
         args.grid,
@@ -339,7 +343,9 @@ def _scan(args: argparse.Namespace) -> int:
         hand=args.hand,
         physics=args.physics,
         lift_test=args.lift_test,
+        progress=meter.update,
     )
+    meter.close()
     result.save(out)
     if args.png is not None:
         plot_scan(result, args.png)

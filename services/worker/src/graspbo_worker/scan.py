@@ -15,6 +15,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -166,9 +167,11 @@ def scan(
     hand: str = "barrett",
     physics: str = "kinematic",
     lift_test: bool = False,
+    progress: Callable[[int], None] | None = None,
 ) -> ScanResult:
     """Evaluate ``grid`` (per axis) points spanning ``grasp_space(obj, dims)`` for ``hand``
-    (``obj``: a catalogue name or a user's mesh); ``robust``: each point's robust quality."""
+    (``obj``: a catalogue name or a user's mesh); ``robust``: each point's robust quality;
+    ``progress`` is told how many points are done after every chunk."""
     space = grasp_space(obj, dims, hand=hand)
     axes = tuple(np.linspace(p.low, p.high, grid) for p in space.parameters)
     mesh = np.meshgrid(*axes, indexing="ij")
@@ -184,13 +187,22 @@ def scan(
     ]
     start = time.perf_counter()
     init = (str(assets_dir) if assets_dir else None, obj)
+    results: list[list[Any]] = []
+
+    def done(rows: list[Any]) -> None:
+        results.append(rows)
+        if progress is not None:
+            progress(sum(len(r) for r in results))
+
     if workers == 1:
         _init_worker(*init)
-        results = [_evaluate_chunk(t) for t in tasks]
+        for t in tasks:
+            done(_evaluate_chunk(t))
     else:
         ctx = mp.get_context("spawn")
         with ctx.Pool(workers, initializer=_init_worker, initargs=init) as pool:
-            results = pool.map(_evaluate_chunk, tasks)
+            for rows in pool.imap(_evaluate_chunk, tasks):
+                done(rows)
     seconds = time.perf_counter() - start
     rows = [r for chunk_rows in results for r in chunk_rows]
     shape = mesh[0].shape
