@@ -5,14 +5,14 @@ import io
 from graspbo_common.progress import ProgressMeter, duration
 
 
-def test_a_log_gets_a_line_per_tenth_with_rate_and_eta() -> None:
+def test_a_log_gets_a_first_line_and_one_per_tenth_with_rate_and_eta() -> None:
     out = io.StringIO()
     meter = ProgressMeter(200, "scan", unit="grasps", stream=out)
     for done in range(1, 201):
         meter.update(done)
     lines = out.getvalue().splitlines()
-    assert len(lines) == 10
-    assert lines[0].startswith("scan: 20/200 grasps  ") and "grasps/s  ETA " in lines[0]
+    assert len(lines) == 11  # the first, then one per tenth
+    assert lines[1].startswith("scan: 20/200 grasps  ") and "grasps/s  ETA " in lines[1]
     assert lines[-1].startswith("scan: 200/200 grasps") and lines[-1].endswith("ETA 0 s")
 
 
