@@ -272,8 +272,20 @@ def register(sub: Any) -> None:
 
     opt = sub.add_parser("optimizer", help="run an optimisation against a running router")
     _run_arguments(opt)
-    opt.add_argument("--connect", action="append", default=None, metavar="ENDPOINT")
-    opt.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR")
+    opt.add_argument(
+        "--connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help="the router to reach (default tcp/127.0.0.1:7447; repeatable)",
+    )
+    opt.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="RUN_DIR",
+        help="continue runs/<run-id> from its journal",
+    )
     add_zenoh_config_argument(opt)
     add_log_level_argument(opt, "INFO")
     opt.set_defaults(handler=cmd_optimizer)

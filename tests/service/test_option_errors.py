@@ -252,3 +252,19 @@ def test_version_is_the_installed_packages() -> None:
     out = run_graspbo("--version", timeout=60)
     assert out.returncode == 0
     assert out.stdout.strip() == f"graspbo {version('graspbo')}"
+
+
+def test_every_option_of_every_command_says_what_it_is() -> None:
+    import argparse
+
+    from graspbo.cli import build_parser
+
+    parser = build_parser()
+    (sub,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    missing = {
+        f"graspbo {name} {a.option_strings[-1]}"
+        for name, command in sub.choices.items()
+        for a in command._actions
+        if a.option_strings and not a.help
+    }
+    assert not missing, sorted(missing)

@@ -98,7 +98,12 @@ def _design_arguments(g: Any) -> None:
         f"or a fixed number in {XI_FIXED.describe()} (default: the BOConfig default)",
     )
     g.add_argument("--n-initial", type=TRIALS, default=None, help="trials before the GP is used")
-    g.add_argument("--initial-design", choices=["random", "center", "sobol"], default=None)
+    g.add_argument(
+        "--initial-design",
+        choices=["random", "center", "sobol"],
+        default=None,
+        help="where the --n-initial first trials go (default sobol; the paper: one random)",
+    )
 
 
 def _model_arguments(g: Any) -> None:
@@ -131,7 +136,12 @@ def _model_arguments(g: Any) -> None:
         default=None,
         help=NOISE_VARIANCE.help("the observation noise variance, standardised units"),
     )
-    g.add_argument("--refit-every", type=TRIALS, default=None)
+    g.add_argument(
+        "--refit-every",
+        type=TRIALS,
+        default=None,
+        help="trials between hyperparameter fits after the first 30 (default 5)",
+    )
     g.add_argument(
         "--hyperprior",
         choices=["none", "botorch", "noise"],
@@ -175,7 +185,12 @@ def _stop_arguments(g: Any) -> None:
         default=None,
         help=STOP_EI.help("stop when max EI < this x signal sd"),
     )
-    g.add_argument("--direct", choices=["batch", "scipy"], default=None)
+    g.add_argument(
+        "--direct",
+        choices=["batch", "scipy"],
+        default=None,
+        help="DIRECT's implementation: graspbo's batched one (default) or SciPy's",
+    )
     g.add_argument(
         "--stop-rule",
         choices=["paper", "robust"],
@@ -183,7 +198,13 @@ def _stop_arguments(g: Any) -> None:
         help="paper: stop when EI is spent; robust: spent on --stop-patience asks in a row, "
         "after 5 x d trials, never on a degenerate fit",
     )
-    g.add_argument("--stop-patience", type=TRIALS, default=None, metavar="K")
+    g.add_argument(
+        "--stop-patience",
+        type=TRIALS,
+        default=None,
+        metavar="K",
+        help="robust stop rule: asks in a row with EI spent before stopping (default 3)",
+    )
 
 
 def bo_config_from(args: argparse.Namespace) -> Any:

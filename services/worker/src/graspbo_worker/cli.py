@@ -47,7 +47,12 @@ def _register_evaluate(sub: Any) -> None:
         help="a grasp parameter, e.g. distance_m=0.02 (repeatable; others default to 0)",
     )
     add_noise_arguments(evaluate)
-    evaluate.add_argument("--seed", type=SEED, default=None)
+    evaluate.add_argument(
+        "--seed",
+        type=SEED,
+        default=None,
+        help="seed of the pose and output noise (default: fresh each time; with --robust: 0)",
+    )
     evaluate.add_argument(
         "--robust",
         type=EXECUTIONS,
@@ -69,7 +74,13 @@ def _register_scan(sub: Any) -> None:
     scan.add_argument("--object", default=None, help="object name (see `graspbo objects`)")
     add_object_file_arguments(scan)
     scan.add_argument("--grid", type=int_at_least(2), default=101, help="points per axis")
-    scan.add_argument("--dims", type=int, choices=(1, 2), default=2)
+    scan.add_argument(
+        "--dims",
+        type=int,
+        choices=(1, 2),
+        default=2,
+        help="1: distance only; 2: distance and offset (default)",
+    )
     scan.add_argument("--out", type=Path, required=True, help="output .npz")
     scan.add_argument("--png", type=Path, default=None, help="heat map (2-D) or curve (1-D)")
     scan.add_argument("--quiet", action="store_true", help="no progress line (rate, ETA)")
@@ -79,7 +90,9 @@ def _register_scan(sub: Any) -> None:
         default=None,
         help="processes (default: all cores; at most 4 per core)",
     )
-    scan.add_argument("--assets", type=Path, default=None)
+    scan.add_argument(
+        "--assets", type=Path, default=None, help="assets directory (default: the package's)"
+    )
     scan.add_argument(
         "--robust",
         type=EXECUTIONS,
