@@ -4,10 +4,11 @@ A docs-only tool (it makes the pictures in ``docs/figures``); neither Chromium n
 a dependency of graspbo. On a machine without a GPU::
 
     apt-get install -y chromium          # the Debian package, used as the browser
-    uv pip install playwright            # the Python package only: never `playwright install`
-    uv run python docs/render_viewer.py runs/<run-id>/recording.rrd /tmp/viewer.png
-    uv run python docs/render_viewer.py REC.rrd /tmp/early.png --at 10   # the trial-10 state
-    uv run python docs/render_viewer.py REC.rrd /tmp/v.png --json        # for benchmarks
+    # Playwright's Python package joins the project's environment for this command only
+    # (`--with`: never `playwright install`, which would fetch browsers):
+    uv run --with playwright python docs/render_viewer.py runs/<run-id>/recording.rrd /tmp/v.png
+    uv run --with playwright python docs/render_viewer.py REC.rrd /tmp/early.png --at 10
+    uv run --with playwright python docs/render_viewer.py REC.rrd /tmp/v.png --json  # benchmarks
 
 What it does:
 
@@ -386,7 +387,9 @@ def render(args: argparse.Namespace) -> dict[str, Any]:
         from playwright.sync_api import Error as PlaywrightError
         from playwright.sync_api import sync_playwright
     except ImportError:
-        raise RenderError(3, "Playwright is not installed: uv pip install playwright") from None
+        raise RenderError(
+            3, "Playwright is not installed: uv run --with playwright python docs/render_viewer.py"
+        ) from None
     if not Path(args.chromium).is_file():
         raise RenderError(3, f"no Chromium at {args.chromium}: apt-get install chromium")
 
