@@ -21,7 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     import graspbo_optimizer.journal_cli
     import graspbo_worker.cli
 
-    from graspbo import experiments, launch
+    from graspbo import experiments, launch, show
 
     parser = OneLineParser(
         prog="graspbo",
@@ -34,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     graspbo_worker.cli.register(sub)
     launch.register(sub)
     experiments.register(sub)
+    show.register(sub)
     return parser
 
 
