@@ -103,7 +103,8 @@ def problems(which: str) -> list[tuple[Problem, range]]:
                 seeds,
             ),
         ]
-    flaky = Problem("flaky (x > 0.7 fails)", 1, 12, _flaky, float(_flaky(np.array([0.6027]))), -1.0)
+    best = max(_flaky(np.array([x])) for x in np.linspace(0.0, 0.7, 70_001))
+    flaky = Problem("flaky (x > 0.7 fails)", 1, 12, _flaky, best, -1.0)
     out = [(flaky, range(10))]
     out += [(_map_problem("truth", o, True), range(20)) for o in OBJECTS]
     out += [(_map_problem("kinematic/truth", o, False), range(10)) for o in OBJECTS]
@@ -138,9 +139,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--set", choices=["tuning", "reported"], default="tuning")
     parser.add_argument("--processes", type=int, default=2)
+    parser.add_argument("--only", default="", help="the problems whose name contains this")
     args = parser.parse_args()
-    chosen = problems(args.set)
-    jobs = [(i, m, s) for i, (p, seeds) in enumerate(chosen) for m in models_of(p) for s in seeds]
+    chosen = [(i, p, s) for i, (p, s) in enumerate(problems(args.set)) if args.only in p.name]
+    jobs = [(i, m, s) for i, p, seeds in chosen for m in models_of(p) for s in seeds]
     with ProcessPoolExecutor(args.processes) as pool:
         futures = {job: pool.submit(one_run, args.set, *job) for job in jobs}
         done = {job: f.result() for job, f in futures.items()}
@@ -151,7 +153,7 @@ def main() -> int:
         "same trials as none |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- |")
-    for i, (problem, seeds) in enumerate(chosen):
+    for i, problem, seeds in chosen:
         for m in models_of(problem):
             runs = [done[(i, m, s)] for s in seeds]
             regret = [problem.best - r[1] for r in runs]
