@@ -41,6 +41,8 @@ def register(sub: Any) -> None:
     p.add_argument("--png", type=Path, required=True, help="where to write the picture")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a grasp parameter, without RUN (repeatable)")  # fmt: skip
+    p.add_argument("--catalogue", action="store_true",
+                   help="the paper's seven objects (its Fig. 3), not a grasp")  # fmt: skip
     p.add_argument("--object", default=None, help="without RUN: the object (default mug)")
     p.add_argument("--hand", default="barrett", help="without RUN: the hand (default barrett)")
     p.add_argument("--physics", default=None, help="without RUN: dynamic (default) | kinematic")
@@ -51,6 +53,10 @@ def cmd_show(args: argparse.Namespace) -> int:
     from graspbo_common.writable import check_writable_file
 
     check_writable_file(args.png, "--png")
+    if args.catalogue:
+        draw_catalogue(args.png)
+        print(f"the paper's seven objects -> {args.png}")
+        return 0
     if args.run is not None:
         spec, params, label, run_dir = _from_run(args.run, args.trial)
     else:
@@ -196,12 +202,16 @@ def _draw_scene(ax: Any, vertices: Array, faces: Any, hand: Any, grasp: Any) -> 
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # type: ignore[import-untyped]
 
     ax.add_collection3d(
-        Poly3DCollection(vertices[faces], facecolor=(0.75, 0.75, 0.8, 0.55), edgecolor="none")
+        Poly3DCollection(
+            vertices[faces], facecolors=(0.75, 0.75, 0.8, 0.6), edgecolor="none", shade=True
+        )
     )
     points = [vertices]
     if grasp is not None and grasp.link_poses:
         for triangles, colour in _hand_triangles(hand, grasp.link_poses):
-            ax.add_collection3d(Poly3DCollection(triangles, facecolor=colour, edgecolor="none"))
+            ax.add_collection3d(
+                Poly3DCollection(triangles, facecolors=colour, edgecolor="none", shade=True)
+            )
             points.append(triangles.reshape(-1, 3))
     if grasp is not None and grasp.contact_points:
         size = float(np.linalg.norm(vertices, axis=1).max())
@@ -220,6 +230,48 @@ def _draw_scene(ax: Any, vertices: Array, faces: Any, hand: Any, grasp: Any) -> 
     ax.set_ylabel("y (m)", fontsize=7)
     ax.set_zlabel("z (m)", fontsize=7)
     ax.tick_params(labelsize=6)
+
+
+def draw_catalogue(png: Path) -> None:
+    """The paper's seven objects (its Fig. 3), each in its own frame, one scale for all."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from graspbo_common.objects import OBJECT_NAMES
+    from graspbo_optimizer import grasp_scene
+    from graspbo_worker.assets_build import default_assets_dir
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    assets = default_assets_dir()
+    manifest = json.loads((assets / "manifest.json").read_text())
+    meshes = {
+        name: grasp_scene.parse_obj((assets / manifest["objects"][name]["mesh"]).read_text())
+        for name in OBJECT_NAMES
+    }
+    half = max(float(np.abs(v).max()) for v, _ in meshes.values())
+    fig = plt.figure(figsize=(12, 6))
+    for k, (name, (vertices, faces)) in enumerate(meshes.items()):
+        ax = fig.add_subplot(2, 4, k + 1, projection="3d")
+        ax.add_collection3d(
+            Poly3DCollection(
+                vertices[faces], facecolors=(0.6, 0.65, 0.8, 1.0), edgecolor="none", shade=True
+            )
+        )
+        for set_lim in (ax.set_xlim, ax.set_ylim, ax.set_zlim):
+            set_lim(-half, half)
+        ax.set_box_aspect((1, 1, 1))
+        ax.view_init(elev=20.0, azim=-60.0)
+        ax.set_title(name.replace("_", " "), fontsize=9)
+        ax.tick_params(labelsize=5)
+    fig.suptitle("The paper's seven objects (Fig. 3), object frames, one scale (m)", fontsize=10)
+    fig.tight_layout()
+    try:
+        fig.savefig(png, dpi=110)
+    except OSError as exc:
+        raise ShowError(f"--png {png}: cannot be written ({exc.strerror or exc})") from None
+    finally:
+        plt.close(fig)
 
 
 def _hand_triangles(hand: Any, link_poses: dict[str, list[float]]) -> list[tuple[Array, Any]]:

@@ -71,3 +71,11 @@ def test_a_folder_that_is_no_run_is_one_line(tmp_path: Path) -> None:
     out = run_graspbo("show", str(tmp_path), "--png", str(tmp_path / "x.png"))
     assert out.returncode == 2 and "is not a run folder" in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1
+
+
+def test_the_catalogue_is_drawn(tmp_path: Path) -> None:
+    png = tmp_path / "objects.png"
+    out = run_graspbo("show", "--catalogue", "--png", str(png), timeout=120)
+    assert out.returncode == 0, out.stderr
+    width, height = _png_size(png)
+    assert width > 1000 and height > 500
