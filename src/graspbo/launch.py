@@ -94,12 +94,7 @@ def _objective_arguments(p: argparse.ArgumentParser) -> None:
     add_grasping_arguments(g)
 
 
-def _run_arguments(p: argparse.ArgumentParser) -> None:
-    from graspbo_optimizer.cli import add_bo_arguments
-
-    _objective_arguments(p)
-    add_bo_arguments(p)
-    g = p.add_argument_group("run")
+def _config_argument(g: Any) -> None:
     g.add_argument(
         "--config",
         type=Path,
@@ -108,6 +103,15 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
         help="options from a file (option = value, as runs/<id>/config.toml holds them); "
         "the command line overrides it",
     )
+
+
+def _run_arguments(p: argparse.ArgumentParser) -> None:
+    from graspbo_optimizer.cli import add_bo_arguments
+
+    _objective_arguments(p)
+    add_bo_arguments(p)
+    g = p.add_argument_group("run")
+    _config_argument(g)
     g.add_argument(
         "--max-trials",
         "--trials",
@@ -244,7 +248,6 @@ def _recorders(
 def register(sub: Any) -> None:
     from graspbo_common.cli_types import add_log_level_argument
     from graspbo_common.zenoh_config import add_zenoh_config_argument
-    from graspbo_worker.service import add_arguments as add_worker_arguments
 
     run = sub.add_parser(
         "run",
@@ -289,6 +292,13 @@ def register(sub: Any) -> None:
     add_zenoh_config_argument(opt)
     add_log_level_argument(opt, "INFO")
     opt.set_defaults(handler=cmd_optimizer)
+    _register_router_and_worker(sub)
+
+
+def _register_router_and_worker(sub: Any) -> None:
+    from graspbo_common.cli_types import add_log_level_argument
+    from graspbo_common.zenoh_config import add_zenoh_config_argument
+    from graspbo_worker.service import add_arguments as add_worker_arguments
 
     router = sub.add_parser("router", help="a Zenoh router for optimiser and workers")
     router.add_argument(

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from graspbo_common.cli_types import int_in
 from graspbo_common.errors import GraspboError
 from graspbo_common.protocol import ObjectiveSpec
 from numpy.typing import NDArray
@@ -36,8 +37,8 @@ def register(sub: Any) -> None:
     p = sub.add_parser("show", help="a PNG of a grasp: a run's reported one, or --object --set")
     p.add_argument("run", nargs="?", type=Path, default=None, metavar="RUN",
                    help="runs/<run-id> (omit to show one grasp of --object)")  # fmt: skip
-    p.add_argument("--trial", type=int, default=None, help="that trial of RUN (0-based; "
-                   "default: the grasp the run reports)")  # fmt: skip
+    p.add_argument("--trial", type=int_in(0, 10**6), default=None,
+                   help="that trial of RUN (0-based; default: the reported grasp)")  # fmt: skip
     p.add_argument("--png", type=Path, required=True, help="where to write the picture")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a grasp parameter, without RUN (repeatable)")  # fmt: skip

@@ -143,6 +143,47 @@ def test_a_process_list_that_cannot_be_written_keeps_the_last_whole_one(
     assert "No space left on device" in caplog.text and _leftovers(tmp_path) == []
 
 
+def test_a_study_the_disk_cannot_take_keeps_the_old_file_and_says_so(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from graspbo_common.synthetic import SYNTHETIC
+    from graspbo_optimizer.optimizer import Optimizer
+    from graspbo_optimizer.study import StudyError, load_study
+
+    opt = Optimizer(SYNTHETIC["branin"].space, "random", 0)
+    for _ in range(3):
+        trial = opt.ask()
+        opt.tell(trial.trial, 1.0)
+    path = opt.save(tmp_path / "study.jsonl")
+    old = path.read_bytes()
+    opt.tell(opt.ask().trial, 2.0)
+    monkeypatch.setattr(Path, "write_bytes", _full_disk_after(40))
+    with pytest.raises(StudyError, match="No space left on device"):
+        opt.save(path)
+    with pytest.raises(StudyError, match="No space left on device"):
+        opt.to_csv(tmp_path / "trials.csv")
+    monkeypatch.undo()
+    assert path.read_bytes() == old and len(load_study(path).trials) == 3
+    assert _leftovers(tmp_path) == [] and not (tmp_path / "trials.csv").exists()
+
+
+def test_a_config_toml_the_disk_cannot_take_is_a_warning_and_the_run_goes_on(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    import argparse
+
+    from graspbo import launch
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seed")
+    args = argparse.Namespace(parser_of_command=parser, command_line=["--seed", "3"])
+    monkeypatch.setattr(Path, "write_bytes", _full_disk_after(3))
+    with caplog.at_level(logging.WARNING):
+        launch._write_config(args, tmp_path)
+    assert "config.toml could not be written: No space left on device" in caplog.text
+    assert not (tmp_path / "config.toml").exists() and _leftovers(tmp_path) == []
+
+
 def test_every_atomic_write_in_the_packages_goes_through_write_atomically() -> None:
     # The callers above are the whole list: a new one must join these tests.
     root = Path(__file__).parents[2]
@@ -156,6 +197,7 @@ def test_every_atomic_write_in_the_packages_goes_through_write_atomically() -> N
         "services/optimizer/src/graspbo_optimizer/object_asset.py",
         "services/optimizer/src/graspbo_optimizer/recording.py",
         "services/optimizer/src/graspbo_optimizer/service.py",
+        "services/optimizer/src/graspbo_optimizer/study.py",
         "services/worker/src/graspbo_worker/asset_cache.py",
         "services/worker/src/graspbo_worker/decomposition.py",
         "src/graspbo/launch.py",

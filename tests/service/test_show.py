@@ -55,7 +55,7 @@ def test_one_trial_of_a_run_and_one_grasp_of_an_object(grasp_run: Path, tmp_path
     ("args", "said"),
     [
         (["--trial", "99"], "has no trial 99 (it has 0 to 4)"),
-        (["--trial", "-1"], "has no trial -1"),
+        (["--trial", "-1"], "argument --trial: expected an integer from 0 to 1000000"),
     ],
 )
 def test_a_trial_the_run_does_not_have_is_one_line(

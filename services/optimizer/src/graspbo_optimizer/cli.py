@@ -20,7 +20,13 @@ from graspbo_common.errors import GraspboError
 def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
     """The optimiser's options, shared by every command that runs an optimiser."""
     g = parser.add_argument_group("optimiser")
-    for add in (_strategy_arguments, _design_arguments, _model_arguments, _stop_arguments):
+    for add in (
+        _strategy_arguments,
+        _design_arguments,
+        _model_arguments,
+        _prior_arguments,
+        _stop_arguments,
+    ):
         add(g)
 
 
@@ -163,6 +169,10 @@ def _model_arguments(g: Any) -> None:
         "also believing the worst value at failed points (pessimistic, the default), or not "
         "at all, only avoiding the failed points (none)",
     )
+
+
+def _prior_arguments(g: Any) -> None:
+    """Log-normal priors replacing the named hyperprior's terms."""
     g.add_argument(
         "--lengthscale-prior",
         default=None,

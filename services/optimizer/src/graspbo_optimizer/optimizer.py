@@ -582,19 +582,9 @@ class Optimizer:
 
     def _propose_unlimited(self) -> Proposal:
         started = time.perf_counter()
-        issued = len(self._records)
-        if self.strategy == "random":
-            unit = self._rng.uniform(0.0, 1.0, self.space.dim)
-            return Proposal(unit, math.nan, math.nan, time.perf_counter() - started, None, "random")
-        if issued < len(self._initial) or self.n_complete == 0:
-            unit = (
-                self._initial[issued]
-                if issued < len(self._initial)
-                else self._rng.uniform(0.0, 1.0, self.space.dim)
-            )
-            return Proposal(
-                unit, math.nan, math.nan, time.perf_counter() - started, None, "initial"
-            )
+        early = self._model_free_proposal(started)
+        if early is not None:
+            return early
         gp = self.model()
         xi = exploration_margin(
             self.config.xi_mode, gp.quadratic_form(), gp.n, self.config.xi_fixed
@@ -644,6 +634,24 @@ class Optimizer:
             source="ei",
             p_feasible=p_feasible,
         )
+
+    def _model_free_proposal(self, started: float) -> Proposal | None:
+        """A random-strategy trial, or one of the initial design (or uniform while nothing
+        has completed); None once the model proposes."""
+        issued = len(self._records)
+        if self.strategy == "random":
+            unit = self._rng.uniform(0.0, 1.0, self.space.dim)
+            return Proposal(unit, math.nan, math.nan, time.perf_counter() - started, None, "random")
+        if issued < len(self._initial) or self.n_complete == 0:
+            unit = (
+                self._initial[issued]
+                if issued < len(self._initial)
+                else self._rng.uniform(0.0, 1.0, self.space.dim)
+            )
+            return Proposal(
+                unit, math.nan, math.nan, time.perf_counter() - started, None, "initial"
+            )
+        return None
 
     def _ei_at(self, unit: Array, believer: GaussianProcess, f_max: float, xi: float) -> float:
         """EI (UBO: unscented EI) at one point."""

@@ -307,6 +307,20 @@ def _check_scan_size(grid: int, dims: int) -> None:
         )
 
 
+def _robust_settings(args: argparse.Namespace) -> Any:
+    """``--robust N``'s settings (None without it); it needs pose noise."""
+    from graspbo_worker.scan import RobustSettings
+
+    if args.robust is None:
+        return None
+    if not (args.noise_position_m > 0 or args.noise_rotation_rad > 0):
+        raise ParameterError(
+            "--robust needs pose noise to execute the grasps with: --noise-position-m S "
+            "and/or --noise-rotation-rad S"
+        )
+    return RobustSettings(args.robust, args.noise_position_m, args.noise_rotation_rad, args.seed)
+
+
 def _scan(args: argparse.Namespace) -> int:
     from graspbo_common.grasping import (
         check_closure,
@@ -315,7 +329,7 @@ def _scan(args: argparse.Namespace) -> int:
         check_touch,
     )
 
-    from graspbo_worker.scan import RobustSettings, plot_scan, scan
+    from graspbo_worker.scan import plot_scan, scan
 
     obj = _grasped(args)
     check_closure(args.closure, args.hand)
@@ -330,16 +344,7 @@ def _scan(args: argparse.Namespace) -> int:
     check_writable_file(out, "--out")
     if args.png is not None:
         check_writable_file(args.png, "--png")
-    robust = None
-    if args.robust is not None:
-        if not (args.noise_position_m > 0 or args.noise_rotation_rad > 0):
-            raise ParameterError(
-                "--robust needs pose noise to execute the grasps with: --noise-position-m S "
-                "and/or --noise-rotation-rad S"
-            )
-        robust = RobustSettings(
-            args.robust, args.noise_position_m, args.noise_rotation_rad, args.seed
-        )
+    robust = _robust_settings(args)
     from graspbo_common.progress import ProgressMeter
 
     meter = ProgressMeter(args.grid**args.dims, "scan", unit="grasps", quiet=args.quiet)

@@ -154,6 +154,31 @@ def _evaluate_chunk(
     return out
 
 
+def _run_chunks(
+    tasks: list[Any],
+    workers: int,
+    init: tuple[str | None, str | MeshObject],
+    progress: Callable[[int], None] | None,
+) -> list[list[Any]]:
+    """Every chunk's rows, in order: here, or on ``workers`` spawned processes."""
+    results: list[list[Any]] = []
+
+    def done(rows: list[Any]) -> None:
+        results.append(rows)
+        if progress is not None:
+            progress(sum(len(r) for r in results))
+
+    if workers == 1:
+        _init_worker(*init)
+        for t in tasks:
+            done(_evaluate_chunk(t))
+        return results
+    with mp.get_context("spawn").Pool(workers, initializer=_init_worker, initargs=init) as pool:
+        for rows in pool.imap(_evaluate_chunk, tasks):
+            done(rows)
+    return results
+
+
 def scan(
     obj: str | MeshObject,
     grid: int = 101,
@@ -187,22 +212,7 @@ def scan(
     ]
     start = time.perf_counter()
     init = (str(assets_dir) if assets_dir else None, obj)
-    results: list[list[Any]] = []
-
-    def done(rows: list[Any]) -> None:
-        results.append(rows)
-        if progress is not None:
-            progress(sum(len(r) for r in results))
-
-    if workers == 1:
-        _init_worker(*init)
-        for t in tasks:
-            done(_evaluate_chunk(t))
-    else:
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=init) as pool:
-            for rows in pool.imap(_evaluate_chunk, tasks):
-                done(rows)
+    results = _run_chunks(tasks, workers, init, progress)
     seconds = time.perf_counter() - start
     rows = [r for chunk_rows in results for r in chunk_rows]
     shape = mesh[0].shape

@@ -330,6 +330,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="do not build the simulator before announcing the worker",
     )
+    _add_serving_arguments(parser)
+
+
+def _add_serving_arguments(parser: argparse.ArgumentParser) -> None:
+    """What the worker serves, and how it runs."""
     parser.add_argument(
         "--allow",
         action="append",
