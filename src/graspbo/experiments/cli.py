@@ -86,6 +86,9 @@ def register(sub: Any) -> None:
         default=None,
         help="report path (default docs/results.md for --out results, else <out>/results.md)",
     )
+    from graspbo_common.cli_types import add_log_level_argument
+
+    add_log_level_argument(p, "WARNING")
     p.set_defaults(handler=_experiment)
 
 
@@ -191,8 +194,11 @@ def _record_time(
 
 
 def _experiment(args: argparse.Namespace) -> int:
+    import logging
+
     from graspbo_common.errors import GraspboError
 
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     from graspbo.experiments.report import write_report
     from graspbo.experiments.settings import plan_for
 

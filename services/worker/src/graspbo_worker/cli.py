@@ -9,7 +9,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from graspbo_common.cli_types import SEED, add_noise_arguments, int_at_least, int_in, worker_count
+from graspbo_common.cli_types import (
+    SEED,
+    add_log_level_argument,
+    add_noise_arguments,
+    int_at_least,
+    int_in,
+    worker_count,
+)
 from graspbo_common.mesh_cli import add_object_file_arguments, load_object_file
 from graspbo_common.mesh_object import MeshObject
 from graspbo_common.protocol import MAX_EXECUTIONS
@@ -84,6 +91,7 @@ def _register_scan(sub: Any) -> None:
     scan.add_argument("--out", type=Path, required=True, help="output .npz")
     scan.add_argument("--png", type=Path, default=None, help="heat map (2-D) or curve (1-D)")
     scan.add_argument("--quiet", action="store_true", help="no progress line (rate, ETA)")
+    add_log_level_argument(scan, "WARNING")
     scan.add_argument(
         "--workers",
         type=worker_count,
@@ -322,6 +330,9 @@ def _robust_settings(args: argparse.Namespace) -> Any:
 
 
 def _scan(args: argparse.Namespace) -> int:
+    import logging
+
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     from graspbo_common.grasping import (
         check_closure,
         check_dynamic_options,
