@@ -114,13 +114,14 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     _config_argument(g)
     g.add_argument(
         "--max-trials",
-        "--trials",
-        dest="max_trials",
         type=TRIALS,
         default=None,
         help=f"trial budget (default {DEFAULT_MAX_TRIALS}, at most 10^6; with --resume: the run's "
         "own; --trials is the same option)",
     )
+    # The other name users reach for (`graspbo optimize` calls it --trials); separate, so that
+    # an error names the flag that was typed.
+    g.add_argument("--trials", dest="max_trials", type=TRIALS, default=None, help=argparse.SUPPRESS)
     g.add_argument("--out", type=Path, default=None, help="runs folder (default runs/)")
     g.add_argument("--run-id", default=None, help="default: date-time-object-seed-random")
     g.add_argument(

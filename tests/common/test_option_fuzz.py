@@ -118,5 +118,4 @@ def test_a_refused_value_is_one_line_and_nothing_runs(
     assert stopped.value.code == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and len(err.splitlines()) == 1, err
-    # argparse names an option with aliases by all of them: --max-trials/--trials.
-    assert f"argument {'/'.join(action.option_strings)}: " in err, err
+    assert f"argument {flag}: " in err, err

@@ -158,7 +158,7 @@ IGNORED = [
     ("run", ["--resume", "runs/r1", "--out", "elsewhere"],
      "--out elsewhere: a resumed run stays in its own folder (runs/r1); leave --out out"),
     ("worker", ["--allow", "no_such_module_here:f"],
-     "--allow 'no_such_module_here:f': no module 'no_such_module_here' on this worker's path"),
+     "--allow 'no_such_module_here:f': objective module 'no_such_module_here' does not import"),
     ("worker", ["--allow", "json.dumps"], "--allow 'json.dumps': expected MODULE:FUNCTION"),
 ]  # fmt: skip
 

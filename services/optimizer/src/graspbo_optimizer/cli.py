@@ -308,12 +308,11 @@ def register(sub: Any) -> None:
     p.add_argument("--space", default=None, help="TOML file with the parameter space")
     p.add_argument(
         "--trials",
-        "--max-trials",
-        dest="trials",
         type=TRIALS,
         default=40,
         help="trial budget (default 40; at most 10^6; --max-trials is the same option)",
     )
+    p.add_argument("--max-trials", dest="trials", type=TRIALS, default=40, help=argparse.SUPPRESS)
     p.add_argument(
         "--trial-timeout",
         type=TIMEOUT_S,
