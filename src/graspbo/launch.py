@@ -94,19 +94,34 @@ def _objective_arguments(p: argparse.ArgumentParser) -> None:
     add_grasping_arguments(g)
 
 
+def _config_argument(g: Any) -> None:
+    g.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE.toml",
+        help="options from a file (option = value, as runs/<id>/config.toml holds them); "
+        "the command line overrides it",
+    )
+
+
 def _run_arguments(p: argparse.ArgumentParser) -> None:
     from graspbo_optimizer.cli import add_bo_arguments
 
     _objective_arguments(p)
     add_bo_arguments(p)
     g = p.add_argument_group("run")
+    _config_argument(g)
     g.add_argument(
         "--max-trials",
         type=TRIALS,
         default=None,
         help=f"trial budget (default {DEFAULT_MAX_TRIALS}, at most 10^6; with --resume: the run's "
-        "own)",
+        "own; --trials is the same option)",
     )
+    # The other name users reach for (`graspbo optimize` calls it --trials); separate, so that
+    # an error names the flag that was typed.
+    g.add_argument("--trials", dest="max_trials", type=TRIALS, default=None, help=argparse.SUPPRESS)
     g.add_argument("--out", type=Path, default=None, help="runs folder (default runs/)")
     g.add_argument("--run-id", default=None, help="default: date-time-object-seed-random")
     g.add_argument(
@@ -232,8 +247,8 @@ def _recorders(
 
 
 def register(sub: Any) -> None:
+    from graspbo_common.cli_types import add_log_level_argument
     from graspbo_common.zenoh_config import add_zenoh_config_argument
-    from graspbo_worker.service import add_arguments as add_worker_arguments
 
     run = sub.add_parser(
         "run",
@@ -256,14 +271,35 @@ def register(sub: Any) -> None:
         metavar="RUN_DIR",
         help="continue runs/<run-id> from its journal",
     )
+    add_log_level_argument(run, "WARNING")
     run.set_defaults(handler=cmd_run)
 
     opt = sub.add_parser("optimizer", help="run an optimisation against a running router")
     _run_arguments(opt)
-    opt.add_argument("--connect", action="append", default=None, metavar="ENDPOINT")
-    opt.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR")
+    opt.add_argument(
+        "--connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help="the router to reach (default tcp/127.0.0.1:7447; repeatable)",
+    )
+    opt.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="RUN_DIR",
+        help="continue runs/<run-id> from its journal",
+    )
     add_zenoh_config_argument(opt)
+    add_log_level_argument(opt, "INFO")
     opt.set_defaults(handler=cmd_optimizer)
+    _register_router_and_worker(sub)
+
+
+def _register_router_and_worker(sub: Any) -> None:
+    from graspbo_common.cli_types import add_log_level_argument
+    from graspbo_common.zenoh_config import add_zenoh_config_argument
+    from graspbo_worker.service import add_arguments as add_worker_arguments
 
     router = sub.add_parser("router", help="a Zenoh router for optimiser and workers")
     router.add_argument(
@@ -274,6 +310,7 @@ def register(sub: Any) -> None:
         help="default tcp/127.0.0.1:7447 (or the file's); tcp/0.0.0.0:7447 for other hosts",
     )
     add_zenoh_config_argument(router)
+    add_log_level_argument(router, "WARNING")
     router.set_defaults(handler=cmd_router)
 
     worker = sub.add_parser("worker", help="a grasp worker serving trials until stopped")
@@ -283,7 +320,7 @@ def register(sub: Any) -> None:
 
 # --------------------------------------------------------------------- settings
 def settings_from(args: argparse.Namespace) -> Any:
-    from graspbo_common.objective import load_objective
+    from graspbo_common.objective import objective_space
     from graspbo_common.protocol import ObjectiveSpec
     from graspbo_common.space import ParameterError, ParameterSpace
     from graspbo_optimizer.cli import bo_config_from
@@ -307,7 +344,7 @@ def settings_from(args: argparse.Namespace) -> Any:
     else:
         # Read here, on the operator's host; the workers get the space itself in each request.
         given = None if args.space is None else ParameterSpace.from_toml(args.space)
-        space = load_objective(args.objective, given).space
+        space = objective_space(args.objective, given)
         try:
             objective = ObjectiveSpec(
                 args.objective, space=None if given is None else ObjectiveSpec.inline(given)
@@ -396,37 +433,29 @@ def default_run_id(label: str, seed: int) -> str:
 
 
 class ProgressLine:
-    """One status line on stderr: redrawn in place on a terminal, every 10 % otherwise."""
+    """The run's status line on stderr (trials, rate, ETA, best, workers):
+    :class:`graspbo_common.progress.ProgressMeter`."""
 
     def __init__(self, quiet: bool) -> None:
         self.quiet = quiet
-        self.tty = sys.stderr.isatty()
-        self._last = ""
-        self._printed_decile = -1
+        self._meter: Any = None
 
     def __call__(self, p: Any) -> None:
         if self.quiet:
             return
+        if self._meter is None:
+            from graspbo_common.progress import ProgressMeter
+
+            self._meter = ProgressMeter(p.max_trials, "run")
         best = "-" if p.best is None else f"{p.best:.5g}"
-        line = (
-            f"trials {p.complete + p.failed}/{p.max_trials}  best {best}  "
-            f"in flight {p.in_flight}  live workers {p.workers}"
+        self._meter.update(
+            p.complete + p.failed,
+            f"best {best}  in flight {p.in_flight}  live workers {p.workers}",
         )
-        if line == self._last:
-            return
-        self._last = line
-        if self.tty:
-            sys.stderr.write("\r" + line.ljust(78))
-            sys.stderr.flush()
-        else:
-            decile = (10 * (p.complete + p.failed)) // max(p.max_trials, 1)
-            if decile > self._printed_decile:
-                self._printed_decile = decile
-                print(line, file=sys.stderr, flush=True)
 
     def close(self) -> None:
-        if self.tty and not self.quiet and self._last:
-            sys.stderr.write("\n")
+        if self._meter is not None:
+            self._meter.close()
 
 
 def _print_summary(summary: dict[str, Any], run_dir: Path, as_json: bool) -> None:
@@ -666,7 +695,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     import zenoh
     from graspbo_common.zenoh_config import session_config
 
-    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s")
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     if args.workers < 1:
         raise GraspboError(f"--workers must be >= 1, got {args.workers}")
     cores = os.cpu_count() or 1
@@ -806,13 +835,28 @@ def _open_service(
         observers=_recorders(args, run_dir, processes),
     )
     service.start_new()
+    _write_config(args, run_dir)
     return service
+
+
+def _write_config(args: argparse.Namespace, run_dir: Path) -> None:
+    """``runs/<id>/config.toml``: the run's options, for ``--config`` to repeat the run."""
+    from graspbo_common.config_file import config_text
+    from graspbo_common.writable import write_atomically
+
+    parser = getattr(args, "parser_of_command", None)
+    tokens = getattr(args, "command_line", None)
+    if parser is None or tokens is None:
+        return  # started from Python, not from the command line
+    failure = write_atomically(run_dir / "config.toml", config_text(parser, tokens).encode())
+    if failure is not None:
+        log.warning("%s could not be written: %s", run_dir / "config.toml", failure)
 
 
 def cmd_optimizer(args: argparse.Namespace) -> int:
     from graspbo_common.zenoh_config import DEFAULT_ENDPOINT, open_session, session_config
 
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     progress = ProgressLine(args.quiet or args.json)
     plan, settings = _plan(args)
     if plan is not None and plan.finished:
@@ -832,6 +876,7 @@ def cmd_router(args: argparse.Namespace) -> int:
         session_config,
     )
 
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     listen = args.listen or (None if args.zenoh_config else [DEFAULT_ENDPOINT])
     config = session_config("router", listen=listen, config_file=args.zenoh_config)
     stop = threading.Event()

@@ -40,8 +40,10 @@ __all__ = [
     "TrialEventKind",
     "TrialRequest",
     "TrialResult",
+    "WorkerInfo",
     "decode_reply",
     "decode_request",
+    "decode_worker_info",
     "encode",
     "non_finite_field",
 ]
@@ -65,14 +67,18 @@ class PoseNoiseSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     output_sigma: float = 0.0
 
 
-class ParameterSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+class ParameterSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True, omit_defaults=True):
     """One parameter of a space a request carries: ``low <= value <= high``, ``name`` an
     identifier, both bounds finite (checked as :class:`~graspbo_common.space.Parameter`
-    checks them, also when a payload is decoded)."""
+    checks them, also when a payload is decoded). ``type`` and ``log`` are sent only when
+    they are not the defaults (a float on a linear scale), so such a space's requests read
+    as they did before integers."""
 
     name: Annotated[str, msgspec.Meta(min_length=1, max_length=MAX_PARAMETER_NAME)]
     low: float
     high: float
+    kind: str = msgspec.field(default="float", name="type")
+    log: bool = False
 
     def __post_init__(self) -> None:
         # Raised while decoding, a ValueError is the payload's validation error, with its path.
@@ -83,7 +89,7 @@ class ParameterSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
                 f"parameter name {self.name[:16]!r}... has {len(self.name)} characters: "
                 f"expected at most {MAX_PARAMETER_NAME}"
             )
-        Parameter(self.name, self.low, self.high)
+        Parameter(self.name, self.low, self.high, kind=self.kind, log=self.log)
 
 
 _InlineSpace = Annotated[
@@ -136,12 +142,16 @@ class ObjectiveSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
         """The space the request carries, or None for the objective's own."""
         if self.space is None:
             return None
-        return ParameterSpace(tuple(Parameter(p.name, p.low, p.high) for p in self.space))
+        return ParameterSpace(
+            tuple(Parameter(p.name, p.low, p.high, kind=p.kind, log=p.log) for p in self.space)
+        )
 
     @staticmethod
     def inline(space: ParameterSpace) -> tuple[ParameterSpec, ...]:
         """``space`` as a request carries it (names and bounds; units stay with the run)."""
-        return tuple(ParameterSpec(p.name, p.low, p.high) for p in space.parameters)
+        return tuple(
+            ParameterSpec(p.name, p.low, p.high, kind=p.kind, log=p.log) for p in space.parameters
+        )
 
 
 MAX_EXECUTIONS = 1024
@@ -193,6 +203,8 @@ class TrialResult(msgspec.Struct, frozen=True, tag="trial_result"):
     diagnostics: dict[str, Any] = {}
     grasp: GraspData | None = None
     version: int = PROTOCOL_VERSION
+    # False: the objective met its value but broke the user's constraint (objective_outcome).
+    feasible: bool = True
 
 
 class TrialError(msgspec.Struct, frozen=True, tag="trial_error"):
@@ -221,6 +233,24 @@ class TrialEvent(msgspec.Struct, frozen=True, tag="trial_event"):
     version: int = PROTOCOL_VERSION
 
 
+MAX_SERVED = 1024
+
+
+class WorkerInfo(msgspec.Struct, frozen=True, tag="worker_info", forbid_unknown_fields=True):
+    """What a worker answers on ``graspbo/v1/worker/<id>/serves``: the objectives it
+    evaluates (``grasp``, the synthetic ones, each ``--allow`` entry), so that an optimiser
+    can tell before its first trial whether any live worker serves its objective."""
+
+    worker_id: str
+    serves: tuple[str, ...]
+    evaluator: str = "graspbo_worker.evaluator:TrialEvaluator"
+    version: int = PROTOCOL_VERSION
+
+    def __post_init__(self) -> None:
+        if len(self.serves) > MAX_SERVED:
+            raise msgspec.ValidationError(f"a worker serves at most {MAX_SERVED} objectives")
+
+
 def _enc_hook(obj: Any) -> Any:
     # NumPy scalars and arrays reach the protocol from the simulator and user objectives.
     if hasattr(obj, "tolist"):
@@ -231,6 +261,7 @@ def _enc_hook(obj: Any) -> Any:
 _encoder = msgspec.json.Encoder(enc_hook=_enc_hook)
 _request_decoder = msgspec.json.Decoder(TrialRequest)
 _reply_decoder = msgspec.json.Decoder(TrialResult | TrialError)
+_info_decoder = msgspec.json.Decoder(WorkerInfo)
 
 
 def encode(message: msgspec.Struct) -> bytes:
@@ -267,6 +298,13 @@ def decode_request(payload: bytes) -> TrialRequest:
         return _check_version(_request_decoder.decode(payload))
     except (msgspec.DecodeError, msgspec.ValidationError) as exc:
         raise ProtocolError(f"not a trial request: {exc}") from None
+
+
+def decode_worker_info(payload: bytes) -> WorkerInfo:
+    try:
+        return _check_version(_info_decoder.decode(payload))
+    except (msgspec.DecodeError, msgspec.ValidationError) as exc:
+        raise ProtocolError(f"not a worker's info: {exc}") from None
 
 
 def decode_reply(payload: bytes) -> TrialResult | TrialError:

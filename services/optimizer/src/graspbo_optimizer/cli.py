@@ -20,7 +20,13 @@ from graspbo_common.errors import GraspboError
 def add_bo_arguments(parser: argparse.ArgumentParser) -> None:
     """The optimiser's options, shared by every command that runs an optimiser."""
     g = parser.add_argument_group("optimiser")
-    for add in (_strategy_arguments, _design_arguments, _model_arguments, _stop_arguments):
+    for add in (
+        _strategy_arguments,
+        _design_arguments,
+        _model_arguments,
+        _prior_arguments,
+        _stop_arguments,
+    ):
         add(g)
 
 
@@ -98,7 +104,12 @@ def _design_arguments(g: Any) -> None:
         f"or a fixed number in {XI_FIXED.describe()} (default: the BOConfig default)",
     )
     g.add_argument("--n-initial", type=TRIALS, default=None, help="trials before the GP is used")
-    g.add_argument("--initial-design", choices=["random", "center", "sobol"], default=None)
+    g.add_argument(
+        "--initial-design",
+        choices=["random", "center", "sobol"],
+        default=None,
+        help="where the --n-initial first trials go (default sobol; the paper: one random)",
+    )
 
 
 def _model_arguments(g: Any) -> None:
@@ -131,7 +142,12 @@ def _model_arguments(g: Any) -> None:
         default=None,
         help=NOISE_VARIANCE.help("the observation noise variance, standardised units"),
     )
-    g.add_argument("--refit-every", type=TRIALS, default=None)
+    g.add_argument(
+        "--refit-every",
+        type=TRIALS,
+        default=None,
+        help="trials between hyperparameter fits after the first 30 (default 5)",
+    )
     g.add_argument(
         "--hyperprior",
         choices=["none", "botorch", "noise"],
@@ -145,6 +161,18 @@ def _model_arguments(g: Any) -> None:
         help="the grasp a run reports: the best observation (default) or the observed point "
         "with the best GP posterior mean",
     )
+    g.add_argument(
+        "--failure-model",
+        choices=["pessimistic", "constrained", "none"],
+        default=None,
+        help="where trials fail, learnt by a GP classifier: EI x P(feasible) (constrained), "
+        "also believing the worst value at failed points (pessimistic, the default), or not "
+        "at all, only avoiding the failed points (none)",
+    )
+
+
+def _prior_arguments(g: Any) -> None:
+    """Log-normal priors replacing the named hyperprior's terms."""
     g.add_argument(
         "--lengthscale-prior",
         default=None,
@@ -167,7 +195,12 @@ def _stop_arguments(g: Any) -> None:
         default=None,
         help=STOP_EI.help("stop when max EI < this x signal sd"),
     )
-    g.add_argument("--direct", choices=["batch", "scipy"], default=None)
+    g.add_argument(
+        "--direct",
+        choices=["batch", "scipy"],
+        default=None,
+        help="DIRECT's implementation: graspbo's batched one (default) or SciPy's",
+    )
     g.add_argument(
         "--stop-rule",
         choices=["paper", "robust"],
@@ -175,7 +208,13 @@ def _stop_arguments(g: Any) -> None:
         help="paper: stop when EI is spent; robust: spent on --stop-patience asks in a row, "
         "after 5 x d trials, never on a degenerate fit",
     )
-    g.add_argument("--stop-patience", type=TRIALS, default=None, metavar="K")
+    g.add_argument(
+        "--stop-patience",
+        type=TRIALS,
+        default=None,
+        metavar="K",
+        help="robust stop rule: asks in a row with EI spent before stopping (default 3)",
+    )
 
 
 def bo_config_from(args: argparse.Namespace) -> Any:
@@ -205,6 +244,7 @@ def bo_changes(args: argparse.Namespace) -> dict[str, Any]:
         ("stop_patience", "stop_patience"),
         ("hyperprior", "hyperprior"),
         ("incumbent", "incumbent"),
+        ("failure_model", "failure_model"),
     ]:
         if getattr(args, arg) is not None:
             changes[key] = getattr(args, arg)
@@ -267,8 +307,12 @@ def register(sub: Any) -> None:
     p.add_argument("--objective", required=True, help="built-in name or package.module:function")
     p.add_argument("--space", default=None, help="TOML file with the parameter space")
     p.add_argument(
-        "--trials", type=TRIALS, default=40, help="trial budget (default 40; at most 10^6)"
+        "--trials",
+        type=TRIALS,
+        default=40,
+        help="trial budget (default 40; at most 10^6; --max-trials is the same option)",
     )
+    p.add_argument("--max-trials", dest="trials", type=TRIALS, default=40, help=argparse.SUPPRESS)
     p.add_argument(
         "--trial-timeout",
         type=TIMEOUT_S,

@@ -17,8 +17,14 @@ one random point; selectable). Strategy ``random``: uniform trials.
 Pending trials (asked, not yet told) are handled by the Kriging believer: the GP is
 conditioned on its own posterior mean at each pending point, which leaves the mean unchanged
 but collapses the variance there, so EI sends the next worker elsewhere. Failed trials (the
-objective raised, or returned NaN or inf) are recorded and never shown to the GP; proposals
-avoid their points and the pending ones.
+objective raised, or returned NaN or inf) are recorded and never shown to the GP; once there
+are failed and complete trials, a GP classifier of feasibility learns from both and the
+acquisition is EI x P(feasible) (:mod:`graspbo_optimizer.feasibility`; ``failure_model``
+``"pessimistic"`` also has the acquisition's GP believe the worst observed value at the failed
+points, ``"none"`` only avoids them). Proposals avoid the failed points and the pending ones.
+An objective may also return ``{"value": v, "feasible": False}`` (a user's constraint broken:
+a collision, a limit): the value goes to the GP, the point to the classifier as infeasible
+(and, pessimistic, the acquisition believes the worst value there too); it is never the best.
 
 Stop rule (``stop_rule``): ``paper`` stops once at least ``min_trials`` trials are complete
 and the best EI it can find is below ``stop_ei`` times the GP's signal standard deviation
@@ -34,6 +40,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -49,6 +56,11 @@ from graspbo_optimizer.expected_improvement import (
     expected_improvement,
     exploration_margin,
     log_expected_improvement,
+)
+from graspbo_optimizer.feasibility import (
+    FAILURE_MODELS,
+    FailureModel,
+    FeasibilityClassifier,
 )
 from graspbo_optimizer.gaussian_process import GaussianProcess, Hyperparameters
 from graspbo_optimizer.hyperprior import (
@@ -73,6 +85,7 @@ __all__ = ["BOConfig", "Optimizer", "OptimizerError", "Proposal", "Trial", "Tria
 Array = NDArray[np.float64]
 log = logging.getLogger(__name__)
 Strategy = Literal["bo", "ubo", "random"]
+Direction = Literal["maximize", "minimize"]
 TrialState = Literal["pending", "complete", "failed"]
 StopReason = Literal["ei", "budget"]
 IncumbentRule = Literal["observed", "posterior_mean", "unscented_mean"]
@@ -134,6 +147,9 @@ class BOConfig:
     ubo_alpha: float = 0.0
     min_distance: float = 1e-3
     blas_threads: int | None = 1
+    # Where trials fail: learnt by a GP classifier (EI x P(feasible)), or not ("none": the
+    # failed points are only avoided); bench/failure_model.py measures the three.
+    failure_model: FailureModel = "pessimistic"
 
     def __post_init__(self) -> None:
         if self.ard not in (True, False, "auto"):
@@ -173,6 +189,11 @@ class BOConfig:
             )
         if not (math.isfinite(self.ubo_alpha) and 0.0 <= self.ubo_alpha <= 1.0):
             raise OptimizerError(f"ubo_alpha must be in [0, 1], got {self.ubo_alpha}")
+        if self.failure_model not in FAILURE_MODELS:
+            raise OptimizerError(
+                f"unknown failure model {self.failure_model!r}: expected one of "
+                f"{', '.join(FAILURE_MODELS)}"
+            )
         if self.hyperprior not in HYPERPRIORS:
             raise OptimizerError(
                 f"unknown hyperprior {self.hyperprior!r}: expected one of {', '.join(HYPERPRIORS)}"
@@ -208,6 +229,8 @@ class Proposal:
     seconds: float
     hyperparameters: dict[str, Any] | None
     source: Literal["initial", "ei", "random"]
+    # P(feasible) at the point when the failure model was used (max_ei then includes it).
+    p_feasible: float | None = None
 
 
 @dataclass
@@ -220,6 +243,8 @@ class TrialRecord:
     error: str | None = None
     ask_seconds: float = 0.0
     proposal: Proposal | None = field(default=None, repr=False)
+    # A complete trial that broke the user's constraint: in the GP, never the best.
+    feasible: bool = True
 
     def as_best(self) -> dict[str, Any]:
         """The ``best`` entry of run outputs: ``{params, value, trial}``."""
@@ -235,9 +260,13 @@ class TrialRecord:
         }
         if self.error is not None:
             out["error"] = self.error
+        if not self.feasible:
+            out["feasible"] = False
         if self.proposal is not None and self.proposal.source == "ei":
             out["max_ei"] = self.proposal.max_ei
             out["xi"] = self.proposal.xi
+            if self.proposal.p_feasible is not None:
+                out["p_feasible"] = self.proposal.p_feasible
         return out
 
 
@@ -250,9 +279,16 @@ class Optimizer:
         strategy: Strategy = "bo",
         seed: int | None = None,
         config: BOConfig | None = None,
+        direction: Direction = "maximize",
     ) -> None:
         if strategy not in ("bo", "ubo", "random"):
             raise OptimizerError(f"unknown strategy {strategy!r}: expected bo, ubo or random")
+        if direction not in ("maximize", "minimize"):
+            raise OptimizerError(f"unknown direction {direction!r}: expected maximize or minimize")
+        self.direction: Direction = direction
+        # The model maximises; a minimised objective reaches it negated (values are kept and
+        # reported as told).
+        self._sign = 1.0 if direction == "maximize" else -1.0
         self.space = space
         self.strategy: Strategy = strategy
         self.config = config or BOConfig()
@@ -292,6 +328,10 @@ class Optimizer:
         self._spent_asks = 0  # consecutive proposals with EI below the stop threshold
         self._counted: Proposal | None = None
         self.stop_detail: str | None = None
+        self._feasibility: FeasibilityClassifier | None = None
+        self._feasibility_at = 0  # trials (complete + failed) the classifier was fitted on
+        self._feasibility_grid_at = 0  # ... and the last time its grid was searched
+        self._feasibility_said = ""
 
     # ----------------------------------------------------------------- state
     @property
@@ -316,7 +356,8 @@ class Optimizer:
 
     @property
     def best(self) -> TrialRecord | None:
-        """The complete trial with the highest observed value (first one on ties)."""
+        """The feasible complete trial with the best observed value (the highest, or the
+        lowest when minimising; the first one on ties)."""
         return self._best
 
     def incumbent(self, rule: IncumbentRule | None = None) -> TrialRecord | None:
@@ -337,7 +378,10 @@ class Optimizer:
                 mean = unscented_mean(gp.posterior, X, self._sigma)
             else:
                 mean, _ = gp.posterior(X)
-        best = max(range(len(F)), key=lambda i: (float(mean[i]), -i))
+        feasible = [i for i, r in enumerate(self._told) if r.feasible]
+        if not feasible:
+            return None
+        best = max(feasible, key=lambda i: (float(mean[i]), -i))
         return self._told[best]
 
     @property
@@ -386,6 +430,33 @@ class Optimizer:
             return None
         return {**chosen.as_best(), "rule": self.incumbent_rule}
 
+    # ------------------------------------------------------------ on disk
+    def save(self, path: str | Path) -> Path:
+        """Write the study (every trial and the settings) to ``path``:
+        :mod:`graspbo_optimizer.study`."""
+        from graspbo_optimizer.study import save_study
+
+        return save_study(self, path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Optimizer:
+        """The optimiser a :meth:`save` wrote, its trials told again."""
+        from graspbo_optimizer.study import load_study
+
+        return load_study(path)
+
+    def to_csv(self, path: str | Path | None = None) -> str:
+        """The trials as CSV text (also written to ``path`` if given); no pandas needed."""
+        from graspbo_optimizer.study import write_csv
+
+        return write_csv(self, path)
+
+    def trials_dataframe(self) -> Any:
+        """The trials as a pandas DataFrame (needs pandas)."""
+        from graspbo_optimizer.study import trials_dataframe
+
+        return trials_dataframe(self)
+
     # --------------------------------------------------------------- ask/tell
     def ask(self) -> Trial:
         """The next trial to run; accounts for every pending trial."""
@@ -396,14 +467,19 @@ class Optimizer:
         self._next_id += 1
         unit = np.clip(proposal.unit, 0.0, 1.0)
         params = self.space.from_unit(unit)
+        if not self.space.plain:
+            # The model sees the point the objective gets: an integer at its cell.
+            unit = self.space.to_unit(params)
         ask_seconds = proposal.seconds + (time.perf_counter() - started)
         self._records[trial_id] = TrialRecord(
             trial=trial_id, params=params, unit=unit, ask_seconds=ask_seconds, proposal=proposal
         )
         return Trial(trial=trial_id, params=params, unit=unit)
 
-    def tell(self, trial: int, value: float) -> TrialRecord:
-        """Report the quality of a trial; NaN or inf marks the trial failed."""
+    def tell(self, trial: int, value: float, feasible: bool = True) -> TrialRecord:
+        """Report the quality of a trial; NaN or inf marks the trial failed. ``feasible``
+        False: the point broke the user's constraint (the GP learns the value, the failure
+        model the constraint; it is never the best)."""
         record = self._pending_record(trial)
         try:
             value = objective_value(value)
@@ -411,11 +487,14 @@ class Optimizer:
             return self.tell_failed(trial, str(exc))
         record.state = "complete"
         record.value = value
-        best = self._best
-        if best is None or (value, -trial) > (best.value, -best.trial):
+        record.feasible = bool(feasible)
+        best, score = self._best, self._sign * value
+        if record.feasible and (
+            best is None or (score, -trial) > (self._sign * (best.value or 0.0), -best.trial)
+        ):
             self._best = record
         self._X.append(record.unit)
-        self._y.append(value)
+        self._y.append(score)
         self._told.append(record)
         self._proposal = None
         return record
@@ -429,7 +508,11 @@ class Optimizer:
         return record
 
     def add_trial(
-        self, params: dict[str, float], value: float | None = None, error: str | None = None
+        self,
+        params: dict[str, float],
+        value: float | None = None,
+        error: str | None = None,
+        feasible: bool = True,
     ) -> TrialRecord:
         """Insert a trial that was run elsewhere (resuming a journal, warm-starting)."""
         unit = self.space.to_unit(params)
@@ -441,7 +524,7 @@ class Optimizer:
         if error is not None:
             return self.tell_failed(trial_id, error)
         if value is not None:
-            return self.tell(trial_id, value)
+            return self.tell(trial_id, value, feasible)
         self._proposal = None
         return self._records[trial_id]
 
@@ -499,6 +582,62 @@ class Optimizer:
 
     def _propose_unlimited(self) -> Proposal:
         started = time.perf_counter()
+        early = self._model_free_proposal(started)
+        if early is not None:
+            return early
+        gp = self.model()
+        xi = exploration_margin(
+            self.config.xi_mode, gp.quadratic_form(), gp.n, self.config.xi_fixed
+        )
+        feasible_rows = [r.feasible for r in self._told]
+        # EI improves on the best feasible value (on the best of all before any is feasible:
+        # the failure model then has nothing feasible to contrast either).
+        f_max = float(gp.F[feasible_rows].max() if any(feasible_rows) else gp.F.max())
+        pending = [r.unit for r in self.trials if r.state == "pending"]
+        failed = [r.unit for r in self.trials if r.state == "failed"]
+        infeasible = [r.unit for r in self._told if not r.feasible]
+        believer, feasibility = self._acquisition_model(gp, pending, failed + infeasible)
+        sigma, alpha = self._sigma, self.config.ubo_alpha
+
+        def log_ei(U: Array) -> Array:
+            if sigma is not None:
+                return unscented_log_expected_improvement(
+                    believer.posterior, U, f_max, xi, sigma, alpha
+                )
+            mean, var = believer.posterior(U)
+            return log_expected_improvement(mean, var, f_max, xi)
+
+        def negative_log_acquisition(U: Array) -> Array:
+            value = log_ei(U)
+            if feasibility is not None:
+                value = value + feasibility.log_probability(U)
+            return -value
+
+        minimise = direct_minimize if self.config.direct == "batch" else scipy_direct_minimize
+        result = minimise(
+            negative_log_acquisition,
+            self.space.dim,
+            maxfun=self.config.direct_maxfun_per_dim * self.space.dim,
+        )
+        unit = self._choose(result.X, result.f, pending + failed)
+        max_ei = self._ei_at(unit, believer, f_max, xi)
+        p_feasible = None
+        if feasibility is not None:
+            p_feasible = float(feasibility.probability(unit.reshape(1, -1))[0])
+            max_ei *= p_feasible
+        return Proposal(
+            unit=unit,
+            max_ei=max_ei,
+            xi=xi,
+            seconds=time.perf_counter() - started,
+            hyperparameters=self.hyperparameters.to_dict(),
+            source="ei",
+            p_feasible=p_feasible,
+        )
+
+    def _model_free_proposal(self, started: float) -> Proposal | None:
+        """A random-strategy trial, or one of the initial design (or uniform while nothing
+        has completed); None once the model proposes."""
         issued = len(self._records)
         if self.strategy == "random":
             unit = self._rng.uniform(0.0, 1.0, self.space.dim)
@@ -512,51 +651,84 @@ class Optimizer:
             return Proposal(
                 unit, math.nan, math.nan, time.perf_counter() - started, None, "initial"
             )
-        gp = self.model()
-        xi = exploration_margin(
-            self.config.xi_mode, gp.quadratic_form(), gp.n, self.config.xi_fixed
-        )
-        f_max = float(gp.F.max())
-        pending = [r.unit for r in self.trials if r.state == "pending"]
-        failed = [r.unit for r in self.trials if r.state == "failed"]
+        return None
+
+    def _ei_at(self, unit: Array, believer: GaussianProcess, f_max: float, xi: float) -> float:
+        """EI (UBO: unscented EI) at one point."""
+        U = unit.reshape(1, -1)
+        if self._sigma is not None:
+            return float(
+                unscented_expected_improvement(
+                    believer.posterior, U, f_max, xi, self._sigma, self.config.ubo_alpha
+                )[0]
+            )
+        mean, var = believer.posterior(U)
+        return float(expected_improvement(mean, var, f_max, xi)[0])
+
+    def _acquisition_model(
+        self, gp: GaussianProcess, pending: list[Array], failed: list[Array]
+    ) -> tuple[GaussianProcess, FeasibilityClassifier | None]:
+        """The GP the acquisition reads (the Kriging believer at the pending points; with the
+        pessimistic failure model, the worst value at the ``failed`` ones) and the feasibility
+        classifier, if there is one."""
         believer = gp
         for x in pending:
             mean, _ = believer.posterior(x.reshape(1, -1))
             believer = believer.with_observation(x, float(mean[0]))
+        feasibility = self.feasibility()
+        if feasibility is not None and self.config.failure_model == "pessimistic":
+            # Nothing will ever be learnt of f at a failed point, and an infeasible one is no
+            # answer whatever its value: the acquisition's model believes the worst observed
+            # value there, so that neither the variance nor the mean draws the next trial to
+            # it (measured: bench/failure_model.py; the classifier alone is too soft to stop
+            # EI from probing past a sharp boundary).
+            worst = float(gp.F.min())
+            for x in failed:
+                believer = believer.with_observation(x, worst)
+        return believer, feasibility
 
-        sigma, alpha = self._sigma, self.config.ubo_alpha
-
-        def negative_log_ei(U: Array) -> Array:
-            if sigma is not None:
-                return -unscented_log_expected_improvement(
-                    believer.posterior, U, f_max, xi, sigma, alpha
+    def feasibility(self) -> FeasibilityClassifier | None:
+        """The classifier of where trials fail, on every complete and failed trial; None
+        without failures (EI alone, as before), with ``failure_model="none"``, or when every
+        trial failed (nothing to contrast: proposals then avoid the failed points only)."""
+        if self.config.failure_model == "none":
+            return None
+        done = [r for r in self.trials if r.state != "pending"]
+        ok = np.array([r.state == "complete" and r.feasible for r in done])
+        failed = len(done) - int(ok.sum())
+        if failed == 0 or failed == len(done):
+            if failed:
+                self._say(
+                    "every trial so far failed or was infeasible: no feasibility model, "
+                    "failed points avoided"
                 )
-            mean, var = believer.posterior(U)
-            return -log_expected_improvement(mean, var, f_max, xi)
+            self._feasibility = None
+            return None
+        if self._feasibility is not None and self._feasibility_at == len(done):
+            return self._feasibility
+        cfg, n = self.config, len(done)
+        keep = None
+        if self._feasibility is not None and not (
+            n <= cfg.refit_until or n - self._feasibility_grid_at >= cfg.refit_every
+        ):
+            keep = self._feasibility.hyperparameters
+        X = np.array([r.unit for r in done])
+        with blas_threads(cfg.blas_threads):
+            self._feasibility = FeasibilityClassifier(X, ok, keep)
+        self._feasibility_at = n
+        if keep is None:
+            self._feasibility_grid_at = n
+        self._say(
+            f"feasibility model on {n - failed} feasible and {failed} failed or infeasible trials"
+        )
+        return self._feasibility
 
-        minimise = direct_minimize if self.config.direct == "batch" else scipy_direct_minimize
-        result = minimise(
-            negative_log_ei,
-            self.space.dim,
-            maxfun=self.config.direct_maxfun_per_dim * self.space.dim,
-        )
-        unit = self._choose(result.X, result.f, pending + failed)
-        if sigma is not None:
-            ueis = unscented_expected_improvement(
-                believer.posterior, unit.reshape(1, -1), f_max, xi, sigma, alpha
-            )
-            max_ei = float(ueis[0])
-        else:
-            mean, var = believer.posterior(unit.reshape(1, -1))
-            max_ei = float(expected_improvement(mean, var, f_max, xi)[0])
-        return Proposal(
-            unit=unit,
-            max_ei=max_ei,
-            xi=xi,
-            seconds=time.perf_counter() - started,
-            hyperparameters=self.hyperparameters.to_dict(),
-            source="ei",
-        )
+    def _say(self, message: str) -> None:
+        """Log a change of the failure model's state once, not on every ask."""
+        kind = message.split(" on ", maxsplit=1)[0]
+        if kind != self._feasibility_said:
+            self._feasibility_said = kind
+            log.info("%s", message)
 
     def _choose(self, X: Array, f: Array, avoid: list[Array]) -> Array:
         """The best DIRECT centre not within ``min_distance`` of a pending or failed point."""

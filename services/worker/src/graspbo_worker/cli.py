@@ -9,7 +9,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from graspbo_common.cli_types import SEED, add_noise_arguments, int_at_least, int_in, worker_count
+from graspbo_common.cli_types import (
+    SEED,
+    add_log_level_argument,
+    add_noise_arguments,
+    int_at_least,
+    int_in,
+    worker_count,
+)
 from graspbo_common.mesh_cli import add_object_file_arguments, load_object_file
 from graspbo_common.mesh_object import MeshObject
 from graspbo_common.protocol import MAX_EXECUTIONS
@@ -47,7 +54,12 @@ def _register_evaluate(sub: Any) -> None:
         help="a grasp parameter, e.g. distance_m=0.02 (repeatable; others default to 0)",
     )
     add_noise_arguments(evaluate)
-    evaluate.add_argument("--seed", type=SEED, default=None)
+    evaluate.add_argument(
+        "--seed",
+        type=SEED,
+        default=None,
+        help="seed of the pose and output noise (default: fresh each time; with --robust: 0)",
+    )
     evaluate.add_argument(
         "--robust",
         type=EXECUTIONS,
@@ -69,16 +81,26 @@ def _register_scan(sub: Any) -> None:
     scan.add_argument("--object", default=None, help="object name (see `graspbo objects`)")
     add_object_file_arguments(scan)
     scan.add_argument("--grid", type=int_at_least(2), default=101, help="points per axis")
-    scan.add_argument("--dims", type=int, choices=(1, 2), default=2)
+    scan.add_argument(
+        "--dims",
+        type=int,
+        choices=(1, 2),
+        default=2,
+        help="1: distance only; 2: distance and offset (default)",
+    )
     scan.add_argument("--out", type=Path, required=True, help="output .npz")
     scan.add_argument("--png", type=Path, default=None, help="heat map (2-D) or curve (1-D)")
+    scan.add_argument("--quiet", action="store_true", help="no progress line (rate, ETA)")
+    add_log_level_argument(scan, "WARNING")
     scan.add_argument(
         "--workers",
         type=worker_count,
         default=None,
         help="processes (default: all cores; at most 4 per core)",
     )
-    scan.add_argument("--assets", type=Path, default=None)
+    scan.add_argument(
+        "--assets", type=Path, default=None, help="assets directory (default: the package's)"
+    )
     scan.add_argument(
         "--robust",
         type=EXECUTIONS,
@@ -293,7 +315,24 @@ def _check_scan_size(grid: int, dims: int) -> None:
         )
 
 
+def _robust_settings(args: argparse.Namespace) -> Any:
+    """``--robust N``'s settings (None without it); it needs pose noise."""
+    from graspbo_worker.scan import RobustSettings
+
+    if args.robust is None:
+        return None
+    if not (args.noise_position_m > 0 or args.noise_rotation_rad > 0):
+        raise ParameterError(
+            "--robust needs pose noise to execute the grasps with: --noise-position-m S "
+            "and/or --noise-rotation-rad S"
+        )
+    return RobustSettings(args.robust, args.noise_position_m, args.noise_rotation_rad, args.seed)
+
+
 def _scan(args: argparse.Namespace) -> int:
+    import logging
+
+    logging.basicConfig(level=args.log_level, format="%(asctime)s %(name)s %(message)s")
     from graspbo_common.grasping import (
         check_closure,
         check_dynamic_options,
@@ -301,7 +340,7 @@ def _scan(args: argparse.Namespace) -> int:
         check_touch,
     )
 
-    from graspbo_worker.scan import RobustSettings, plot_scan, scan
+    from graspbo_worker.scan import plot_scan, scan
 
     obj = _grasped(args)
     check_closure(args.closure, args.hand)
@@ -316,16 +355,10 @@ def _scan(args: argparse.Namespace) -> int:
     check_writable_file(out, "--out")
     if args.png is not None:
         check_writable_file(args.png, "--png")
-    robust = None
-    if args.robust is not None:
-        if not (args.noise_position_m > 0 or args.noise_rotation_rad > 0):
-            raise ParameterError(
-                "--robust needs pose noise to execute the grasps with: --noise-position-m S "
-                "and/or --noise-rotation-rad S"
-            )
-        robust = RobustSettings(
-            args.robust, args.noise_position_m, args.noise_rotation_rad, args.seed
-        )
+    robust = _robust_settings(args)
+    from graspbo_common.progress import ProgressMeter
+
+    meter = ProgressMeter(args.grid**args.dims, "scan", unit="grasps", quiet=args.quiet)
     result = scan(
         obj,
         args.grid,
@@ -339,7 +372,9 @@ def _scan(args: argparse.Namespace) -> int:
         hand=args.hand,
         physics=args.physics,
         lift_test=args.lift_test,
+        progress=meter.update,
     )
+    meter.close()
     result.save(out)
     if args.png is not None:
         plot_scan(result, args.png)
