@@ -61,27 +61,16 @@ def cmd_show(args: argparse.Namespace) -> int:
     if args.run is not None:
         spec, params, label, run_dir = _from_run(args.run, args.trial)
     else:
-        spec, params, label, run_dir = _from_options(args), _set_values(args.set), "", None
+        from graspbo_worker.cli import parse_sets
+
+        if not args.set:
+            raise ShowError("show needs RUN, or --object and at least one --set NAME=VALUE")
+        spec, params, label, run_dir = _from_options(args), parse_sets(args.set, "show"), "", None
     evaluation, drawing = _close(spec, params, run_dir)
     caption = _caption(spec, params, evaluation, label)
     _draw(drawing, evaluation.grasp, caption, args.png)
     print(f"{caption.splitlines()[0]} -> {args.png}")
     return 0
-
-
-def _set_values(pairs: list[str]) -> dict[str, float]:
-    out: dict[str, float] = {}
-    for pair in pairs:
-        name, sep, value = pair.partition("=")
-        try:
-            out[name] = float(value)
-        except ValueError:
-            sep = ""
-        if not sep:
-            raise ShowError(f"--set {pair!r}: expected NAME=VALUE, e.g. distance_m=0.02")
-    if not out:
-        raise ShowError("show needs RUN, or --object and at least one --set NAME=VALUE")
-    return out
 
 
 def _from_options(args: argparse.Namespace) -> ObjectiveSpec:
@@ -190,9 +179,16 @@ def _draw(drawing: tuple[Array, Any, Any], grasp: Any, caption: str, png: Path) 
             ax.set_zticks([])
             ax.set_zlabel("")
     fig.suptitle(caption, fontsize=9)
+    _save(fig, png, dpi=120)
+
+
+def _save(fig: Any, png: Path, dpi: int) -> None:
+    """Write the figure (one line if it cannot be) and free it."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     try:
-        fig.savefig(png, dpi=120)
+        fig.savefig(png, dpi=dpi)
     except OSError as exc:
         raise ShowError(f"--png {png}: cannot be written ({exc.strerror or exc})") from None
     finally:
@@ -266,13 +262,7 @@ def draw_catalogue(png: Path) -> None:
         ax.set_title(name.replace("_", " "), fontsize=9)
         ax.tick_params(labelsize=5)
     fig.suptitle("The paper's seven objects (Fig. 3), object frames, one scale (m)", fontsize=10)
-    fig.tight_layout()
-    try:
-        fig.savefig(png, dpi=110)
-    except OSError as exc:
-        raise ShowError(f"--png {png}: cannot be written ({exc.strerror or exc})") from None
-    finally:
-        plt.close(fig)
+    _save(fig, png, dpi=110)
 
 
 def _hand_triangles(hand: Any, link_poses: dict[str, list[float]]) -> list[tuple[Array, Any]]:

@@ -176,7 +176,8 @@ def _objects(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_sets(items: list[str]) -> dict[str, float]:
+def parse_sets(items: list[str], command: str = "evaluate") -> dict[str, float]:
+    """``--set NAME=VALUE`` options as parameters (each once, each a number)."""
     params: dict[str, float] = {}
     for item in items:
         name, sep, value = item.partition("=")
@@ -189,7 +190,7 @@ def _parse_sets(items: list[str]) -> dict[str, float]:
         except ValueError:
             raise ParameterError(f"--set {item!r}: {value!r} is not a number") from None
     if not params:
-        raise ParameterError("evaluate needs at least one --set NAME=VALUE, e.g. distance_m=0.02")
+        raise ParameterError(f"{command} needs at least one --set NAME=VALUE, e.g. distance_m=0.02")
     return params
 
 
@@ -210,7 +211,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     check_procedure(args.procedure)
     check_touch(args.touch_tolerance_m)
     check_dynamic_options(args)
-    params = _parse_sets(args.set)
+    params = parse_sets(args.set)
     validate_grasp(obj, params, args.hand)  # before the engine loads
     noise = PoseNoise(args.noise_position_m, args.noise_rotation_rad, args.noise_output)
     if args.robust is not None and not (args.noise_position_m > 0 or args.noise_rotation_rad > 0):
