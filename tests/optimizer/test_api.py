@@ -143,6 +143,8 @@ def test_a_study_file_that_is_not_one_or_cannot_be_written_is_one_line(tmp_path:
         load_study(bad)
     with pytest.raises(StudyError, match="cannot read the study"):
         load_study(tmp_path / "missing.jsonl")
+    with pytest.raises(StudyError, match="is not a regular file"):
+        load_study("/dev/zero")  # refused before a byte is read
     opt = Optimizer(SYNTHETIC["branin"].space, "random", 0)
     with pytest.raises(StudyError, match="cannot write the study"):
         opt.save(tmp_path / "no-such-folder" / "study.jsonl")

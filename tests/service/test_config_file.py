@@ -72,3 +72,12 @@ def test_a_bad_config_file_is_one_line_naming_the_file_and_the_key(
     assert lines[0].startswith("graspbo run: error: --config bad.toml: "), lines
     assert said in lines[0], lines
     assert not (tmp_path / "runs").exists()  # nothing started
+
+
+@pytest.mark.parametrize("path", ["/dev/zero", "."])
+def test_a_config_that_is_no_regular_file_is_refused_unread(tmp_path: Path, path: str) -> None:
+    out = run_graspbo("run", "--config", path, cwd=tmp_path, timeout=60)
+    assert out.returncode == 2
+    (line,) = out.stderr.strip().splitlines()
+    assert line.startswith(f"graspbo run: error: --config {path} is ")
+    assert line.endswith(": expected a TOML file")

@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from graspbo_common.bounded_file import read_bounded
 from graspbo_common.errors import GraspboError
 
 __all__ = ["ConfigError", "config_arguments", "config_text"]
@@ -40,12 +41,7 @@ def _options(parser: argparse.ArgumentParser) -> dict[str, argparse.Action]:
 
 
 def _read(path: Path) -> dict[str, Any]:
-    try:
-        raw = path.read_bytes()[: MAX_CONFIG_BYTES + 1]
-    except OSError as exc:
-        raise ConfigError(f"--config {path}: cannot be read ({exc.strerror or exc})") from None
-    if len(raw) > MAX_CONFIG_BYTES:
-        raise ConfigError(f"--config {path}: over {MAX_CONFIG_BYTES >> 20} MiB: not a config")
+    raw = read_bounded(path, MAX_CONFIG_BYTES, f"--config {path}", "a TOML file", ConfigError)
     try:
         return tomllib.loads(raw.decode())
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:

@@ -17,8 +17,6 @@ mapping ``name -> value`` in physical units.
 from __future__ import annotations
 
 import math
-import os
-import stat
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -28,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from graspbo_common.bounded_file import read_bounded
 from graspbo_common.errors import GraspboError
 
 __all__ = ["MAX_SPACE_FILE_BYTES", "Parameter", "ParameterError", "ParameterSpace"]
@@ -270,41 +269,9 @@ class ParameterSpace:
         """The space in a TOML file of at most :data:`MAX_SPACE_FILE_BYTES` bytes; anything
         but a regular file (a FIFO, ``/dev/zero``) is refused before a byte is read."""
         path = Path(path)
-        try:
-            # O_NONBLOCK: opening a FIFO to read would wait for a writer. The checks are on the
-            # open file, so a path swapped after them cannot slip something else in.
-            fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
-        except FileNotFoundError:
-            raise ParameterError(f"space file {path} does not exist") from None
-        except OSError as exc:
-            raise ParameterError(
-                f"space file {path} cannot be read ({exc.strerror or exc}): expected a TOML file"
-            ) from None
-        try:
-            st = os.fstat(fd)
-            if stat.S_ISDIR(st.st_mode):
-                raise ParameterError(f"space file {path} is a directory: expected a TOML file")
-            if not stat.S_ISREG(st.st_mode):
-                raise ParameterError(
-                    f"space file {path} is not a regular file: expected a TOML file"
-                )
-            if st.st_size > MAX_SPACE_FILE_BYTES:
-                raise ParameterError(
-                    f"space file {path} is {st.st_size} bytes: expected a TOML file of at most "
-                    f"{MAX_SPACE_FILE_BYTES >> 20} MiB"
-                )
-            raw = _read_at_most(fd, MAX_SPACE_FILE_BYTES + 1)  # a file that grew since fstat
-        except OSError as exc:
-            raise ParameterError(
-                f"space file {path} cannot be read ({exc.strerror or exc}): expected a TOML file"
-            ) from None
-        finally:
-            os.close(fd)
-        if len(raw) > MAX_SPACE_FILE_BYTES:
-            raise ParameterError(
-                f"space file {path} is over {MAX_SPACE_FILE_BYTES >> 20} MiB: expected a TOML "
-                f"file of at most {MAX_SPACE_FILE_BYTES >> 20} MiB"
-            )
+        raw = read_bounded(
+            path, MAX_SPACE_FILE_BYTES, f"space file {path}", "a TOML file", ParameterError
+        )
         try:
             data = tomllib.loads(raw.decode())
         except UnicodeDecodeError:
@@ -354,15 +321,3 @@ def _onto_bounds(value: float, low: float, high: float) -> float:
     if value > high and value - high <= BOUND_ULPS * max(math.ulp(high), math.ulp(high - low)):
         return high
     return value
-
-
-def _read_at_most(fd: int, limit: int) -> bytes:
-    chunks: list[bytes] = []
-    size = 0
-    while size < limit:
-        chunk = os.read(fd, limit - size)
-        if not chunk:
-            break
-        chunks.append(chunk)
-        size += len(chunk)
-    return b"".join(chunks)

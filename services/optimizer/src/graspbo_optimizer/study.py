@@ -22,6 +22,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from graspbo_common.bounded_file import read_bounded
 from graspbo_common.errors import GraspboError
 from graspbo_common.space import ParameterSpace
 from graspbo_common.writable import write_atomically
@@ -41,6 +42,8 @@ __all__ = [
 
 FORMAT = "graspbo-study"
 VERSION = 1
+# A million trials at a few hundred bytes each; anything larger is not a study.
+MAX_STUDY_BYTES = 1 << 28
 
 
 class StudyError(GraspboError, ValueError):
@@ -97,9 +100,12 @@ def save_study(optimizer: Optimizer, path: str | Path) -> Path:
 def load_study(path: str | Path) -> Optimizer:
     """The optimiser saved in ``path`` by :func:`save_study`."""
     path = Path(path)
+    raw = read_bounded(
+        path, MAX_STUDY_BYTES, f"cannot read the study {path}:", "a study file", StudyError
+    )
     try:
-        lines = path.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
+        lines = raw.decode().splitlines()
+    except UnicodeDecodeError as exc:
         raise StudyError(f"cannot read the study {path}: {exc}") from None
     try:
         records = [json.loads(line) for line in lines if line.strip()]
