@@ -3,11 +3,13 @@ sends trials only to workers that serve its objective, or stops in one line."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import subprocess
 import textwrap
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -76,24 +78,33 @@ def _wait_for(log: Path, text: str, timeout: float = 60) -> None:
     assert text in log.read_text(errors="replace"), log.read_text(errors="replace")
 
 
+@contextlib.contextmanager
+def serving(
+    worker: list[str], cwd: Path, logs: Path
+) -> Iterator[tuple[str, subprocess.Popen[bytes]]]:
+    """A router on a free loopback port and ``graspbo worker --connect it *worker`` once it
+    serves; both stopped at the end. Yields the endpoint and the worker."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    procs = [_start(["router", "--listen", endpoint], cwd, logs / "router.log")]
+    try:
+        time.sleep(0.5)
+        procs.append(_start(["worker", "--connect", endpoint, *worker], cwd, logs / "worker.log"))
+        _wait_for(logs / "worker.log", "serving on")
+        yield endpoint, procs[-1]
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+            proc.wait(timeout=15)
+
+
 def test_an_optimiser_sends_nothing_to_workers_that_do_not_serve_its_objective(
     robot_dir: Path, tmp_path: Path
 ) -> None:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
     elsewhere = tmp_path / "optimiser-host"  # `robot` does not import from here
     elsewhere.mkdir()
     (elsewhere / "space.toml").write_text(SPACE)
-    procs = [_start(["router", "--listen", endpoint], robot_dir, tmp_path / "router.log")]
-    try:
-        time.sleep(0.5)
-        procs.append(
-            _start(
-                ["worker", "--connect", endpoint, "--id", "robot-1", "--allow", "robot:quality"],
-                robot_dir,
-                tmp_path / "worker.log",
-            )
-        )
-        _wait_for(tmp_path / "worker.log", "serving on")
+    worker = ["--id", "robot-1", "--allow", "robot:quality"]
+    with serving(worker, robot_dir, tmp_path) as (endpoint, _):
         wrong = run_graspbo(
             "optimizer", "--connect", endpoint, "--objective", "robot:other", "--space",
             "space.toml", "--wait-for-workers", "3", "--max-trials", "5", "--no-record",
@@ -104,10 +115,6 @@ def test_an_optimiser_sends_nothing_to_workers_that_do_not_serve_its_objective(
             "space.toml", "--max-trials", "6", "--no-record", "--quiet", "--json", "--out",
             "runs", cwd=elsewhere, timeout=120,
         )  # fmt: skip
-    finally:
-        for proc in reversed(procs):
-            proc.terminate()
-            proc.wait(timeout=15)
     assert wrong.returncode == 2, wrong.stderr
     assert wrong.stderr.strip().splitlines()[-1] == (
         "graspbo optimizer: error: no worker that serves robot:other joined within 3 s: the "
@@ -142,28 +149,13 @@ def test_a_worker_with_an_evaluator_serves_grasp_trials_with_it(
             """
         )
     )
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    procs = [_start(["router", "--listen", endpoint], robot_dir, tmp_path / "router.log")]
-    try:
-        time.sleep(0.5)
-        procs.append(
-            _start(
-                ["worker", "--connect", endpoint, "--evaluator", "robot:Constant"],
-                robot_dir,
-                tmp_path / "worker.log",
-            )
-        )
-        _wait_for(tmp_path / "worker.log", "serving on")
-        assert "pybullet" not in Path(f"/proc/{procs[-1].pid}/maps").read_text()
+    with serving(["--evaluator", "robot:Constant"], robot_dir, tmp_path) as (endpoint, worker):
+        assert "pybullet" not in Path(f"/proc/{worker.pid}/maps").read_text()
         out = run_graspbo(
             "optimizer", "--connect", endpoint, "--object", "mug", "--dims", "2",
             "--max-trials", "4", "--no-record", "--quiet", "--json", "--report-executions",
             "0", "--out", str(tmp_path / "runs"), cwd=tmp_path, timeout=120,
         )  # fmt: skip
-    finally:
-        for proc in reversed(procs):
-            proc.terminate()
-            proc.wait(timeout=15)
     assert out.returncode == 0, out.stderr
     summary = json.loads(out.stdout)
     best = summary["best"]

@@ -56,8 +56,7 @@ def _text(value: Any) -> str:
 
 def _tokens(path: Path, key: str, action: argparse.Action, value: Any) -> list[str]:
     """``value`` as the option would be typed, checked by the option's own converter."""
-    flag = action.option_strings[-1] if action.option_strings[0].startswith("-") else key
-    flag = next((s for s in action.option_strings if s.startswith("--")), flag)
+    flag = next((s for s in action.option_strings if s.startswith("--")), action.option_strings[0])
     where = f"--config {path}: {key}"
     if action.nargs == 0:  # a flag
         if not isinstance(value, bool):
